@@ -1,0 +1,60 @@
+"""Argument checks shared by the public API (the private fast paths skip them)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .errors import InputError
+
+
+def as_vector_batch(x: object, n: int, name: str, unit: str = "") -> np.ndarray:
+    """Return ``x`` as a float array of shape ``(..., n)``, finite, or raise :class:`InputError`."""
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 0 or arr.shape[-1] != n:
+        raise InputError(f"{name} must have shape ({n},) or (batch, {n}), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0].tolist()
+        raise InputError(f"{name} contains a non-finite value at index {bad}: {arr[tuple(bad)]}")
+    return arr
+
+
+def as_gain(
+    x: object, n: int, name: str, *, positive: bool = False, allow_zero: bool = True
+) -> np.ndarray:
+    """A per-joint gain: a scalar (broadcast) or a length-``n`` vector, finite and >= 0."""
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise InputError(f"gain {name} must be a scalar or have length {n}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"gain {name} must be finite, got {arr}")
+    if positive and np.any(arr <= 0):
+        raise InputError(f"gain {name} must be > 0, got {arr}")
+    if not allow_zero and np.any(arr == 0):
+        raise InputError(f"gain {name} must be non-zero, got {arr}")
+    if np.any(arr < 0):
+        raise InputError(f"gain {name} must be >= 0, got {arr}")
+    return arr
+
+
+def positive_float(x: object, name: str, unit: str = "") -> float:
+    """A finite scalar > 0."""
+    try:
+        val = float(x)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a number, got {x!r}") from exc
+    if not np.isfinite(val) or val <= 0:
+        raise InputError(
+            f"{name} must be a finite number > 0{(' ' + unit) if unit else ''}, got {x!r}"
+        )
+    return val
+
+
+def choice(value: str, valid: Sequence[str], what: str) -> str:
+    """``value`` if it is one of ``valid``, else an error listing the valid names."""
+    if value not in valid:
+        raise InputError(f"unknown {what} {value!r}; valid: {', '.join(valid)}")
+    return value

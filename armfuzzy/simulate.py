@@ -1,0 +1,260 @@
+"""Fixed-step simulation of a digital controller on a Pinocchio plant.
+
+The controller runs every ``dt`` (default 1 ms) and its torque is held constant until the next
+tick (zero-order hold). Within a tick the plant ``M a + C v + g = tau + tau_d`` is integrated by
+``substeps`` classical RK4 steps; the disturbance ``tau_d(t)`` is a physical torque and is
+evaluated at the RK4 stage times. One code path serves one arm and a batch of arms: states are
+``(B, n)`` throughout, and a single run is a batch of one whose result drops the batch axis.
+
+A torque source (controller) follows :class:`TorqueSource`: explicit state in, explicit state
+out, so the same inputs give bit-identical runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from ._validation import as_vector_batch, choice, positive_float
+from .errors import InputError, SimulationDiverged
+from .model import RobotModel
+from .result import SimulationResult
+
+#: Disturbance torque ``tau_d(t) -> (n,) or (B, n)`` N m, or a mass-scale schedule ``(t) -> scale``.
+TimeFunction = Callable[[float], np.ndarray]
+
+State = dict[str, np.ndarray]
+
+
+class TorqueSource(Protocol):
+    """What the simulator needs from a controller.
+
+    ``initial_state`` returns the controller's internal state for a batch ``q0, v0: (B, n)``
+    (a dict of ``(B, ...)`` arrays, possibly empty). ``step`` maps ``(t, q, v, state)`` to
+    ``(tau (B, n) N m, next_state, signals)``; ``signals`` is a dict of ``(B, ...)`` arrays to
+    record (e.g. ``q_d``, ``e``, ``s``). ``step`` must not mutate its inputs.
+    """
+
+    name: str
+
+    def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State: ...
+
+    def step(
+        self, t: float, q: np.ndarray, v: np.ndarray, state: State
+    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]: ...
+
+
+class OpenLoop:
+    """Open-loop torque ``tau(t, q, v) -> (n,) or (B, n)`` N m as a torque source (no state)."""
+
+    name = "open-loop"
+
+    def __init__(self, torque: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | np.ndarray):
+        if callable(torque):
+            self._torque = torque
+        else:
+            const = np.asarray(torque, dtype=float)
+            self._torque = lambda t, q, v: const
+
+    def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
+        return {}
+
+    def step(self, t, q, v, state):
+        tau = np.broadcast_to(np.asarray(self._torque(t, q, v), dtype=float), q.shape)
+        return tau, state, {}
+
+
+def _time_function(fn: TimeFunction | None, shape: tuple[int, int], name: str):
+    """Wrap an optional ``fn(t)`` so it always returns a float ``(B, n)`` array."""
+    if fn is None:
+        zero = np.zeros(shape)
+        return lambda t: zero, True
+
+    def wrapped(t: float) -> np.ndarray:
+        return np.broadcast_to(np.asarray(fn(t), dtype=float), shape)
+
+    try:
+        wrapped(0.0)
+    except ValueError as exc:
+        raise InputError(f"{name}(t) must return shape (n,) or {shape}: {exc}") from None
+    return wrapped, False
+
+
+def simulate(
+    plant: RobotModel,
+    controller: TorqueSource,
+    duration: float,
+    q0: np.ndarray,
+    v0: np.ndarray | None = None,
+    *,
+    dt: float = 1e-3,
+    substeps: int = 1,
+    disturbance: TimeFunction | None = None,
+    mass_scale: TimeFunction | None = None,
+    record_every: int = 1,
+    state_limit: float = 1e4,
+    on_diverge: str = "raise",
+    meta: dict | None = None,
+) -> SimulationResult:
+    """Simulate ``controller`` driving ``plant`` for ``duration`` seconds.
+
+    Parameters
+    ----------
+    plant : RobotModel
+        The true robot. It is copied, so the caller's model (its masses) is never changed.
+    controller : TorqueSource
+        Runs every ``dt``; see :class:`TorqueSource`. :class:`OpenLoop` wraps a torque function.
+    duration : float s
+        Simulated time; the run has ``round(duration / dt)`` ticks.
+    q0, v0 : (n,) or (B, n) rad, rad/s
+        Initial state (``v0`` default 0). A 2-D ``q0`` makes a batched run of B arms.
+    dt : float s
+        Control period (zero-order hold). ``substeps`` RK4 steps integrate each tick.
+    disturbance : callable, optional
+        ``tau_d(t) -> (n,) or (B, n)`` N m added to the controller torque at the plant joints.
+    mass_scale : callable, optional
+        ``scale(t) -> scalar or (n,)``: the plant's body inertias relative to the URDF at time t
+        (the payload scenario). Sampled at each tick, constant within it.
+    record_every : int
+        Record every k-th tick (the controller still runs every tick).
+    state_limit : float
+        A state with ``|q|`` (rad) or ``|v|`` (rad/s) above this, or non-finite, has diverged.
+    on_diverge : {"raise", "freeze"}
+        ``"raise"``: stop with :class:`SimulationDiverged` naming the time and state. ``"freeze"``
+        (batched tuning): hold the diverged members at their last finite state with zero
+        torque, flag them in ``result.diverged`` and go on with the others.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    duration = positive_float(duration, "duration", "s")
+    dt = positive_float(dt, "dt", "s")
+    if int(substeps) != substeps or substeps < 1:
+        raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
+    if int(record_every) != record_every or record_every < 1:
+        raise InputError(f"record_every must be an integer >= 1, got {record_every!r}")
+    choice(on_diverge, ("raise", "freeze"), "on_diverge mode")
+    n = plant.n
+    q0a = as_vector_batch(q0, n, "q0")
+    if q0a.ndim > 2:
+        raise InputError(f"q0 must be (n,) or (B, n), got shape {q0a.shape}")
+    batched = q0a.ndim == 2
+    q = np.atleast_2d(q0a).astype(float, copy=True)
+    B = q.shape[0]
+    v = (
+        np.zeros_like(q)
+        if v0 is None
+        else np.broadcast_to(as_vector_batch(v0, n, "v0"), q.shape).copy()
+    )
+    n_ticks = int(round(duration / dt))
+    if n_ticks < 1:
+        raise InputError(f"duration {duration} s is shorter than one control period dt = {dt} s")
+    h = dt / substeps
+
+    plant = plant.copy()
+    dist, no_dist = _time_function(disturbance, (B, n), "disturbance")
+    scale_fn = None
+    if mass_scale is not None:
+        scale_fn = mass_scale
+        plant.set_mass_scale(np.asarray(scale_fn(0.0), dtype=float))
+    aba = plant._aba
+
+    state = controller.initial_state(0.0, q.copy(), v.copy())
+    n_rec = n_ticks // record_every + 1
+    t_rec = np.empty(n_rec)
+    q_rec = np.empty((n_rec, B, n))
+    v_rec = np.empty((n_rec, B, n))
+    tau_rec = np.empty((n_rec, B, n))
+    d_rec = np.empty((n_rec, B, n))
+    sig_rec: dict[str, np.ndarray] = {}
+    diverged = np.zeros(B, dtype=bool)
+    active = np.ones(B, dtype=bool)
+
+    def record(k_rec: int, t: float, tau, tau_d, signals, state):
+        t_rec[k_rec] = t
+        q_rec[k_rec] = q
+        v_rec[k_rec] = v
+        tau_rec[k_rec] = tau
+        d_rec[k_rec] = tau_d
+        for prefix, values in (("", signals), ("state.", state)):
+            for key, val in values.items():
+                name = prefix + key
+                buf = sig_rec.get(name)
+                if buf is None:
+                    buf = sig_rec[name] = np.empty((n_rec, *np.shape(val)))
+                buf[k_rec] = val
+
+    for k in range(n_ticks + 1):
+        t = k * dt
+        if scale_fn is not None:
+            plant.set_mass_scale(np.asarray(scale_fn(t), dtype=float))
+        tau, next_state, signals = controller.step(t, q, v, state)
+        if not active.all():
+            tau = np.where(active[:, None], tau, 0.0)
+        d0 = dist(t)
+        if k % record_every == 0:
+            record(k // record_every, t, tau, d0, signals, state)
+        if k == n_ticks:
+            break
+        state = next_state
+        q_prev, v_prev = q, v
+        for j in range(substeps):
+            ts = t + j * h
+            if no_dist:
+                u1 = u2 = u3 = tau
+            else:
+                u1 = tau + (d0 if j == 0 else dist(ts))
+                u2 = tau + dist(ts + 0.5 * h)
+                u3 = tau + dist(ts + h)
+            a1 = aba(q, v, u1)
+            q2 = q + 0.5 * h * v
+            v2 = v + 0.5 * h * a1
+            a2 = aba(q2, v2, u2)
+            q3 = q + 0.5 * h * v2
+            v3 = v + 0.5 * h * a2
+            a3 = aba(q3, v3, u2)
+            q4 = q + h * v3
+            v4 = v + h * a3
+            a4 = aba(q4, v4, u3)
+            q = q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        if not active.all():
+            q = np.where(active[:, None], q, q_prev)
+            v = np.where(active[:, None], v, 0.0)
+        bound = np.maximum(np.abs(q).max(axis=1), np.abs(v).max(axis=1))
+        bad = ~(bound <= state_limit)  # NaN compares False
+        if bad.any():
+            if on_diverge == "raise" or not batched:
+                members = np.flatnonzero(bad)
+                raise SimulationDiverged(
+                    t,
+                    q_prev[members] if batched else q_prev[0],
+                    v_prev[members] if batched else v_prev[0],
+                    members,
+                )
+            # Freeze the new casualties at their last finite state; the others go on.
+            q = np.where(bad[:, None], q_prev, q)
+            v = np.where(bad[:, None], 0.0, v)
+            diverged |= bad
+            active = ~diverged
+            state = {
+                key: np.where(active.reshape(-1, *([1] * (val.ndim - 1))), val, 0.0)
+                for key, val in state.items()
+            }
+
+    sl = slice(None) if batched else 0
+    return SimulationResult(
+        t=t_rec,
+        q=q_rec[:, sl],
+        v=v_rec[:, sl],
+        tau=tau_rec[:, sl],
+        tau_d=d_rec[:, sl],
+        signals={key: buf[:, sl] for key, buf in sig_rec.items()},
+        dt=dt,
+        substeps=int(substeps),
+        diverged=diverged if batched else np.asarray(diverged[0]),
+        meta={"controller": getattr(controller, "name", type(controller).__name__), **(meta or {})},
+    )
