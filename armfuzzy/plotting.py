@@ -61,3 +61,43 @@ def plot_open_loop(runs: Mapping[str, SimulationResult], path: str | Path) -> Pa
     axes[0, 0].set_ylabel("joint angle [deg]")
     axes[0, 0].legend()
     return _save(fig, path)
+
+
+def plot_membership_functions(system, path: str | Path, title: str | None = None) -> Path:
+    """Membership functions of both inputs and the output of a :class:`MamdaniSystem`
+    (thesis Fig. 4.7 for the FSMC, Fig. 4.8 for the AFSMC supervisor)."""
+    variables = (*system.inputs, system.output)
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.2))
+    for ax, var in zip(axes, variables):
+        lo, hi = var.universe
+        x = np.linspace(lo, hi, 601)
+        mu = var.membership(x)
+        for k, label in enumerate(var.labels):
+            ax.plot(x, mu[:, k], lw=1.4)
+            ax.text(var.centres[k], 1.04, label, ha="center", fontsize=8)
+        ax.set_ylim(0, 1.15)
+        ax.set_xlim(lo, hi)
+        ax.set_xlabel(var.name)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("membership μ")
+    fig.suptitle(title or f"{system.name}: membership functions", y=1.03)
+    return _save(fig, path)
+
+
+def plot_control_surface(system, path: str | Path, title: str | None = None, n: int = 81) -> Path:
+    """The defuzzified output over both inputs' universes (thesis Fig. 4.5, 4.8)."""
+    (lo1, hi1), (lo2, hi2) = (v.universe for v in system.inputs)
+    s1, s2 = system.input_scales
+    x = np.linspace(lo1, hi1, n) / s1
+    y = np.linspace(lo2, hi2, n) / s2
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    Z = system(X, Y)
+    fig = plt.figure(figsize=(7, 5.2))
+    ax = fig.add_subplot(projection="3d")
+    ax.plot_surface(X, Y, Z, cmap="viridis", linewidth=0, antialiased=True)
+    ax.set_xlabel(system.inputs[0].name)
+    ax.set_ylabel(system.inputs[1].name)
+    ax.set_zlabel(system.output.name)
+    ax.view_init(elev=28, azim=-130)
+    ax.set_title(title or f"{system.name}: control surface")
+    return _save(fig, path)
