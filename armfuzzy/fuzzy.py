@@ -4,8 +4,8 @@ Each variable is a *Ruspini partition*: triangular sets whose peaks are the sort
 ``centres``; set k rises from centre k−1 to centre k and falls to centre k+1, so neighbours
 overlap by 50 % and the memberships of any point sum to 1. The universe is
 ``[centres[0], centres[-1]]``; inputs are scaled by a factor and clipped into it, which makes the
-outer sets shouldered (membership 1 beyond the ends). Inference: AND = min, implication = min (clipping), aggregation = max, centroid
-defuzzification.
+outer sets shouldered (membership 1 beyond the ends). Inference: AND = min, implication = min
+(clipping), aggregation = max, centroid defuzzification.
 
 Because of the partition, at most 2 × 2 = 4 rules fire for any input pair, so the engine looks up
 exactly those four (no loop over 49 rules, no Python loop over elements): any array shape of inputs
