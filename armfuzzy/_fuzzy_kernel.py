@@ -10,18 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-try:
-    from numba import njit
+from ._jit import HAVE_NUMBA, njit
 
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - numba is a dependency; keep the numpy path usable
-    HAVE_NUMBA = False
-
-    def njit(*args, **kwargs):
-        def wrap(fn):
-            return fn
-
-        return wrap
+__all__ = ["HAVE_NUMBA", "mamdani_exact"]
 
 
 @njit(cache=True, nogil=True)

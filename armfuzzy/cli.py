@@ -3,9 +3,84 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
 
 from .errors import ArmfuzzyError
+
+
+def _indices_table(rows: dict[str, dict]) -> str:
+    cols = (
+        "itae",
+        "iae",
+        "rmse",
+        "peak_error",
+        "settling_time",
+        "chattering",
+        "control_effort",
+        "energy",
+    )
+    head = f"{'controller':<10}" + "".join(f"{c:>15}" for c in cols)
+    lines = [head, "-" * len(head)]
+    for name, idx in rows.items():
+        lines.append(f"{name:<10}" + "".join(f"{idx[c]:>15.5g}" for c in cols))
+    return "\n".join(lines)
+
+
+def _check_output_path(path: str | None) -> None:
+    if path is not None and not Path(path).parent.is_dir():
+        raise ArmfuzzyError(f"output folder {Path(path).parent} does not exist")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .experiment import run_scenario
+    from .gains import load_gains
+    from .metrics import compute_indices
+
+    _check_output_path(args.plot)
+    gains = load_gains(args.gains, args.controller) if args.gains else None
+    res = run_scenario(
+        args.controller, args.scenario, gains=gains, dt=args.dt, substeps=args.substeps
+    )
+    indices = compute_indices(res)
+    if args.plot:
+        from .plotting import plot_comparison
+
+        plot_comparison(
+            {args.controller: res}, args.plot, f"{args.controller.upper()}, {args.scenario}"
+        )
+    if args.json:
+        print(
+            json.dumps(
+                {"controller": args.controller, "scenario": args.scenario, "indices": indices},
+                indent=2,
+            )
+        )
+    else:
+        print(f"scenario {args.scenario}, dt = {args.dt} s, {args.substeps} RK4 substep(s)")
+        print(_indices_table({args.controller: indices}))
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .controllers import CONTROLLERS
+    from .experiment import compare
+    from .metrics import compute_indices
+    from .plotting import plot_comparison
+
+    plot = args.plot or f"compare_{args.scenario}.png"
+    _check_output_path(plot)
+    results = compare(args.scenario, CONTROLLERS, dt=args.dt, substeps=args.substeps)
+    indices = {name: compute_indices(res) for name, res in results.items()}
+    plot_comparison(results, plot, f"all controllers, {args.scenario}")
+    if args.json:
+        print(json.dumps({"scenario": args.scenario, "indices": indices, "plot": plot}, indent=2))
+    else:
+        print(f"scenario {args.scenario}, dt = {args.dt} s")
+        print(_indices_table(indices))
+        print(f"figure: {plot}")
+    return 0
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -16,11 +91,44 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .controllers import CONTROLLERS
+    from .scenarios import SCENARIOS
+
     parser = argparse.ArgumentParser(
         prog="armfuzzy",
         description="Adaptive fuzzy sliding mode control of robot arms (thesis reproduction).",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def sim_options(p):
+        p.add_argument(
+            "--scenario", required=True, metavar="NAME", help=f"one of: {', '.join(SCENARIOS)}"
+        )
+        p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (default 1e-3)")
+        p.add_argument("--substeps", type=int, default=1, help="RK4 steps per control period")
+        p.add_argument("--json", action="store_true", help="print machine-readable indices")
+
+    p = sub.add_parser(
+        "simulate",
+        help="run one controller on one scenario, print its indices",
+        description="Run one controller on one scenario and print its indices.",
+    )
+    p.add_argument(
+        "--controller", required=True, metavar="NAME", help=f"one of: {', '.join(CONTROLLERS)}"
+    )
+    sim_options(p)
+    p.add_argument("--gains", metavar="FILE", help="JSON gains file (from 'armfuzzy tune')")
+    p.add_argument("--plot", metavar="FILE", help="write an error/torque figure (PNG)")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser(
+        "compare",
+        help="run every controller on one scenario: table and figure",
+        description="Run SMC, FSMC, AFSMC, PID and CTC on one scenario.",
+    )
+    sim_options(p)
+    p.add_argument("--plot", metavar="FILE", help="figure path (default compare_SCENARIO.png)")
+    p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser(
         "reproduce",

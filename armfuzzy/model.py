@@ -324,21 +324,28 @@ class RobotModel:
         vb = np.ascontiguousarray(np.broadcast_to(va, shape).reshape(-1, self.n))
         return qb, vb, lead
 
+    # One arm is the common case of the simulator: skip the loop and the output buffer.
     def _mass(self, q: np.ndarray) -> np.ndarray:
+        if q.shape[0] == 1:
+            return pin.crba(self.model, self.data, q[0])[None]
         out = np.empty((q.shape[0], self.n, self.n))
         for i in range(q.shape[0]):
-            upper = pin.crba(self.model, self.data, q[i])
-            # CRBA fills only the upper triangle.
-            out[i] = np.triu(upper) + np.triu(upper, 1).T
+            # The C++ CRBA fills only the upper triangle; Pinocchio's Python binding mirrors it
+            # (make_symmetric) before returning, which the tests check.
+            out[i] = pin.crba(self.model, self.data, q[i])
         return out
 
     def _nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        if q.shape[0] == 1:
+            return pin.nonLinearEffects(self.model, self.data, q[0], v[0])[None]
         out = np.empty_like(q)
         for i in range(q.shape[0]):
             out[i] = pin.nonLinearEffects(self.model, self.data, q[i], v[i])
         return out
 
     def _aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        if q.shape[0] == 1:
+            return pin.aba(self.model, self.data, q[0], v[0], tau[0])[None]
         out = np.empty_like(q)
         for i in range(q.shape[0]):
             out[i] = pin.aba(self.model, self.data, q[i], v[i], tau[i])

@@ -101,3 +101,98 @@ def plot_control_surface(system, path: str | Path, title: str | None = None, n: 
     ax.view_init(elev=28, azim=-130)
     ax.set_title(title or f"{system.name}: control surface")
     return _save(fig, path)
+
+
+CONTROLLER_COLOURS = {
+    "smc": "tab:red",
+    "fsmc": "tab:blue",
+    "afsmc": "tab:green",
+    "pid": "tab:purple",
+    "ctc": "tab:gray",
+}
+
+
+def plot_tool_path(result: SimulationResult, robot, path: str | Path, title: str) -> Path:
+    """The tool's (x, y) path in the arm plane, actual against reference (thesis Fig. 5.11)."""
+    actual = robot.fk(result.q)
+    ref = robot.fk(result.signal("q_d"))
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.2, label="reference")
+    ax.plot(actual[:, 0], actual[:, 1], color="tab:red", lw=1.2, label="actual")
+    ax.plot(actual[0, 0], actual[0, 1], "o", color="tab:red", ms=5)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    return _save(fig, path)
+
+
+def plot_comparison(results: Mapping[str, SimulationResult], path: str | Path, title: str) -> Path:
+    """Tracking error (left) and torque (right) of several controllers, one row per joint
+    (thesis Fig. 5.20-5.22)."""
+    first = next(iter(results.values()))
+    n = first.n_joints
+    fig, axes = plt.subplots(n, 2, figsize=(12, 2.1 * n + 0.8), sharex=True, squeeze=False)
+    for name, res in results.items():
+        colour = CONTROLLER_COLOURS.get(name)
+        for j in range(n):
+            axes[j, 0].plot(res.t, res.e[:, j], lw=1.0, color=colour, label=name.upper())
+            axes[j, 1].plot(res.t, res.tau[:, j], lw=0.7, color=colour, label=name.upper())
+    for j in range(n):
+        axes[j, 0].set_ylabel(f"e{j + 1} [rad]")
+        axes[j, 1].set_ylabel(f"τ{j + 1} [N·m]")
+        for ax in axes[j]:
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8, ncol=len(results))
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    fig.suptitle(title, y=1.0)
+    return _save(fig, path)
+
+
+def plot_phase_portrait(
+    result: SimulationResult, kp: float, path: str | Path, title: str, joint: int = 0
+) -> Path:
+    """Error phase portrait (e, ė) of one joint with the sliding line ė = −K_p e (thesis Fig. 2.2:
+    reaching phase, then sliding)."""
+    e = result.e[:, joint]
+    ed = result.signal("edot")[:, joint]
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    ax.plot(e, ed, lw=0.8, color="tab:red", label="trajectory")
+    span = np.linspace(min(e.min(), -0.05), max(e.max(), 0.05), 50)
+    ax.plot(span, -kp * span, "k--", lw=1.0, label=f"sliding line ė = −{kp:g} e")
+    ax.plot(e[0], ed[0], "o", color="tab:red", label="start")
+    ax.set_xlabel(f"e{joint + 1} [rad]")
+    ax.set_ylabel(f"ė{joint + 1} [rad/s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    return _save(fig, path)
+
+
+def plot_itae_table(
+    itae: Mapping[str, float], thesis: Mapping[str, float], path: str | Path, title: str
+) -> Path:
+    """Bar chart of ITAE per controller beside the thesis's values (Table 5.2)."""
+    names = list(itae)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    axes[0].bar(
+        [k.upper() for k in names],
+        [itae[k] for k in names],
+        color=[CONTROLLER_COLOURS.get(k, "tab:gray") for k in names],
+    )
+    axes[0].set_title("armfuzzy (measured)")
+    axes[0].set_ylabel("ITAE [rad·s²]")
+    keys = [k for k in names if k in thesis]
+    axes[1].bar(
+        [k.upper() for k in keys],
+        [thesis[k] for k in keys],
+        color=[CONTROLLER_COLOURS.get(k, "tab:gray") for k in keys],
+    )
+    axes[1].set_title("thesis Table 5.2 (MATLAB, unpublished gains)")
+    for ax in axes:
+        ax.grid(alpha=0.3, axis="y")
+    fig.suptitle(title, y=1.02)
+    return _save(fig, path)

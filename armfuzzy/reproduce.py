@@ -6,9 +6,22 @@ import json
 import time
 from pathlib import Path
 
+from .controllers import CONTROLLERS, default_gains
+from .experiment import run_scenario
+from .metrics import THESIS_ITAE_DISTURBANCE_1, compute_indices
 from .model import RobotModel
-from .plotting import plot_control_surface, plot_membership_functions, plot_open_loop
+from .plotting import (
+    plot_comparison,
+    plot_control_surface,
+    plot_itae_table,
+    plot_joint_series,
+    plot_membership_functions,
+    plot_open_loop,
+    plot_phase_portrait,
+    plot_tool_path,
+)
 from .rules import afsmc_supervisor, fsmc_system, print_tables
+from .scenarios import SCENARIOS, get_scenario
 from .verification import run_open_loop_verification
 
 
@@ -29,13 +42,13 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) 
     summary: dict = {"robot": {"urdf": str(robot.urdf_path), "n_joints": robot.n}}
     t0 = time.perf_counter()
 
-    _log("[1/2] open-loop model verification (thesis Fig. 3.3-3.5)", quiet)
+    _log("[1/3] open-loop model verification (thesis Fig. 3.3-3.5)", quiet)
     runs = run_open_loop_verification(robot, duration=2.0 if quick else 10.0)
     plot_open_loop({k: r.result for k, r in runs.items()}, out / "fig3_3-3_5_open_loop.png")
     summary["open_loop_verification"] = {k: r.summary() for k, r in runs.items()}
 
     _log(
-        "[2/2] fuzzy systems: membership functions and surfaces (thesis Fig. 4.5, 4.7, 4.8)", quiet
+        "[2/3] fuzzy systems: membership functions and surfaces (thesis Fig. 4.5, 4.7, 4.8)", quiet
     )
     fsmc, supervisor = fsmc_system(), afsmc_supervisor()
     plot_control_surface(fsmc, out / "fig4_5_fsmc_surface.png", "FSMC u_f(s, ṡ) (thesis Fig. 4.5)")
@@ -60,7 +73,144 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) 
         "afsmc_gain_range": [float(supervisor(0.0, 0.01)), float(supervisor(0.01, 0.0))],
     }
 
+    _log(
+        "[3/3] closed loop: every controller on every scenario (thesis Fig. 5.1-5.22, Table 5.2)",
+        quiet,
+    )
+    summary["closed_loop"] = _closed_loop(robot, out, quick, quiet)
+
     summary["wall_time_s"] = round(time.perf_counter() - t0, 3)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     _log(f"wrote {out / 'summary.json'} and figures in {summary['wall_time_s']} s", quiet)
+    return summary
+
+
+# Thesis figure numbers of the per-controller plots: (tracking, [xy path], torque, error).
+_FIGURES = {
+    ("high-speed", "smc"): ("5_01", None, "5_02", "5_03"),
+    ("high-speed", "fsmc"): ("5_04", None, "5_05", "5_06"),
+    ("high-speed", "afsmc"): ("5_07", None, "5_08", "5_09"),
+    ("pick-and-place", "smc"): ("5_10", "5_11", "5_12", "5_13"),
+    ("pick-and-place", "fsmc"): ("5_14", "5_14b", "5_15", "5_16"),
+    ("pick-and-place", "afsmc"): ("5_17", "5_17b", "5_18", "5_19"),
+}
+_COMPARISON_FIGURES = {"disturbance-1": "5_20", "disturbance-2": "5_21", "payload": "5_22"}
+
+
+def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:
+    results: dict = {}
+    summary: dict = {"gains": {c: default_gains(c) for c in CONTROLLERS}, "indices": {}}
+    for k, name in enumerate(SCENARIOS, 1):
+        scenario = get_scenario(name, robot.n)
+        if quick:
+            scenario = scenario.with_(duration=min(scenario.duration, 2.0))
+        t0 = time.perf_counter()
+        runs = {c: run_scenario(c, scenario, robot) for c in CONTROLLERS}
+        results[name] = runs
+        summary["indices"][name] = {c: compute_indices(r) for c, r in runs.items()}
+        itae = {c: summary["indices"][name][c]["itae"] for c in CONTROLLERS}
+        _log(
+            f"      {k}/{len(SCENARIOS)} {name:<15} ({time.perf_counter() - t0:.1f} s)  ITAE "
+            + "  ".join(f"{c}={v:.4g}" for c, v in itae.items()),
+            quiet,
+        )
+
+    for (name, ctrl), (f_track, f_xy, f_tau, f_err) in _FIGURES.items():
+        res = results[name][ctrl]
+        label = f"{ctrl.upper()}, {name}"
+        plot_joint_series(
+            res,
+            "q",
+            f"{label}: joint tracking (thesis Fig. {f_track.replace('_', '.')})",
+            "q [rad]",
+            out / f"fig{f_track}_{ctrl}_{name}_tracking.png",
+            reference="q_d",
+        )
+        if f_xy is not None:
+            plot_tool_path(
+                res,
+                robot,
+                out / f"fig{f_xy}_{ctrl}_{name}_xy_path.png",
+                f"{label}: tool path (thesis Fig. 5.11)",
+            )
+        plot_joint_series(
+            res,
+            "tau",
+            f"{label}: control torque (thesis Fig. {f_tau.replace('_', '.')})",
+            "τ [N·m]",
+            out / f"fig{f_tau}_{ctrl}_{name}_torque.png",
+        )
+        plot_joint_series(
+            res,
+            "e",
+            f"{label}: tracking error (thesis Fig. {f_err.replace('_', '.')})",
+            "e [rad]",
+            out / f"fig{f_err}_{ctrl}_{name}_error.png",
+        )
+    for name, fig in _COMPARISON_FIGURES.items():
+        plot_comparison(
+            results[name],
+            out / f"fig{fig}_{name}_comparison.png",
+            f"{name}: all controllers (thesis Fig. {fig.replace('_', '.')})",
+        )
+
+    smc_pp = results["pick-and-place"]["smc"]
+    plot_phase_portrait(
+        smc_pp,
+        float(default_gains("smc")["kp"]),
+        out / "fig2_2_smc_phase_portrait.png",
+        "SMC, pick-and-place: reaching then sliding (thesis Fig. 2.2)",
+    )
+    zoom = smc_pp.t <= min(smc_pp.t[-1], 1.0)
+    from dataclasses import replace
+
+    plot_joint_series(
+        replace(
+            smc_pp,
+            t=smc_pp.t[zoom],
+            q=smc_pp.q[zoom],
+            v=smc_pp.v[zoom],
+            tau=smc_pp.tau[zoom],
+            tau_d=smc_pp.tau_d[zoom],
+            signals={k: v[zoom] for k, v in smc_pp.signals.items()},
+        ),
+        "tau",
+        "SMC torque chattering, first second of pick-and-place (thesis Fig. 2.1)",
+        "τ [N·m]",
+        out / "fig2_1_smc_chattering.png",
+    )
+
+    itae = {c: summary["indices"]["disturbance-1"][c]["itae"] for c in CONTROLLERS}
+    plot_itae_table(
+        itae,
+        THESIS_ITAE_DISTURBANCE_1,
+        out / "table5_2_itae.png",
+        "ITAE under Disturbance I (thesis Table 5.2)",
+    )
+    lines = [
+        "| controller | ITAE armfuzzy [rad s^2] | ITAE thesis | ratio to SMC (armfuzzy) |"
+        " ratio to SMC (thesis) |",
+        "|---|---|---|---|---|",
+    ]
+    for c in CONTROLLERS:
+        thesis = THESIS_ITAE_DISTURBANCE_1.get(c)
+        lines.append(
+            f"| {c.upper()} | {itae[c]:.5g} | {thesis if thesis is not None else '-'} | "
+            f"{itae[c] / itae['smc']:.3g} | "
+            f"{(thesis / THESIS_ITAE_DISTURBANCE_1['smc']) if thesis is not None else '-':.3g} |"
+            if thesis is not None
+            else f"| {c.upper()} | {itae[c]:.5g} | - | {itae[c] / itae['smc']:.3g} | - |"
+        )
+    ordering = sorted(("smc", "fsmc", "afsmc"), key=lambda c: itae[c])
+    lines += [
+        "",
+        f"Sliding controllers from best to worst ITAE here: {' < '.join(ordering)} "
+        "(thesis: afsmc < fsmc < smc).",
+    ]
+    (out / "table5_2_itae.md").write_text("\n".join(lines) + "\n")
+    summary["table5_2"] = {
+        "armfuzzy": itae,
+        "thesis": THESIS_ITAE_DISTURBANCE_1,
+        "sliding_order_best_first": ordering,
+    }
     return summary

@@ -17,6 +17,8 @@ from typing import Protocol
 
 import numpy as np
 
+from ._rk4_kernel import combine as rk4_combine
+from ._rk4_kernel import stage as rk4_stage
 from ._validation import as_vector_batch, choice, positive_float
 from .errors import InputError, SimulationDiverged
 from .model import RobotModel
@@ -33,8 +35,10 @@ class TorqueSource(Protocol):
 
     ``initial_state`` returns the controller's internal state for a batch ``q0, v0: (B, n)``
     (a dict of ``(B, ...)`` arrays, possibly empty). ``step`` maps ``(t, q, v, state)`` to
-    ``(tau (B, n) N m, next_state, signals)``; ``signals`` is a dict of ``(B, ...)`` arrays to
-    record (e.g. ``q_d``, ``e``, ``s``). ``step`` must not mutate its inputs.
+    ``(tau (B, n) N m, next_state, signals)``; ``signals`` is a dict of arrays to record: per-arm
+    values ``(B, ...)`` with at least 2 dimensions, or values shared by every arm (a reference
+    ``(n,)``, a scalar) with at most 1, which are recorded for each arm (e.g. ``q_d``, ``e``,
+    ``s``). ``step`` must not mutate its inputs.
     """
 
     name: str
@@ -153,6 +157,10 @@ def simulate(
     if n_ticks < 1:
         raise InputError(f"duration {duration} s is shorter than one control period dt = {dt} s")
     h = dt / substeps
+    half_h = 0.5 * h
+    controller_dt = getattr(controller, "dt", None)
+    if controller_dt is not None and abs(controller_dt - dt) > 1e-12 * dt:
+        raise InputError(f"controller runs at dt = {controller_dt} s but the simulation at {dt} s")
 
     plant = plant.copy()
     dist, no_dist = _time_function(disturbance, (B, n), "disturbance")
@@ -172,6 +180,7 @@ def simulate(
     sig_rec: dict[str, np.ndarray] = {}
     diverged = np.zeros(B, dtype=bool)
     active = np.ones(B, dtype=bool)
+    any_frozen = False
 
     def record(k_rec: int, t: float, tau, tau_d, signals, state):
         t_rec[k_rec] = t
@@ -184,7 +193,9 @@ def simulate(
                 name = prefix + key
                 buf = sig_rec.get(name)
                 if buf is None:
-                    buf = sig_rec[name] = np.empty((n_rec, *np.shape(val)))
+                    shape = np.shape(val)
+                    per_arm = shape if len(shape) >= 2 else (B, *shape)
+                    buf = sig_rec[name] = np.empty((n_rec, *per_arm))
                 buf[k_rec] = val
 
     for k in range(n_ticks + 1):
@@ -192,7 +203,7 @@ def simulate(
         if scale_fn is not None:
             plant.set_mass_scale(np.asarray(scale_fn(t), dtype=float))
         tau, next_state, signals = controller.step(t, q, v, state)
-        if not active.all():
+        if any_frozen:
             tau = np.where(active[:, None], tau, 0.0)
         d0 = dist(t)
         if k % record_every == 0:
@@ -210,23 +221,21 @@ def simulate(
                 u2 = tau + dist(ts + 0.5 * h)
                 u3 = tau + dist(ts + h)
             a1 = aba(q, v, u1)
-            q2 = q + 0.5 * h * v
-            v2 = v + 0.5 * h * a1
+            q2, v2 = rk4_stage(q, v, v, a1, half_h)
             a2 = aba(q2, v2, u2)
-            q3 = q + 0.5 * h * v2
-            v3 = v + 0.5 * h * a2
+            q3, v3 = rk4_stage(q, v, v2, a2, half_h)
             a3 = aba(q3, v3, u2)
-            q4 = q + h * v3
-            v4 = v + h * a3
+            q4, v4 = rk4_stage(q, v, v3, a3, h)
             a4 = aba(q4, v4, u3)
-            q = q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        if not active.all():
+            q, v, peak = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h)
+        if any_frozen:
             q = np.where(active[:, None], q, q_prev)
             v = np.where(active[:, None], v, 0.0)
-        bound = np.maximum(np.abs(q).max(axis=1), np.abs(v).max(axis=1))
-        bad = ~(bound <= state_limit)  # NaN compares False
-        if bad.any():
+            peak = max(float(np.abs(q).max()), float(np.abs(v).max()))
+        # Whole-batch test first (the RK4 kernel's peak); per member only when something is off.
+        if not peak <= state_limit:  # NaN fails <= too
+            bound = np.maximum(np.abs(q).max(axis=1), np.abs(v).max(axis=1))
+            bad = ~(bound <= state_limit)
             if on_diverge == "raise" or not batched:
                 members = np.flatnonzero(bad)
                 raise SimulationDiverged(
@@ -240,6 +249,7 @@ def simulate(
             v = np.where(bad[:, None], 0.0, v)
             diverged |= bad
             active = ~diverged
+            any_frozen = True
             state = {
                 key: np.where(active.reshape(-1, *([1] * (val.ndim - 1))), val, 0.0)
                 for key, val in state.items()

@@ -1,0 +1,44 @@
+"""The array arithmetic of one RK4 step on ``(B, n)`` states, compiled.
+
+On a single arm these 26 elementwise operations on 3-vectors cost more in numpy call overhead
+(~0.5 µs each) than Pinocchio's four ABA calls; one compiled call each does the same arithmetic,
+in the same order, in well under a microsecond.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import njit
+
+
+@njit(cache=True, nogil=True)
+def stage(q, v, vk, ak, c):
+    """``(q + c vk, v + c ak)``: the state at an intermediate RK4 stage from slope (vk, ak)."""
+    qo = np.empty_like(q)
+    vo = np.empty_like(v)
+    for i in range(q.shape[0]):
+        for j in range(q.shape[1]):
+            qo[i, j] = q[i, j] + c * vk[i, j]
+            vo[i, j] = v[i, j] + c * ak[i, j]
+    return qo, vo
+
+
+@njit(cache=True, nogil=True)
+def combine(q, v, v2, v3, v4, a1, a2, a3, a4, h):
+    """The RK4 update ``x + h/6 (k1 + 2 k2 + 2 k3 + k4)`` for positions and velocities, and the
+    largest |q| or |v| of the result (NaN if any is NaN), for the divergence check."""
+    h6 = h / 6.0
+    qo = np.empty_like(q)
+    vo = np.empty_like(v)
+    peak = 0.0
+    for i in range(q.shape[0]):
+        for j in range(q.shape[1]):
+            qn = q[i, j] + h6 * (v[i, j] + 2.0 * v2[i, j] + 2.0 * v3[i, j] + v4[i, j])
+            vn = v[i, j] + h6 * (a1[i, j] + 2.0 * a2[i, j] + 2.0 * a3[i, j] + a4[i, j])
+            qo[i, j] = qn
+            vo[i, j] = vn
+            m = max(abs(qn), abs(vn))
+            if not m <= peak:  # also catches NaN, which max() would drop
+                peak = m
+    return qo, vo, peak

@@ -1,0 +1,373 @@
+"""Joint-space tracking controllers: SMC, FSMC, AFSMC and two baselines (PID, computed torque).
+
+Notation (per joint, gains diagonal): e = q_d − q, ė = v_d − v, and the sliding surface (thesis 4.1)
+
+    s = ė + K_p e + K_i ∫e dt.
+
+All three sliding controllers share the equivalent control (thesis 4.9), computed from the
+controller's *nominal* model (CRBA for M̂, RNEA for Ĉ q̇ + ĝ):
+
+    τ_eq = M̂(q) [q̈_d + (K_p ė + K_i e) / K_d] + Ĉ(q, q̇) q̇ + ĝ(q),
+
+and differ only in the switching term:
+
+========  ===================================================================================
+SMC       τ = τ_eq + K sign(s)                  (``boundary_layer`` φ > 0: K sat(s / φ))
+FSMC      τ = τ_eq + K_f u_f(s, ṡ)              (u_f: Mamdani system of thesis Table 4.1)
+AFSMC     τ = τ_eq + K_f(e, ė) u_f(s, ṡ)        (K_f: supervisory Mamdani system, §4.4)
+PID       τ = K_p e + K_i ∫e + K_d ė            (independent joints, no model)
+CTC       τ = M̂ (q̈_d + K_d ė + K_p e + K_i ∫e) + Ĉ q̇ + ĝ   (computed torque; PD when K_i = 0)
+========  ===================================================================================
+
+ṡ is not measured: it is the backward difference (s_k − s_{k−1}) / dt over the control period,
+passed through a first-order low-pass filter of time constant ``sdot_filter`` [s] (0 = none;
+default 0: the raw difference, like a discrete Simulink Derivative block). At the first tick ṡ = 0.
+
+∫e is the causal rectangle sum Σ_{j<k} e_j dt, so τ_k uses only measurements up to tick k.
+
+Gains are per joint: a scalar, an ``(n,)`` vector, or ``(B, n)`` for a batch of B arms with one
+parameter set each (PSO evaluates a swarm that way). Controllers are frozen: every quantity that
+changes during a run (∫e, the previous s, the filtered ṡ) is in the explicit ``state`` dict that
+the simulator carries and records.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from ._validation import choice, positive_float
+from .errors import InputError
+from .fuzzy import MamdaniSystem
+from .model import RobotModel
+from .rules import afsmc_supervisor, fsmc_system
+from .trajectories import as_reference
+
+State = dict[str, np.ndarray]
+
+CONTROLLERS = ("smc", "fsmc", "afsmc", "pid", "ctc")
+
+
+def _gain(value: object, n: int, name: str, *, positive: bool = False) -> np.ndarray:
+    """A per-joint gain as ``(n,)`` or ``(B, n)``: finite, >= 0 (> 0 if ``positive``)."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.ndim not in (1, 2) or arr.shape[-1] != n:
+        raise InputError(
+            f"gain {name} must be a scalar, ({n},) or (batch, {n}); got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"gain {name} must be finite, got {arr.tolist()}")
+    if positive and np.any(arr <= 0):
+        raise InputError(f"gain {name} must be > 0, got {arr.tolist()}")
+    if np.any(arr < 0):
+        raise InputError(f"gain {name} must be >= 0, got {arr.tolist()}")
+    return arr
+
+
+# Default gains, shared by every scenario. How they were chosen (the thesis publishes none):
+# * surface K_p = 10 1/s, K_i = 25 1/s^2: on s = 0 the error obeys e'' + K_p e' + K_i e = 0,
+#   poles at -5 (double): critically damped, ~1 s to settle from a 2 rad offset.
+# * switching gain 5750 N m for SMC (K) and FSMC (K_f): the middle of the AFSMC supervisor's
+#   range [4000, 7500], so the three sliding controllers differ only in their switching law.
+#   It exceeds the largest disturbance (Disturbance I: 110 N m) and the model error of the payload
+#   scenario (half of M q''_d + g: ~4.6 kN m on joint 1 at the high-speed peak).
+# * fuzzy input scales: scale_s = 5 s/rad (full fuzzy output at |s| = 0.2 rad/s) and
+#   scale_sdot = 0.001 s^2/rad: the largest scale_s for which the 1 kHz loop stays smooth on every
+#   scenario. Measured (total variation of tau per second, Disturbance I): 3.8e4 N m/s at 5,
+#   2.6e6 at 10, 2.7e7 at 20, against 3.4e7 for sign-based SMC; scale_sdot above ~0.005 lets the
+#   backward-difference sdot drive u_f bang-bang again (the derivative gain K_f scale_sdot must
+#   stay well below the smallest eigenvalue of M, ~39 kg m^2).
+# * PID: pole placement on the diagonal of M(0) = (462.5, 275, 127.5) kg m^2 with
+#   omega = 40 rad/s, zeta = 1: K_p = m omega^2, K_d = 2 m omega, K_i = K_p omega / 10.
+#   Measured final |e| on high-speed: 0.076 rad at omega = 20, 0.027 at 30, 0.013 at 40; higher
+#   omega brings K_d dt towards the smallest eigenvalue of M (~39 kg m^2), the discrete limit.
+# * CTC: K_p = omega^2 = 400, K_d = 2 omega = 40 (omega = 20 rad/s, critically damped), K_i = 0.
+_M0_DIAG = np.array([462.5, 275.0, 127.5])
+DEFAULT_GAINS: dict[str, dict[str, object]] = {
+    "smc": {"kp": 10.0, "ki": 25.0, "kd": 1.0, "k": 5750.0, "boundary_layer": 0.0},
+    "fsmc": {"kp": 10.0, "ki": 25.0, "kd": 1.0, "kf": 5750.0, "scale_s": 5.0, "scale_sdot": 0.001},
+    "afsmc": {"kp": 10.0, "ki": 25.0, "kd": 1.0, "scale_s": 5.0, "scale_sdot": 0.001},
+    "pid": {
+        "kp": (_M0_DIAG * 1600.0).tolist(),
+        "ki": (_M0_DIAG * 6400.0).tolist(),
+        "kd": (_M0_DIAG * 80.0).tolist(),
+    },
+    "ctc": {"kp": 400.0, "ki": 0.0, "kd": 40.0},
+}
+
+
+def default_gains(controller: str) -> dict[str, object]:
+    """A copy of the default gains of ``controller``."""
+    choice(controller, CONTROLLERS, "controller")
+    return dict(DEFAULT_GAINS[controller])
+
+
+class SlidingModeController:
+    """Base of SMC, FSMC and AFSMC: the sliding surface and the equivalent control.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The controller's nominal model (not necessarily the plant).
+    reference : Reference or callable ``t -> (q_d, v_d, a_d)``
+    kp, ki : per-joint surface gains K_p [1/s], K_i [1/s²], >= 0
+    kd : per-joint scaling K_d of the equivalent control, > 0 (default 1)
+    dt : float s
+        Control period; must equal the simulator's.
+    sdot_filter : float s
+        Time constant of the low-pass filter on the backward-difference ṡ (0: none).
+    """
+
+    name = "sliding"
+
+    def __init__(
+        self,
+        model: RobotModel,
+        reference,
+        *,
+        kp=10.0,
+        ki=25.0,
+        kd=1.0,
+        dt: float = 1e-3,
+        sdot_filter: float = 0.0,
+    ):
+        n = model.n
+        self.model = model
+        self.reference = as_reference(reference, n)
+        self.dt = positive_float(dt, "dt", "s")
+        self.kp = _gain(kp, n, "kp")
+        self.ki = _gain(ki, n, "ki")
+        self.kd = _gain(kd, n, "kd", positive=True)
+        if not (np.isfinite(sdot_filter) and sdot_filter >= 0):
+            raise InputError(
+                f"sdot_filter must be a finite time constant >= 0 s, got {sdot_filter}"
+            )
+        self.sdot_filter = float(sdot_filter)
+        self._alpha = self.dt / (self.sdot_filter + self.dt)
+        self._kp_over_kd = self.kp / self.kd
+        self._ki_over_kd = self.ki / self.kd
+
+    @property
+    def batch_size(self) -> int | None:
+        """B if any gain is ``(B, n)`` (one parameter set per arm), else None."""
+        sizes = {g.shape[0] for g in self._gain_arrays() if g.ndim == 2}
+        if len(sizes) > 1:
+            raise InputError(f"batched gains disagree on the batch size: {sorted(sizes)}")
+        return sizes.pop() if sizes else None
+
+    def _gain_arrays(self) -> list[np.ndarray]:
+        return [self.kp, self.ki, self.kd]
+
+    def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
+        qd, vd, _ = self.reference(t0)
+        e, ed = qd - q0, vd - v0
+        s0 = ed + self.kp * e
+        B = q0.shape[0]
+        bs = self.batch_size
+        if bs is not None and bs != B:
+            raise InputError(f"controller gains are for a batch of {bs} arms, the run has {B}")
+        return {
+            "int_e": np.zeros_like(q0),
+            "s_prev": np.broadcast_to(s0, q0.shape).copy(),
+            "sdot": np.zeros_like(q0),
+        }
+
+    def equivalent_control(
+        self, q: np.ndarray, v: np.ndarray, ad: np.ndarray, e: np.ndarray, ed: np.ndarray
+    ) -> np.ndarray:
+        """τ_eq [N m] for ``(B, n)`` states (nominal model)."""
+        acc = ad + self._kp_over_kd * ed + self._ki_over_kd * e
+        M = self.model._mass(q)
+        return np.matmul(M, acc[..., None])[..., 0] + self.model._nle(q, v)
+
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, state: State):
+        qd, vd, ad = self.reference(t)
+        e = qd - q
+        ed = vd - v
+        int_e = state["int_e"]
+        s = ed + self.kp * e + self.ki * int_e
+        sdot_raw = (s - state["s_prev"]) / self.dt
+        sdot = state["sdot"] + self._alpha * (sdot_raw - state["sdot"])
+        tau_eq = self.equivalent_control(q, v, ad, e, ed)
+        tau_sw, extra = self.switching(s, sdot, e, ed)
+        next_state = {"int_e": int_e + e * self.dt, "s_prev": s, "sdot": sdot}
+        signals = {"q_d": qd, "v_d": vd, "e": e, "edot": ed, "s": s, "tau_eq": tau_eq, **extra}
+        return tau_eq + tau_sw, next_state, signals
+
+    def switching(self, s, sdot, e, ed) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        raise NotImplementedError
+
+
+class SMC(SlidingModeController):
+    """Sliding mode control, τ = τ_eq + K sign(s) (thesis 4.12).
+
+    ``k``: switching gain [N m] per joint. ``boundary_layer`` φ [rad/s] > 0 replaces sign(s) by
+    the saturation sat(s/φ) (the classical chattering remedy); 0 keeps the discontinuous sign.
+    """
+
+    name = "smc"
+
+    def __init__(self, model, reference, *, k=5750.0, boundary_layer: float = 0.0, **kw):
+        super().__init__(model, reference, **kw)
+        self.k = _gain(k, model.n, "k")
+        if not (np.isfinite(boundary_layer) and boundary_layer >= 0):
+            raise InputError(f"boundary_layer must be finite and >= 0 rad/s, got {boundary_layer}")
+        self.boundary_layer = float(boundary_layer)
+
+    def _gain_arrays(self):
+        return [*super()._gain_arrays(), self.k]
+
+    def switching(self, s, sdot, e, ed):
+        if self.boundary_layer > 0:
+            return self.k * np.clip(s / self.boundary_layer, -1.0, 1.0), {}
+        return self.k * np.sign(s), {}
+
+
+class FSMC(SlidingModeController):
+    """Fuzzy sliding mode control, τ = τ_eq + K_f u_f(s, ṡ) (thesis 4.37-4.40).
+
+    ``kf``: output gain [N m] per joint. ``scale_s`` [s/rad], ``scale_sdot`` [s²/rad] map s and ṡ
+    into the fuzzy universe [−1, 1] (then clipped). ``fuzzy``: replace the Table 4.1 system.
+    """
+
+    name = "fsmc"
+
+    def __init__(
+        self,
+        model,
+        reference,
+        *,
+        kf=5750.0,
+        scale_s: float = 5.0,
+        scale_sdot: float = 0.001,
+        fuzzy: MamdaniSystem | None = None,
+        **kw,
+    ):
+        super().__init__(model, reference, **kw)
+        self.kf = _gain(kf, model.n, "kf")
+        system = fuzzy if fuzzy is not None else fsmc_system()
+        self.fuzzy = system.with_scales(scale_s, scale_sdot)
+
+    def _gain_arrays(self):
+        return [*super()._gain_arrays(), self.kf]
+
+    def switching(self, s, sdot, e, ed):
+        u = self.fuzzy(s, sdot)
+        return self.kf * u, {"u_f": u}
+
+
+class AFSMC(FSMC):
+    """Adaptive fuzzy sliding mode control, τ = τ_eq + K_f(e, ė) u_f(s, ṡ) (thesis 4.41, §4.4).
+
+    The gain K_f [N m] is set every tick by the supervisory system ``supervisor`` (default: the
+    amer2011 rule base on e, ė ∈ [−0.01, 0.01], K_f ∈ [4000, 7500]; see :mod:`armfuzzy.rules`).
+    It is a function of the measured state, not an adapted state, and is recorded as ``K_f``.
+    """
+
+    name = "afsmc"
+
+    def __init__(
+        self,
+        model,
+        reference,
+        *,
+        supervisor: MamdaniSystem | str = "amer2011",
+        scale_s: float = 5.0,
+        scale_sdot: float = 0.001,
+        fuzzy: MamdaniSystem | None = None,
+        **kw,
+    ):
+        super().__init__(
+            model, reference, kf=1.0, scale_s=scale_s, scale_sdot=scale_sdot, fuzzy=fuzzy, **kw
+        )
+        self.supervisor = (
+            supervisor if isinstance(supervisor, MamdaniSystem) else afsmc_supervisor(supervisor)
+        )
+
+    def switching(self, s, sdot, e, ed):
+        u = self.fuzzy(s, sdot)
+        kf = self.supervisor(e, ed)
+        return kf * u, {"u_f": u, "K_f": kf}
+
+
+class PID:
+    """Independent-joint PID, τ = K_p e + K_i ∫e + K_d ė (no model). Gains in N m/rad, N m/(rad s),
+    N m s/rad."""
+
+    name = "pid"
+
+    def __init__(self, model: RobotModel, reference, *, kp, ki, kd, dt: float = 1e-3):
+        n = model.n
+        self.model = model
+        self.reference = as_reference(reference, n)
+        self.dt = positive_float(dt, "dt", "s")
+        self.kp, self.ki, self.kd = (
+            _gain(g, n, name) for g, name in ((kp, "kp"), (ki, "ki"), (kd, "kd"))
+        )
+
+    def initial_state(self, t0, q0, v0) -> State:
+        return {"int_e": np.zeros_like(q0)}
+
+    def step(self, t, q, v, state):
+        qd, vd, ad = self.reference(t)
+        e, ed = qd - q, vd - v
+        int_e = state["int_e"]
+        tau = self.kp * e + self.ki * int_e + self.kd * ed
+        return tau, {"int_e": int_e + e * self.dt}, {"q_d": qd, "v_d": vd, "e": e, "edot": ed}
+
+
+class ComputedTorque(PID):
+    """Computed-torque control, τ = M̂ (q̈_d + K_d ė + K_p e + K_i ∫e) + Ĉ q̇ + ĝ (nominal model).
+    Gains in 1/s², 1/s³, 1/s; K_i = 0 gives computed-torque PD."""
+
+    name = "ctc"
+
+    def step(self, t, q, v, state):
+        qd, vd, ad = self.reference(t)
+        e, ed = qd - q, vd - v
+        int_e = state["int_e"]
+        acc = ad + self.kd * ed + self.kp * e + self.ki * int_e
+        M = self.model._mass(q)
+        tau = np.matmul(M, acc[..., None])[..., 0] + self.model._nle(q, v)
+        return tau, {"int_e": int_e + e * self.dt}, {"q_d": qd, "v_d": vd, "e": e, "edot": ed}
+
+
+_CLASSES = {"smc": SMC, "fsmc": FSMC, "afsmc": AFSMC, "pid": PID, "ctc": ComputedTorque}
+
+#: Gain names each controller accepts (what a gains file may contain).
+GAIN_NAMES: dict[str, tuple[str, ...]] = {
+    "smc": ("kp", "ki", "kd", "k", "boundary_layer", "sdot_filter"),
+    "fsmc": ("kp", "ki", "kd", "kf", "scale_s", "scale_sdot", "sdot_filter"),
+    "afsmc": ("kp", "ki", "kd", "scale_s", "scale_sdot", "sdot_filter", "supervisor"),
+    "pid": ("kp", "ki", "kd"),
+    "ctc": ("kp", "ki", "kd"),
+}
+
+
+def make_controller(
+    name: str,
+    model: RobotModel,
+    reference,
+    gains: Mapping[str, object] | None = None,
+    *,
+    dt: float = 1e-3,
+):
+    """Build controller ``name`` (one of :data:`CONTROLLERS`) with its default gains updated by
+    ``gains``. Unknown gain names raise :class:`InputError` listing the valid ones."""
+    choice(name, CONTROLLERS, "controller")
+    params = default_gains(name)
+    for key in gains or {}:
+        if key not in GAIN_NAMES[name]:
+            raise InputError(
+                f"unknown gain {key!r} for {name}; valid: {', '.join(GAIN_NAMES[name])}"
+            )
+    params.update(gains or {})
+    if name in ("pid", "ctc") and model.n != 3:
+        params = {
+            k: (np.broadcast_to(np.mean(v), (model.n,)) if np.ndim(v) else v)
+            for k, v in params.items()
+        }
+    return _CLASSES[name](model, reference, dt=dt, **params)

@@ -1,0 +1,62 @@
+"""Running controllers on scenarios: one call per (controller, scenario) pair."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from .controllers import CONTROLLERS, make_controller
+from .model import RobotModel
+from .result import SimulationResult
+from .scenarios import Scenario, get_scenario
+from .simulate import simulate
+
+
+def run_scenario(
+    controller: str,
+    scenario: str | Scenario,
+    robot: RobotModel | None = None,
+    gains: Mapping[str, object] | None = None,
+    *,
+    dt: float = 1e-3,
+    substeps: int = 1,
+    plant: RobotModel | None = None,
+    **simulate_kwargs,
+) -> SimulationResult:
+    """Simulate ``controller`` (one of :data:`~armfuzzy.controllers.CONTROLLERS`) on ``scenario``.
+
+    ``robot`` is the controller's nominal model (default: the thesis arm); ``plant`` the true robot
+    (default: the same model; the scenario's mass schedule and disturbance act on it only).
+    ``gains`` update the controller's defaults. Extra keyword arguments go to :func:`simulate`.
+    """
+    robot = robot if robot is not None else RobotModel()
+    sc = get_scenario(scenario, robot.n) if isinstance(scenario, str) else scenario
+    ctrl = make_controller(controller, robot, sc.reference, gains, dt=dt)
+    q0, v0 = sc.initial_state(robot.n)
+    return simulate(
+        plant if plant is not None else robot,
+        ctrl,
+        sc.duration,
+        q0,
+        v0,
+        dt=dt,
+        substeps=substeps,
+        disturbance=sc.disturbance,
+        mass_scale=sc.mass_scale,
+        meta={"scenario": sc.name, "gains": dict(gains or {})},
+        **simulate_kwargs,
+    )
+
+
+def compare(
+    scenario: str | Scenario,
+    controllers: tuple[str, ...] = CONTROLLERS,
+    robot: RobotModel | None = None,
+    gains: Mapping[str, Mapping[str, object]] | None = None,
+    **kwargs,
+) -> dict[str, SimulationResult]:
+    """Run several controllers on the same scenario; ``gains`` maps controller -> gains."""
+    robot = robot if robot is not None else RobotModel()
+    return {
+        name: run_scenario(name, scenario, robot, (gains or {}).get(name), **kwargs)
+        for name in controllers
+    }

@@ -1,0 +1,68 @@
+"""Control-loop rates: one control step, one closed-loop simulated second, the 12 s
+pick-and-place run, beside the cost of the Pinocchio calls alone in the same run.
+
+Goals (issue 4): AFSMC step <= 50 us median; one simulated second (1 kHz, RK4, AFSMC) <= 0.05 s;
+pick-and-place (12 s) <= 0.6 s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from armfuzzy import RobotModel
+from armfuzzy.controllers import make_controller
+from armfuzzy.experiment import run_scenario
+from armfuzzy.scenarios import get_scenario
+
+Q = np.array([[0.3, -0.5, 0.8]])
+V = np.array([[0.4, 0.2, -0.6]])
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel()
+
+
+@pytest.mark.benchmark(group="one control step (3R arm)")
+@pytest.mark.parametrize("name", ["smc", "fsmc", "afsmc", "pid", "ctc"])
+def test_control_step(benchmark, robot, name):
+    ctrl = make_controller(name, robot, get_scenario("high-speed").reference)
+    state = ctrl.initial_state(0.0, Q, V)
+    ctrl.step(0.1, Q, V, state)  # compile the fuzzy kernel outside the timing
+    tau, _, _ = benchmark(ctrl.step, 0.1, Q, V, state)
+    assert tau.shape == (1, 3)
+
+
+@pytest.mark.benchmark(group="one simulated second (1 kHz, RK4)")
+def test_pinocchio_calls_alone(benchmark, robot):
+    """Baseline: CRBA + nle + 4 ABA per tick, 1000 ticks, raw Pinocchio in a Python loop."""
+    m, d = robot.model, robot.data
+    q, v, tau = Q[0], V[0], np.zeros(3)
+
+    def second():
+        for _ in range(1000):
+            pin.crba(m, d, q)
+            pin.nonLinearEffects(m, d, q, v)
+            for _ in range(4):
+                pin.aba(m, d, q, v, tau)
+
+    benchmark(second)
+
+
+@pytest.mark.benchmark(group="one simulated second (1 kHz, RK4)")
+@pytest.mark.parametrize("name", ["smc", "fsmc", "afsmc"])
+def test_closed_loop_second(benchmark, robot, name):
+    scenario = get_scenario("high-speed").with_(duration=1.0)
+    run_scenario(name, scenario, robot)
+    res = benchmark(run_scenario, name, scenario, robot)
+    assert res.q.shape == (1001, 3)
+
+
+@pytest.mark.benchmark(group="pick-and-place 12 s (AFSMC)")
+def test_pick_and_place_afsmc(benchmark, robot):
+    res = benchmark.pedantic(
+        run_scenario, ("afsmc", "pick-and-place", robot), rounds=3, iterations=1
+    )
+    assert res.q.shape == (12001, 3)
