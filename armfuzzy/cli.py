@@ -83,6 +83,39 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .tuning import tune
+
+    _check_output_path(args.out)
+    _check_output_path(args.plot)
+    result = tune(
+        args.controller,
+        args.scenario,
+        n_particles=args.particles,
+        iters=args.iters,
+        seed=args.seed,
+        warm_start=args.warm_start,
+        progress=not args.quiet,
+    )
+    result.save(args.out)
+    if args.plot:
+        from .plotting import plot_tuning_history
+
+        plot_tuning_history(
+            {args.controller: result},
+            args.plot,
+            f"PSO, {args.controller.upper()} on {args.scenario}",
+        )
+    n_div = sum(result.diverged_per_iteration)
+    print(
+        f"best ITAE {result.best_cost:.6g} after {len(result.cost_history)} iterations "
+        f"({n_div} diverged particle evaluations); gains written to {args.out}"
+    )
+    for key in ("kp", "ki", "kd"):
+        print(f"  {key} = {[round(x, 6) for x in result.best_gains[key]]}")
+    return 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
@@ -129,6 +162,35 @@ def build_parser() -> argparse.ArgumentParser:
     sim_options(p)
     p.add_argument("--plot", metavar="FILE", help="figure path (default compare_SCENARIO.png)")
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser(
+        "tune",
+        help="PSO-tune kp, ki, kd (thesis preset) and write a gains file",
+        description="Tune a controller's kp, ki, kd per joint with pyswarms' "
+        "GlobalBestPSO (default: the thesis preset, 10 particles x 10 iterations, "
+        "w = 0.9, c1 = c2 = 1.8, the thesis's bounds; fitness = ITAE).",
+    )
+    p.add_argument(
+        "--controller", required=True, metavar="NAME", help=f"one of: {', '.join(CONTROLLERS)}"
+    )
+    p.add_argument(
+        "--scenario",
+        default="disturbance-1",
+        metavar="NAME",
+        help=f"objective scenario (default %(default)s), one of: {', '.join(SCENARIOS)}",
+    )
+    p.add_argument("--particles", type=int, default=10, help="swarm size (default 10)")
+    p.add_argument("--iters", type=int, default=10, help="iterations (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--warm-start",
+        action="store_true",
+        help="put the default gains (clipped to the bounds) in the initial swarm",
+    )
+    p.add_argument("--out", required=True, metavar="FILE", help="gains file to write (JSON)")
+    p.add_argument("--plot", metavar="FILE", help="convergence figure (PNG)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_tune)
 
     p = sub.add_parser(
         "reproduce",

@@ -5,7 +5,8 @@ Notation (per joint, gains diagonal): e = q_d − q, ė = v_d − v, and the sli
     s = ė + K_p e + K_i ∫e dt.
 
 All three sliding controllers share the equivalent control (thesis 4.9), computed from the
-controller's *nominal* model (CRBA for M̂, RNEA for Ĉ q̇ + ĝ):
+controller's *nominal* Pinocchio model (M̂ a + Ĉ q̇ + ĝ as one RNEA pass, equal to CRBA's M̂ times a
+plus the nonlinear effects):
 
     τ_eq = M̂(q) [q̈_d + (K_p ė + K_i e) / K_d] + Ĉ(q, q̇) q̇ + ĝ(q),
 
@@ -178,10 +179,14 @@ class SlidingModeController:
     def equivalent_control(
         self, q: np.ndarray, v: np.ndarray, ad: np.ndarray, e: np.ndarray, ed: np.ndarray
     ) -> np.ndarray:
-        """τ_eq [N m] for ``(B, n)`` states (nominal model)."""
+        """τ_eq [N m] for ``(B, n)`` states (nominal model).
+
+        M̂ a + Ĉ q̇ + ĝ is evaluated as one RNEA pass with a = q̈_d + (K_p ė + K_i e)/K_d: the same
+        quantity as CRBA's M̂ times a plus ``nonLinearEffects`` (the tests hold them equal), in one
+        Pinocchio call instead of two and a matrix product.
+        """
         acc = ad + self._kp_over_kd * ed + self._ki_over_kd * e
-        M = self.model._mass(q)
-        return np.matmul(M, acc[..., None])[..., 0] + self.model._nle(q, v)
+        return self.model._rnea(q, v, acc)
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, state: State):
         qd, vd, ad = self.reference(t)
@@ -330,8 +335,7 @@ class ComputedTorque(PID):
         e, ed = qd - q, vd - v
         int_e = state["int_e"]
         acc = ad + self.kd * ed + self.kp * e + self.ki * int_e
-        M = self.model._mass(q)
-        tau = np.matmul(M, acc[..., None])[..., 0] + self.model._nle(q, v)
+        tau = self.model._rnea(q, v, acc)  # = M̂ acc + Ĉ q̇ + ĝ in one pass
         return tau, {"int_e": int_e + e * self.dt}, {"q_d": qd, "v_d": vd, "e": e, "edot": ed}
 
 

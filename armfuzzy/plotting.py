@@ -196,3 +196,23 @@ def plot_itae_table(
         ax.grid(alpha=0.3, axis="y")
     fig.suptitle(title, y=1.02)
     return _save(fig, path)
+
+
+def plot_tuning_history(histories: Mapping[str, object], path: str | Path, title: str) -> Path:
+    """PSO convergence (thesis Appendix A): global best ITAE per iteration, and every particle's
+    cost as dots, for each tuned controller (``TuningResult`` values)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, result in histories.items():
+        colour = CONTROLLER_COLOURS.get(name)
+        iters = np.arange(1, len(result.cost_history) + 1)
+        ax.plot(iters, result.cost_history, "-o", color=colour, ms=4, label=f"{name.upper()} best")
+        for k, costs in enumerate(result.iteration_costs, 1):
+            finite = [c for c in costs if c < result.settings.get("penalty", np.inf)]
+            ax.plot([k] * len(finite), finite, ".", color=colour, alpha=0.25, ms=4)
+    ax.set_yscale("log")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("ITAE [rad·s²]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    return _save(fig, path)

@@ -19,9 +19,11 @@ from .plotting import (
     plot_open_loop,
     plot_phase_portrait,
     plot_tool_path,
+    plot_tuning_history,
 )
 from .rules import afsmc_supervisor, fsmc_system, print_tables
 from .scenarios import SCENARIOS, get_scenario
+from .tuning import tune
 from .verification import run_open_loop_verification
 
 
@@ -42,13 +44,13 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) 
     summary: dict = {"robot": {"urdf": str(robot.urdf_path), "n_joints": robot.n}}
     t0 = time.perf_counter()
 
-    _log("[1/3] open-loop model verification (thesis Fig. 3.3-3.5)", quiet)
+    _log("[1/4] open-loop model verification (thesis Fig. 3.3-3.5)", quiet)
     runs = run_open_loop_verification(robot, duration=2.0 if quick else 10.0)
     plot_open_loop({k: r.result for k, r in runs.items()}, out / "fig3_3-3_5_open_loop.png")
     summary["open_loop_verification"] = {k: r.summary() for k, r in runs.items()}
 
     _log(
-        "[2/3] fuzzy systems: membership functions and surfaces (thesis Fig. 4.5, 4.7, 4.8)", quiet
+        "[2/4] fuzzy systems: membership functions and surfaces (thesis Fig. 4.5, 4.7, 4.8)", quiet
     )
     fsmc, supervisor = fsmc_system(), afsmc_supervisor()
     plot_control_surface(fsmc, out / "fig4_5_fsmc_surface.png", "FSMC u_f(s, ṡ) (thesis Fig. 4.5)")
@@ -74,10 +76,13 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) 
     }
 
     _log(
-        "[3/3] closed loop: every controller on every scenario (thesis Fig. 5.1-5.22, Table 5.2)",
+        "[3/4] closed loop: every controller on every scenario (thesis Fig. 5.1-5.22, Table 5.2)",
         quiet,
     )
     summary["closed_loop"] = _closed_loop(robot, out, quick, quiet)
+
+    _log("[4/4] PSO tuning, thesis preset (Appendix A): AFSMC, FSMC, SMC on disturbance-1", quiet)
+    summary["pso"] = _pso(robot, out, quick, quiet)
 
     summary["wall_time_s"] = round(time.perf_counter() - t0, 3)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -213,4 +218,69 @@ def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict
         "thesis": THESIS_ITAE_DISTURBANCE_1,
         "sliding_order_best_first": ordering,
     }
+    return summary
+
+
+def _pso(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:
+    """Thesis preset (10 particles x 10 iterations, its bounds, ITAE) for the sliding controllers;
+    the tuned gains then run beside the defaults on the objective scenario."""
+    scenario = get_scenario("disturbance-1", robot.n)
+    particles, iters = (4, 2) if quick else (10, 10)
+    if quick:
+        scenario = scenario.with_(duration=2.0)
+    results = {}
+    summary: dict = {
+        "settings": {"particles": particles, "iters": iters, "seed": 0, "scenario": scenario.name}
+    }
+    for name in ("afsmc", "fsmc", "smc"):
+        t0 = time.perf_counter()
+        res = tune(
+            name,
+            scenario,
+            robot,
+            n_particles=particles,
+            iters=iters,
+            seed=0,
+            progress=None
+            if quiet
+            else (
+                lambda k, best, nd, _n=name: _log(
+                    f"      {_n} iteration {k}/{iters}: best ITAE {best:.5g}"
+                    f"{f', {nd} diverged' if nd else ''}",
+                    quiet,
+                )
+            ),
+        )
+        results[name] = res
+        res.save(out / f"pso_gains_{name}.json")
+        default_itae = compute_indices(run_scenario(name, scenario, robot))["itae"]
+        tuned_itae = compute_indices(run_scenario(name, scenario, robot, res.best_gains))["itae"]
+        summary[name] = {
+            "best_cost": res.best_cost,
+            "cost_history": res.cost_history,
+            "best_gains": res.best_gains,
+            "itae_tuned": tuned_itae,
+            "itae_default": default_itae,
+            "diverged_per_iteration": res.diverged_per_iteration,
+            "wall_time_s": round(time.perf_counter() - t0, 2),
+        }
+        _log(
+            f"      {name}: tuned ITAE {tuned_itae:.5g} vs default gains {default_itae:.5g} "
+            f"({summary[name]['wall_time_s']} s)",
+            quiet,
+        )
+    plot_tuning_history(
+        results,
+        out / "appendixA_pso_convergence.png",
+        f"PSO convergence, thesis preset, {scenario.name} (thesis Appendix A)",
+    )
+    tuned_runs = {
+        f"{n}": run_scenario(n, scenario, robot, results[n].best_gains)
+        for n in ("smc", "fsmc", "afsmc")
+    }
+    plot_comparison(
+        tuned_runs,
+        out / "appendixA_pso_tuned_comparison.png",
+        f"PSO-tuned gains (thesis bounds), {scenario.name}",
+    )
     return summary

@@ -12,10 +12,11 @@ out, so the same inputs give bit-identical runs.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import numpy as np
+import pinocchio as pin
 
 from ._rk4_kernel import combine as rk4_combine
 from ._rk4_kernel import stage as rk4_stage
@@ -77,13 +78,31 @@ def _time_function(fn: TimeFunction | None, shape: tuple[int, int], name: str):
         return lambda t: zero, True
 
     def wrapped(t: float) -> np.ndarray:
-        return np.broadcast_to(np.asarray(fn(t), dtype=float), shape)
+        # Broadcasting happens in ``tau + tau_d``: no per-call broadcast_to (~3 us) here.
+        return np.asarray(fn(t), dtype=float)
 
     try:
-        wrapped(0.0)
+        np.broadcast_to(wrapped(0.0), shape)
     except ValueError as exc:
-        raise InputError(f"{name}(t) must return shape (n,) or {shape}: {exc}") from None
+        raise InputError(f"{name}(t) must return a scalar, (n,) or {shape}: {exc}") from None
     return wrapped, False
+
+
+class _MemberPlants:
+    """One plant model per batch member, for schedules that give each arm its own masses."""
+
+    def __init__(self, plant: RobotModel, batch: int):
+        self.members = [plant.copy() for _ in range(batch)]
+
+    def set_mass_scale(self, scale: np.ndarray) -> None:
+        for member, row in zip(self.members, scale):
+            member.set_mass_scale(row)
+
+    def _aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        out = np.empty_like(q)
+        for i, member in enumerate(self.members):
+            out[i] = pin.aba(member.model, member.data, q[i], v[i], tau[i])
+        return out
 
 
 def simulate(
@@ -98,6 +117,7 @@ def simulate(
     disturbance: TimeFunction | None = None,
     mass_scale: TimeFunction | None = None,
     record_every: int = 1,
+    record: Sequence[str] | None = None,
     state_limit: float = 1e4,
     on_diverge: str = "raise",
     meta: dict | None = None,
@@ -119,10 +139,14 @@ def simulate(
     disturbance : callable, optional
         ``tau_d(t) -> (n,) or (B, n)`` N m added to the controller torque at the plant joints.
     mass_scale : callable, optional
-        ``scale(t) -> scalar or (n,)``: the plant's body inertias relative to the URDF at time t
-        (the payload scenario). Sampled at each tick, constant within it.
+        ``scale(t) -> scalar, (n,) or (B, n)``: the plant's body inertias relative to the URDF at
+        time t (the payload scenario); ``(B, n)`` gives each arm of a batch its own masses
+        (Monte-Carlo studies). Sampled at each tick, constant within it.
     record_every : int
         Record every k-th tick (the controller still runs every tick).
+    record : sequence of str, optional
+        Controller signals (and ``state.*`` states) to keep; default all. ``q``, ``v`` and ``tau``
+        are always kept. Large batches keep only what their indices need (``("e",)`` for ITAE).
     state_limit : float
         A state with ``|q|`` (rad) or ``|v|`` (rad/s) above this, or non-finite, has diverged.
     on_diverge : {"raise", "freeze"}
@@ -165,10 +189,17 @@ def simulate(
     plant = plant.copy()
     dist, no_dist = _time_function(disturbance, (B, n), "disturbance")
     scale_fn = None
+    target = plant
     if mass_scale is not None:
         scale_fn = mass_scale
-        plant.set_mass_scale(np.asarray(scale_fn(0.0), dtype=float))
-    aba = plant._aba
+        scale0 = np.asarray(scale_fn(0.0), dtype=float)
+        if scale0.ndim == 2:
+            if scale0.shape != (B, n):
+                raise InputError(f"mass_scale(t) of shape {scale0.shape} does not match ({B}, {n})")
+            target = _MemberPlants(plant, B)
+        target.set_mass_scale(scale0)
+    aba = target._aba
+    keep = None if record is None else set(record)
 
     state = controller.initial_state(0.0, q.copy(), v.copy())
     n_rec = n_ticks // record_every + 1
@@ -176,7 +207,8 @@ def simulate(
     q_rec = np.empty((n_rec, B, n))
     v_rec = np.empty((n_rec, B, n))
     tau_rec = np.empty((n_rec, B, n))
-    d_rec = np.empty((n_rec, B, n))
+    # Without a disturbance tau_d is zero throughout: a read-only view costs no memory.
+    d_rec = np.broadcast_to(0.0, (n_rec, B, n)) if no_dist else np.empty((n_rec, B, n))
     sig_rec: dict[str, np.ndarray] = {}
     diverged = np.zeros(B, dtype=bool)
     active = np.ones(B, dtype=bool)
@@ -187,10 +219,13 @@ def simulate(
         q_rec[k_rec] = q
         v_rec[k_rec] = v
         tau_rec[k_rec] = tau
-        d_rec[k_rec] = tau_d
+        if not no_dist:
+            d_rec[k_rec] = tau_d
         for prefix, values in (("", signals), ("state.", state)):
             for key, val in values.items():
                 name = prefix + key
+                if keep is not None and name not in keep:
+                    continue
                 buf = sig_rec.get(name)
                 if buf is None:
                     shape = np.shape(val)
@@ -201,7 +236,7 @@ def simulate(
     for k in range(n_ticks + 1):
         t = k * dt
         if scale_fn is not None:
-            plant.set_mass_scale(np.asarray(scale_fn(t), dtype=float))
+            target.set_mass_scale(np.asarray(scale_fn(t), dtype=float))
         tau, next_state, signals = controller.step(t, q, v, state)
         if any_frozen:
             tau = np.where(active[:, None], tau, 0.0)

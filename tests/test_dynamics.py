@@ -141,7 +141,8 @@ def test_batched_equals_loop(robot, rng):
     for fn, args in cases:
         batch = fn(*args)
         loop = np.stack([fn(*(a[i] for a in args)) for i in range(20)])
-        np.testing.assert_array_equal(batch, loop, err_msg=fn.__name__)
+        # Batches go through Pinocchio's ModelPool algorithms: equal up to rounding.
+        np.testing.assert_allclose(batch, loop, rtol=1e-13, atol=1e-11, err_msg=fn.__name__)
     # Arbitrary leading axes keep their shape.
     assert robot.mass(qs.reshape(4, 5, 3)).shape == (4, 5, 3, 3)
 

@@ -58,7 +58,7 @@ def test_batch_equals_separate_runs(robot, rng):
     assert batch.q.shape == (301, 4, 3)
     for i in range(4):
         single = simulate(robot, OpenLoop(np.array([20.0, 0, 0])), 0.3, q0[i])
-        np.testing.assert_array_equal(batch.member(i).q, single.q)
+        np.testing.assert_allclose(batch.member(i).q, single.q, rtol=0, atol=1e-12)
 
 
 def test_deterministic(robot):
@@ -135,4 +135,4 @@ def test_batched_freeze_keeps_healthy_members(robot):
     np.testing.assert_array_equal(res.diverged, [False, True, False])
     assert np.all(np.isfinite(res.q))
     ref = simulate(robot, OpenLoop(np.zeros(3)), 0.5, np.zeros(3))
-    np.testing.assert_array_equal(res.member(0).q, ref.q)
+    np.testing.assert_allclose(res.member(0).q, ref.q, rtol=0, atol=1e-12)

@@ -1,0 +1,316 @@
+"""PSO gain tuning with pyswarms, the whole swarm simulated as one batch (thesis §4.5, App. A).
+
+The thesis tunes 9 variables (never saying which) with a swarm of 10 for 10 iterations,
+w = 0.9, c1 = c2 = 1.8, bounds lower [0 0.01 0 0 0.1 0 0 0.01 0], upper [2 1 3 2 1 3 2 1 3], and the
+final ITAE of a simulation as fitness. armfuzzy maps them, per joint i = 1, 2, 3, to
+
+    x = [K_p1, K_i1, K_d1,  K_p2, K_i2, K_d2,  K_p3, K_i3, K_d3]
+
+(surface gains K_p [1/s], K_i [1/s²] and the equivalent-control scaling K_d), with K_d floored at
+``KD_FLOOR`` = 0.01 because τ_eq divides by it. Every other gain keeps its default (or
+``base_gains``). The objective receives the whole swarm, ``(n_particles, 9)``, and evaluates it as
+one batched closed-loop simulation: each particle is one arm of the batch with its own gains.
+
+Particles whose run diverges are frozen by the simulator and get the finite cost ``penalty``; they
+are counted per iteration in :attr:`TuningResult.diverged_per_iteration`.
+
+pyswarms draws its random numbers from numpy's global generator; :func:`tune` seeds it from
+``seed`` for the run and restores the caller's global state afterwards.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ._validation import choice
+from .controllers import CONTROLLERS, default_gains, make_controller
+from .errors import InputError
+from .gains import save_gains
+from .metrics import itae
+from .model import RobotModel
+from .scenarios import Scenario, get_scenario
+from .simulate import simulate
+
+THESIS_LOWER = (0.0, 0.01, 0.0, 0.0, 0.1, 0.0, 0.0, 0.01, 0.0)
+THESIS_UPPER = (2.0, 1.0, 3.0, 2.0, 1.0, 3.0, 2.0, 1.0, 3.0)
+THESIS_OPTIONS = {"w": 0.9, "c1": 1.8, "c2": 1.8}
+KD_FLOOR = 0.01
+VARIABLES = ("kp", "ki", "kd")
+
+#: Default search boxes per controller. The sliding controllers use the thesis's; the baselines'
+#: gains live on other scales (N m/rad for PID, 1/s^2 for CTC) and get boxes around their defaults.
+DEFAULT_BOUNDS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
+    "smc": (THESIS_LOWER, THESIS_UPPER),
+    "fsmc": (THESIS_LOWER, THESIS_UPPER),
+    "afsmc": (THESIS_LOWER, THESIS_UPPER),
+    "ctc": ((0.0, 0.0, 1.0) * 3, (2000.0, 4000.0, 100.0) * 3),
+    "pid": ((0.0, 0.0, 1.0) * 3, (1.5e6, 6e6, 8e4) * 3),
+}
+
+
+def variable_names(n_joints: int) -> list[str]:
+    """Names of the position vector's entries: ``kp1, ki1, kd1, kp2, ...``."""
+    return [f"{g}{j + 1}" for j in range(n_joints) for g in VARIABLES]
+
+
+def decode(position: np.ndarray, n_joints: int) -> dict[str, np.ndarray]:
+    """Swarm positions ``(P, 3 n)`` (or one ``(3 n,)``) to gains ``kp, ki, kd``: ``(P, n)``."""
+    x = np.asarray(position, dtype=float)
+    per_joint = x.reshape(*x.shape[:-1], n_joints, 3)
+    return {
+        "kp": per_joint[..., 0],
+        "ki": per_joint[..., 1],
+        "kd": np.maximum(per_joint[..., 2], KD_FLOOR),
+    }
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """Outcome of :func:`tune`.
+
+    Attributes
+    ----------
+    best_gains : dict of (n,) lists
+        The tuned ``kp, ki, kd`` merged with the untuned defaults: a complete gain set.
+    best_cost : float
+        ITAE of the best particle [rad s²].
+    best_position : (3 n,) the raw PSO variables
+    cost_history : list of float
+        Global best cost after each iteration (pyswarms' ``cost_history``).
+    iteration_costs : list of (P,) lists
+        Every particle's cost, per iteration (penalised where it diverged).
+    diverged_per_iteration : list of int
+    """
+
+    controller: str
+    scenario: str
+    best_gains: dict[str, object]
+    best_cost: float
+    best_position: list[float]
+    cost_history: list[float]
+    iteration_costs: list[list[float]]
+    diverged_per_iteration: list[int]
+    seed: int
+    settings: dict[str, object] = field(default_factory=dict)
+
+    def save(self, path: str | Path) -> Path:
+        """Write a gains file usable by ``armfuzzy simulate --gains``, with the history."""
+        return save_gains(
+            path,
+            self.controller,
+            self.best_gains,
+            scenario=self.scenario,
+            best_cost=self.best_cost,
+            best_position=self.best_position,
+            cost_history=self.cost_history,
+            diverged_per_iteration=self.diverged_per_iteration,
+            seed=self.seed,
+            variables=variable_names(len(self.best_position) // 3),
+            settings=self.settings,
+        )
+
+
+def evaluate_swarm(
+    controller: str,
+    scenario: Scenario,
+    robot: RobotModel,
+    positions: np.ndarray,
+    *,
+    base_gains: Mapping[str, object] | None = None,
+    dt: float = 1e-3,
+    penalty: float = 1e6,
+) -> tuple[np.ndarray, np.ndarray]:
+    """ITAE of every particle, from one batched simulation: ``(costs (P,), diverged (P,) bool)``."""
+    positions = np.atleast_2d(np.asarray(positions, dtype=float))
+    n_particles = positions.shape[0]
+    gains = dict(base_gains or {})
+    gains.update(decode(positions, robot.n))
+    ctrl = make_controller(controller, robot, scenario.reference, gains, dt=dt)
+    q0, v0 = scenario.initial_state(robot.n)
+    res = simulate(
+        robot,
+        ctrl,
+        scenario.duration,
+        np.tile(q0, (n_particles, 1)),
+        np.tile(v0, (n_particles, 1)),
+        dt=dt,
+        disturbance=scenario.disturbance,
+        mass_scale=scenario.mass_scale,
+        record=("e",),
+        on_diverge="freeze",
+    )
+    cost = itae(res)
+    diverged = np.asarray(res.diverged, dtype=bool)
+    return np.where(diverged | ~np.isfinite(cost), penalty, cost), diverged
+
+
+@contextmanager
+def _quiet_pyswarms():
+    """pyswarms' Reporter (built at import time and by every optimizer) calls
+    ``logging.config.dictConfig`` with a file handler that writes ``report.log`` into the working
+    directory and reconfigures the caller's logging. Keep that from happening while pyswarms is
+    imported and an optimizer is built; its loggers then stay unconfigured (warnings still show)."""
+    import logging.config
+
+    original = logging.config.dictConfig
+    logging.config.dictConfig = lambda config: None
+    try:
+        yield
+    finally:
+        logging.config.dictConfig = original
+
+
+def _check_bounds(lower: Sequence[float], upper: Sequence[float], dims: int):
+    lo = np.asarray(lower, dtype=float)
+    hi = np.asarray(upper, dtype=float)
+    if lo.shape != (dims,) or hi.shape != (dims,):
+        raise InputError(
+            f"bounds must have {dims} entries ({', '.join(variable_names(dims // 3))}); "
+            f"got lower {lo.shape[0] if lo.ndim == 1 else lo.shape}, "
+            f"upper {hi.shape[0] if hi.ndim == 1 else hi.shape}"
+        )
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise InputError("bounds must be finite")
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        names = variable_names(dims // 3)
+        raise InputError(
+            "lower bound > upper bound for "
+            + ", ".join(f"{names[i]} ({lo[i]} > {hi[i]})" for i in bad)
+        )
+    if np.any(lo < 0):
+        raise InputError(f"gains are >= 0: lower bounds must be >= 0, got {lo.tolist()}")
+    return lo, hi
+
+
+def tune(
+    controller: str = "afsmc",
+    scenario: str | Scenario = "disturbance-1",
+    robot: RobotModel | None = None,
+    *,
+    n_particles: int = 10,
+    iters: int = 10,
+    options: Mapping[str, float] | None = None,
+    lower: Sequence[float] | None = None,
+    upper: Sequence[float] | None = None,
+    seed: int = 0,
+    base_gains: Mapping[str, object] | None = None,
+    penalty: float = 1e6,
+    dt: float = 1e-3,
+    warm_start: bool = False,
+    progress: bool | Callable[[int, float, int], None] = False,
+) -> TuningResult:
+    """Tune ``kp, ki, kd`` of ``controller`` on ``scenario`` by global-best PSO (pyswarms).
+
+    Defaults are the thesis preset: 10 particles, 10 iterations, w = 0.9, c1 = c2 = 1.8, the
+    thesis's 9 bounds (sliding controllers), fitness = ITAE. ``warm_start`` puts the current
+    gains (defaults updated by ``base_gains``, clipped into the bounds) in the initial swarm, so
+    the result is never worse than they are. ``progress``: True for a tqdm bar on stderr, or a
+    callable ``(iteration, best_cost, n_diverged)``.
+    """
+    with _quiet_pyswarms():
+        import pyswarms as ps  # some pyswarms modules build a Reporter at import time
+
+    choice(controller, CONTROLLERS, "controller")
+    robot = robot if robot is not None else RobotModel()
+    sc = get_scenario(scenario, robot.n) if isinstance(scenario, str) else scenario
+    if int(n_particles) != n_particles or n_particles < 1:
+        raise InputError(f"n_particles must be an integer >= 1, got {n_particles!r}")
+    if int(iters) != iters or iters < 1:
+        raise InputError(f"iters must be an integer >= 1, got {iters!r}")
+    dims = 3 * robot.n
+    default_lo, default_hi = DEFAULT_BOUNDS[controller]
+    if robot.n != 3 and (lower is None or upper is None):
+        raise InputError(f"give lower and upper bounds ({dims} entries) for a {robot.n}-joint arm")
+    lo, hi = _check_bounds(
+        default_lo if lower is None else lower, default_hi if upper is None else upper, dims
+    )
+    opts = dict(THESIS_OPTIONS if options is None else options)
+    missing = {"w", "c1", "c2"} - set(opts)
+    if missing:
+        raise InputError(f"PSO options need w, c1 and c2; missing {sorted(missing)}")
+    base = dict(default_gains(controller))
+    base.update(base_gains or {})
+    if robot.n != 3:
+        base = {k: v for k, v in base.items() if k not in VARIABLES}
+
+    iteration_costs: list[list[float]] = []
+    diverged_counts: list[int] = []
+    bar = None
+    if progress is True:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=iters, desc=f"PSO {controller} on {sc.name}", unit="iter")
+
+    def objective(positions: np.ndarray) -> np.ndarray:
+        cost, diverged = evaluate_swarm(
+            controller, sc, robot, positions, base_gains=base, dt=dt, penalty=penalty
+        )
+        iteration_costs.append(cost.tolist())
+        diverged_counts.append(int(diverged.sum()))
+        best = float(min(min(c) for c in iteration_costs))
+        if bar is not None:
+            bar.set_postfix(best_itae=f"{best:.5g}", diverged=int(diverged.sum()))
+            bar.update(1)
+        elif callable(progress):
+            progress(len(iteration_costs), best, int(diverged.sum()))
+        return cost
+
+    init_pos = None
+    if warm_start:
+        rng = np.random.default_rng(seed)
+        init_pos = rng.uniform(lo, hi, (int(n_particles), dims))
+        start = (
+            np.concatenate(
+                [np.broadcast_to(np.asarray(base[g], dtype=float), (robot.n,)) for g in VARIABLES]
+            )
+            .reshape(3, robot.n)
+            .T.ravel()
+        )
+        init_pos[0] = np.clip(start, lo, hi)
+
+    saved = np.random.get_state()  # noqa: NPY002 - pyswarms uses the legacy global generator
+    try:
+        np.random.seed(seed)  # noqa: NPY002
+        with _quiet_pyswarms():
+            optimizer = ps.single.GlobalBestPSO(
+                n_particles=int(n_particles),
+                dimensions=dims,
+                options=opts,
+                bounds=(lo, hi),
+                init_pos=init_pos,
+            )
+        best_cost, best_pos = optimizer.optimize(objective, iters=int(iters), verbose=False)
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
+        if bar is not None:
+            bar.close()
+
+    tuned = decode(best_pos, robot.n)
+    gains = {**base, **{k: v.tolist() for k, v in tuned.items()}}
+    return TuningResult(
+        controller=controller,
+        scenario=sc.name,
+        best_gains=gains,
+        best_cost=float(best_cost),
+        best_position=np.asarray(best_pos, dtype=float).tolist(),
+        cost_history=[float(c) for c in optimizer.cost_history],
+        iteration_costs=iteration_costs,
+        diverged_per_iteration=diverged_counts,
+        seed=int(seed),
+        settings={
+            "n_particles": int(n_particles),
+            "iters": int(iters),
+            "options": opts,
+            "lower": lo.tolist(),
+            "upper": hi.tolist(),
+            "kd_floor": KD_FLOOR,
+            "penalty": penalty,
+            "dt": dt,
+        },
+    )

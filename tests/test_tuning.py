@@ -1,0 +1,180 @@
+"""Batched closed loop and PSO tuning."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from armfuzzy import InputError
+from armfuzzy import metrics as mx
+from armfuzzy.controllers import make_controller
+from armfuzzy.experiment import run_scenario
+from armfuzzy.gains import load_gains
+from armfuzzy.scenarios import get_scenario
+from armfuzzy.simulate import simulate
+from armfuzzy.tuning import THESIS_LOWER, THESIS_UPPER, decode, evaluate_swarm, tune
+
+SHORT = get_scenario("disturbance-1").with_(duration=1.0)
+
+
+@pytest.mark.parametrize("controller", ["smc", "fsmc", "afsmc", "pid", "ctc"])
+def test_batched_run_equals_separate_runs(robot, controller):
+    rng = np.random.default_rng(3)
+    B = 5
+    kp = rng.uniform(0.5, 1.5, (B, 3)) * (10.0 if controller in ("smc", "fsmc", "afsmc") else 1.0)
+    gains = {
+        "kp": kp * (1 if controller not in ("pid", "ctc") else (1e4 if controller == "pid" else 40))
+    }
+    sc = SHORT
+    ctrl = make_controller(controller, robot, sc.reference, gains)
+    batch = simulate(robot, ctrl, sc.duration, np.zeros((B, 3)), disturbance=sc.disturbance)
+    for i in range(B):
+        single = run_scenario(controller, sc, robot, {"kp": gains["kp"][i]})
+        member = batch.member(i)
+        np.testing.assert_allclose(member.q, single.q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(member.tau, single.tau, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(member.e, single.e, rtol=0, atol=1e-12)
+
+
+def test_batched_plant_variations_equal_separate_runs(robot):
+    """Monte-Carlo use: each arm of the batch gets its own plant masses."""
+    scales = np.array([[1.0, 1.0, 1.0], [1.3, 0.8, 1.1], [0.7, 1.2, 1.5]])
+    sc = SHORT
+    ctrl = make_controller("afsmc", robot, sc.reference)
+    batch = simulate(robot, ctrl, sc.duration, np.zeros((3, 3)), mass_scale=lambda t: scales)
+    for i in range(3):
+        single = simulate(
+            robot,
+            make_controller("afsmc", robot, sc.reference),
+            sc.duration,
+            np.zeros(3),
+            mass_scale=lambda t, s=scales[i]: s,
+        )
+        np.testing.assert_allclose(batch.member(i).q, single.q, rtol=0, atol=1e-12)
+    assert not np.allclose(batch.member(0).q, batch.member(2).q)
+
+
+def test_decode_maps_nine_variables_per_joint():
+    x = np.arange(9.0) / 10
+    g = decode(x, 3)
+    np.testing.assert_array_equal(g["kp"], [0.0, 0.3, 0.6])
+    np.testing.assert_array_equal(g["ki"], [0.1, 0.4, 0.7])
+    np.testing.assert_array_equal(g["kd"], [0.2, 0.5, 0.8])
+    assert decode(np.zeros(9), 3)["kd"].min() == pytest.approx(0.01)  # the floor
+
+
+def test_same_seed_same_result_and_global_state_untouched(robot):
+    original = np.random.get_state()  # noqa: NPY002 - restored at the end for the other tests
+    np.random.seed(1234)  # noqa: NPY002 - the caller's global state, which tune must restore
+    before = np.random.get_state()  # noqa: NPY002
+    a = tune("fsmc", SHORT, robot, n_particles=4, iters=3, seed=7)
+    after = np.random.get_state()  # noqa: NPY002
+    assert before[0] == after[0] and np.array_equal(before[1], after[1]) and before[2] == after[2]
+    b = tune("fsmc", SHORT, robot, n_particles=4, iters=3, seed=7)
+    c = tune("fsmc", SHORT, robot, n_particles=4, iters=3, seed=8)
+    assert a.best_position == b.best_position and a.cost_history == b.cost_history
+    assert a.iteration_costs == b.iteration_costs
+    assert a.iteration_costs[0] != c.iteration_costs[0]
+    np.random.set_state(original)  # noqa: NPY002
+
+
+def test_thesis_preset_defaults():
+    assert THESIS_LOWER == (0, 0.01, 0, 0, 0.1, 0, 0, 0.01, 0)
+    assert THESIS_UPPER == (2, 1, 3) * 3
+
+
+def test_tuned_itae_not_worse_than_defaults_on_small_budget(robot):
+    """Warm-started from the defaults (inside these bounds), PSO can only improve on them."""
+    default = float(mx.itae(run_scenario("afsmc", SHORT, robot)))
+    res = tune(
+        "afsmc",
+        SHORT,
+        robot,
+        n_particles=5,
+        iters=3,
+        seed=0,
+        warm_start=True,
+        lower=[0, 0, 0.01] * 3,
+        upper=[30, 60, 3] * 3,
+    )
+    tuned = float(mx.itae(run_scenario("afsmc", SHORT, robot, res.best_gains)))
+    assert tuned <= default + 1e-15
+    assert tuned == pytest.approx(res.best_cost, rel=1e-9)  # the batch's cost is the single run's
+    assert res.cost_history[0] <= default + 1e-15
+
+
+def test_divergent_particles_get_a_finite_penalty(robot):
+    # CTC with K_d far above the discrete limit (K_d dt ~ 2) diverges; the others are fine.
+    positions = np.array([[400, 0, 40] * 3, [400, 0, 40] * 3, [400, 0, 1e5] * 3], dtype=float)
+    cost, diverged = evaluate_swarm("ctc", SHORT, robot, positions, penalty=123.0)
+    np.testing.assert_array_equal(diverged, [False, False, True])
+    assert cost[2] == 123.0 and np.all(cost[:2] < 1)
+    res = tune(
+        "ctc",
+        SHORT,
+        robot,
+        n_particles=6,
+        iters=2,
+        seed=0,
+        lower=[0, 0, 1] * 3,
+        upper=[500, 10, 2600] * 3,
+    )
+    assert sum(res.diverged_per_iteration) > 0
+    assert np.isfinite(res.best_cost) and res.best_cost < 1e6
+
+
+def test_results_file_round_trip(robot, tmp_path):
+    res = tune("smc", SHORT, robot, n_particles=3, iters=2, seed=0)
+    path = res.save(tmp_path / "g.json")
+    gains = load_gains(path, "smc")
+    assert gains["kp"] == res.best_gains["kp"]
+    doc = json.loads(path.read_text())
+    assert doc["cost_history"] == res.cost_history and doc["variables"][:3] == ["kp1", "ki1", "kd1"]
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"lower": [0.0] * 8}, "bounds must have 9 entries"),
+        ({"upper": [1.0] * 10}, "bounds must have 9 entries"),
+        (
+            {"lower": [0.5] + [0.0] * 8, "upper": [0.1] + [1.0] * 8},
+            "lower bound > upper bound for kp1",
+        ),
+        ({"n_particles": 0}, "n_particles must be an integer >= 1"),
+        ({"iters": 0}, "iters must be an integer >= 1"),
+        ({"options": {"w": 0.9}}, "missing \\['c1', 'c2'\\]"),
+    ],
+)
+def test_bad_tuning_arguments(robot, kwargs, match):
+    with pytest.raises(InputError, match=match):
+        tune("smc", SHORT, robot, **kwargs)
+
+
+def test_bad_gains_files(tmp_path):
+    with pytest.raises(InputError, match="gains file not found"):
+        load_gains(tmp_path / "none.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(InputError, match="not valid JSON"):
+        load_gains(bad)
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps({"controller": "fsmc", "gains": {"kp": 1.0}}))
+    with pytest.raises(InputError, match="for controller 'fsmc', not 'afsmc'"):
+        load_gains(wrong, "afsmc")
+    shape = tmp_path / "shape.json"
+    shape.write_text(json.dumps({"gains": {"kp": 1.0}}))
+    with pytest.raises(InputError, match="must be an object with 'controller' and 'gains'"):
+        load_gains(shape)
+    unknown = tmp_path / "unknown.json"
+    unknown.write_text(json.dumps({"controller": "pid", "gains": {"lambda": 1.0}}))
+    with pytest.raises(InputError, match="unknown gains \\['lambda'\\] for pid"):
+        load_gains(unknown)
+
+
+def test_tune_leaves_no_pyswarms_log_file(robot, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    tune("smc", SHORT, robot, n_particles=2, iters=1)
+    assert list(tmp_path.iterdir()) == []
