@@ -116,6 +116,31 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from .animation import export_html
+    from .controllers import CONTROLLERS
+    from .experiment import compare, run_scenario
+    from .gains import load_gains
+
+    _check_output_path(args.out)
+    if args.compare == bool(args.controller):
+        raise ArmfuzzyError("give either --controller NAME or --compare")
+    if args.compare:
+        names = tuple(args.controllers.split(",")) if args.controllers else ("smc", "fsmc", "afsmc")
+        for name in names:
+            if name not in CONTROLLERS:
+                raise ArmfuzzyError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
+        runs = compare(args.scenario, names)
+    else:
+        gains = load_gains(args.gains, args.controller) if args.gains else None
+        runs = {args.controller: run_scenario(args.controller, args.scenario, gains=gains)}
+    path = export_html(runs, args.out, fps=args.fps)
+    print(
+        f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, {', '.join(runs)} on {args.scenario})"
+    )
+    return 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
@@ -191,6 +216,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE", help="convergence figure (PNG)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_tune)
+
+    p = sub.add_parser(
+        "animate",
+        help="export a Meshcat animation as one offline HTML file",
+        description="Simulate and write a self-contained HTML animation (meshcat "
+        "viewer embedded: plays offline, no server).",
+    )
+    p.add_argument("--controller", metavar="NAME", help=f"one of: {', '.join(CONTROLLERS)}")
+    p.add_argument(
+        "--compare",
+        action="store_true",
+        help="several controllers side by side (default smc, fsmc, afsmc)",
+    )
+    p.add_argument("--controllers", metavar="LIST", help="with --compare: comma-separated names")
+    p.add_argument(
+        "--scenario", required=True, metavar="NAME", help=f"one of: {', '.join(SCENARIOS)}"
+    )
+    p.add_argument("--gains", metavar="FILE", help="JSON gains file (single controller)")
+    p.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
+    p.add_argument("--out", required=True, metavar="FILE.html", help="HTML file to write")
+    p.set_defaults(func=_cmd_animate)
 
     p = sub.add_parser(
         "reproduce",

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
+from .animation import export_html
 from .controllers import CONTROLLERS, default_gains
 from .experiment import run_scenario
 from .metrics import THESIS_ITAE_DISTURBANCE_1, compute_indices
@@ -167,7 +169,6 @@ def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict
         "SMC, pick-and-place: reaching then sliding (thesis Fig. 2.2)",
     )
     zoom = smc_pp.t <= min(smc_pp.t[-1], 1.0)
-    from dataclasses import replace
 
     plot_joint_series(
         replace(
@@ -186,6 +187,14 @@ def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict
     )
 
     itae = {c: summary["indices"]["disturbance-1"][c]["itae"] for c in CONTROLLERS}
+    for name in SCENARIOS:
+        export_html(
+            {c: results[name][c] for c in ("smc", "fsmc", "afsmc")},
+            out / f"animation_{name}.html",
+            robot,
+        )
+    summary["animations"] = [f"animation_{name}.html" for name in SCENARIOS]
+
     plot_itae_table(
         itae,
         THESIS_ITAE_DISTURBANCE_1,

@@ -1,0 +1,349 @@
+"""Meshcat animations of simulation results, exported as one self-contained static HTML file.
+
+The page is built the way meshcat's own server builds its static page
+(``meshcat.servers.zmqserver``: the scene tree's commands, each encoded by ``create_command``,
+after the packaged ``main.min.js``), but without starting that server: :class:`StaticSceneWindow`
+is the ``window`` object ``meshcat.Visualizer(window=...)`` accepts, and it keeps the scene tree
+in-process. So export needs no port, no subprocess and no browser, and runs in parallel; the tests
+check the page equals the one meshcat's real server returns for the same commands.
+
+Geometry comes from the URDF's visual elements through Pinocchio (``buildGeomFromUrdf``); boxes,
+cylinders, spheres and mesh files (STL, OBJ, DAE, embedded in the page) are supported. The
+animation is sampled at ``fps`` frames per second of simulated time, so the player's real-time
+playback matches the run; the reference and actual tool paths are drawn as lines.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import uuid
+from collections.abc import Mapping
+from pathlib import Path
+
+import meshcat
+import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+from meshcat.animation import Animation
+from meshcat.servers.tree import SceneTree, find_node, walk
+from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
+
+from .errors import InputError, URDFError
+from .model import RobotModel
+from .result import SimulationResult
+
+#: Colours of the copies in a multi-run page, by controller name (others cycle through the rest).
+RUN_COLOURS = {
+    "smc": 0xD62728,
+    "fsmc": 0x1F77B4,
+    "afsmc": 0x2CA02C,
+    "pid": 0x9467BD,
+    "ctc": 0x7F7F7F,
+}
+_CYCLE = (0xFF7F0E, 0x8C564B, 0xE377C2, 0x17BECF, 0xBCBD22)
+
+
+class StaticSceneWindow:
+    """A meshcat window that keeps the scene tree in-process and renders it to static HTML.
+
+    It follows the scene-tree logic of meshcat's ZMQ server (``handle_zmq``) for the commands a
+    static page can hold: ``set_object``, ``set_transform``, ``set_property``, ``set_animation``
+    and ``delete``.
+    """
+
+    def __init__(self) -> None:
+        self.tree = SceneTree()
+
+    def send(self, command) -> None:
+        import umsgpack
+
+        data = command.lower()
+        cmd = data["type"]
+        path = [p for p in data["path"].split("/") if p]
+        blob = umsgpack.packb(data)
+        if cmd == "set_transform":
+            find_node(self.tree, path).transform = blob
+        elif cmd == "set_object":
+            node = find_node(self.tree, path)
+            node.object = blob
+            node.properties = []
+        elif cmd == "set_property":
+            find_node(self.tree, path).properties.append(blob)
+        elif cmd == "set_animation":
+            find_node(self.tree, path).animation = blob
+        elif cmd == "delete":
+            if path:
+                parent = find_node(self.tree, path[:-1])
+                parent.pop(path[-1], None)
+            else:
+                self.tree = SceneTree()
+        else:
+            raise InputError(f"a static page cannot hold a {cmd!r} command")
+
+    def get_scene(self) -> str:
+        """The static page, assembled as meshcat's server does it."""
+        commands = []
+        for node in walk(self.tree):
+            if node.object is not None:
+                commands.append(create_command(node.object))
+            commands.extend(create_command(p) for p in node.properties)
+            if node.transform is not None:
+                commands.append(create_command(node.transform))
+            if node.animation is not None:
+                commands.append(create_command(node.animation))
+        main_js = Path(VIEWER_ROOT, "main.min.js").read_text()
+        return _PAGE.format(mainminjs=main_js, commands="".join(commands))
+
+
+# The page template of meshcat 0.3's server (``get_scene``), so both produce the same document.
+_PAGE = """
+                <!DOCTYPE html>
+                <html>
+                    <head> <meta charset=utf-8> <title>MeshCat</title> </head>
+                    <body>
+                        <div id="meshcat-pane">
+                        </div>
+                        <script>
+                            {mainminjs}
+                        </script>
+                        <script>
+                            var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+                            {commands}
+                        </script>
+                         <style>
+                            body {{margin: 0; }}
+                            #meshcat-pane {{
+                                width: 100vw;
+                                height: 100vh;
+                                overflow: hidden;
+                            }}
+                        </style>
+                        <script id="embedded-json"></script>
+                    </body>
+                </html>
+            """
+
+
+def _visual_model(robot: RobotModel) -> pin.GeometryModel:
+    # package://NAME/... meshes resolve against every folder above the URDF (the layout of
+    # example-robot-data and of ROS packages), besides ROS_PACKAGE_PATH, which Pinocchio reads.
+    urdf = robot.urdf_path.resolve()
+    package_dirs = [str(p) for p in urdf.parents]
+    try:
+        return pin.buildGeomFromUrdf(
+            robot.model, str(urdf), pin.GeometryType.VISUAL, package_dirs=package_dirs
+        )
+    except ValueError as exc:
+        raise URDFError(f"{urdf}: cannot load the visual geometry: {exc}") from None
+
+
+def _rgb(rgba: np.ndarray) -> int:
+    r, g, b = (int(round(255 * float(np.clip(c, 0, 1)))) for c in rgba[:3])
+    return (r << 16) + (g << 8) + b
+
+
+def _meshcat_geometry(obj: pin.GeometryObject) -> tuple[mg.Geometry, np.ndarray]:
+    """meshcat geometry of a visual object and the fixed transform from its frame."""
+    shape = obj.geometry
+    kind = type(shape).__name__
+    correction = np.eye(4)
+    if kind == "Box":
+        geom = mg.Box(list(2.0 * np.asarray(shape.halfSide)))
+    elif kind == "Sphere":
+        geom = mg.Sphere(float(shape.radius))
+    elif kind == "Cylinder":
+        geom = mg.Cylinder(2.0 * float(shape.halfLength), float(shape.radius))
+        # meshcat's cylinders run along y, URDF's along z.
+        correction = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], float)
+    elif obj.meshPath and Path(obj.meshPath).suffix.lower() in (".stl", ".obj", ".dae"):
+        suffix = Path(obj.meshPath).suffix.lower()
+        loader = {
+            ".stl": mg.StlMeshGeometry,
+            ".obj": mg.ObjMeshGeometry,
+            ".dae": mg.DaeMeshGeometry,
+        }[suffix]
+        geom = loader.from_file(obj.meshPath)
+        correction = np.diag([*np.asarray(obj.meshScale, dtype=float), 1.0])
+    else:
+        raise InputError(f"visual {obj.name!r}: geometry {kind} ({obj.meshPath}) is not supported")
+    return geom, correction
+
+
+def _check_output(path: Path) -> None:
+    folder = path.parent
+    if not folder.is_dir():
+        raise InputError(f"cannot write {path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"cannot write {path}: folder {folder} is not writable")
+
+
+def _decimate(result: SimulationResult, fps: float) -> np.ndarray:
+    """Sample indices at ``fps`` frames per second of simulated time (first and last kept)."""
+    t = result.t
+    frame_times = np.arange(0.0, t[-1] - t[0] + 1e-9, 1.0 / fps) + t[0]
+    idx = np.searchsorted(t, frame_times - 1e-9)
+    return np.unique(np.minimum(idx, t.size - 1))
+
+
+def build_scene(
+    runs: Mapping[str, SimulationResult],
+    robot: RobotModel,
+    *,
+    fps: float = 30.0,
+    spacing: float = 6.5,
+) -> tuple[StaticSceneWindow, dict]:
+    """Put the arm of every run (offset by ``spacing`` m along world x) and its animation in a
+    scene. Returns the window and what was built (frame indices, paths) for checks."""
+    if not runs:
+        raise InputError("nothing to animate: no results given")
+    for name, res in runs.items():
+        if res.batched:
+            raise InputError(f"run {name!r} is a batch; animate one member (result.member(i))")
+        if res.t.size < 2:
+            raise InputError(f"run {name!r} is empty: it has {res.t.size} sample(s)")
+        if res.n_joints != robot.n:
+            raise InputError(
+                f"run {name!r} has {res.n_joints} joints but the model {robot.urdf_path.name} has "
+                f"{robot.n}"
+            )
+    if not (np.isfinite(fps) and fps > 0):
+        raise InputError(f"fps must be > 0, got {fps}")
+
+    window = StaticSceneWindow()
+    vis = meshcat.Visualizer(window=window)
+    geom_model = _visual_model(robot)
+    geom_data = geom_model.createData()
+    model, data = robot.model, robot.model.createData()
+    shapes = [_meshcat_geometry(obj) for obj in geom_model.geometryObjects]
+
+    n_runs = len(runs)
+    offsets = {
+        name: np.array([spacing * (k - (n_runs - 1) / 2), 0.0, 0.0]) for k, name in enumerate(runs)
+    }
+    animation = Animation(default_framerate=fps)
+    built = {"frames": {}, "paths": {}}
+    lowest = 0.0
+    for k, (name, res) in enumerate(runs.items()):
+        colour = RUN_COLOURS.get(name, _CYCLE[k % len(_CYCLE)])
+        offset = offsets[name]
+        root = vis["armfuzzy"][name]
+        for obj, (geom, _) in zip(geom_model.geometryObjects, shapes):
+            tint = (
+                colour
+                if n_runs > 1 and obj.parentJoint > 0 and "Box" in type(obj.geometry).__name__
+                else _rgb(obj.meshColor)
+            )
+            material = mg.MeshLambertMaterial(color=tint, reflectivity=0.6)
+            mesh = mg.Mesh(
+                _stable(geom, f"{name}/{obj.name}/geometry"),
+                _stable(material, f"{name}/{obj.name}/material"),
+            )
+            root[obj.name].set_object(_stable(mesh, f"{name}/{obj.name}"))
+        frames = _decimate(res, fps)
+        built["frames"][name] = frames
+        for f, i in enumerate(frames):
+            pin.forwardKinematics(model, data, res.q[i])
+            pin.updateGeometryPlacements(model, data, geom_model, geom_data, res.q[i])
+            with animation.at_frame(vis, f) as frame:
+                for g, (obj, (_, correction)) in enumerate(zip(geom_model.geometryObjects, shapes)):
+                    pose = geom_data.oMg[g].homogeneous @ correction
+                    pose[:3, 3] += offset
+                    frame["armfuzzy"][name][obj.name].set_transform(pose)
+        # Tool paths in the world: actual (the run's colour) and reference (black, dashed look).
+        # Paths need no 1 kHz detail: at most ~2,000 points keep the page small.
+        stride = max(1, res.t.size // 2000)
+        tool = robot.tool_position(res.q[::stride]) + offset
+        built["paths"][name] = tool
+        root["tool_path"].set_object(_line(tool, colour, f"{name}/tool_path"))
+        if "q_d" in res.signals:
+            ref = robot.tool_position(res.signal("q_d")[::stride]) + offset
+            root["reference_path"].set_object(_line(ref, 0x000000, f"{name}/reference_path"))
+        lowest = min(lowest, float(tool[:, 2].min()))
+        # Start pose, so the page shows the arm before the player starts.
+        pin.forwardKinematics(model, data, res.q[0])
+        pin.updateGeometryPlacements(model, data, geom_model, geom_data, res.q[0])
+        for g, (obj, (_, correction)) in enumerate(zip(geom_model.geometryObjects, shapes)):
+            pose = geom_data.oMg[g].homogeneous @ correction
+            pose[:3, 3] += offset
+            root[obj.name].set_transform(pose)
+
+    reach = _reach(robot)
+    # A ground grid below the lowest point the arm can reach, a camera facing the arm plane.
+    vis["/Grid"].set_transform(_translation([0.0, 0.0, min(lowest, -reach) - 0.05]))
+    vis["/Axes"].set_property("visible", False)
+    width = spacing * (n_runs - 1) + 2 * reach
+    # meshcat's camera has a 75 deg vertical field of view: fit the arms' height and the row.
+    distance = max(1.7 * reach, 0.5 * width)
+    vis["/Cameras/default"].set_transform(_translation([0.0, 0.0, 0.0]))
+    # The camera lives in meshcat's y-up "rotated" frame: (x, y, z) there is world (x, -z, y).
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 0.15 * reach, distance])
+    vis.set_animation(animation, play=True, repetitions=1)
+    return window, built
+
+
+def _stable(item, key: str):
+    """Give a meshcat geometry/material a UUID derived from its place in the scene instead of a
+    random one, so the same results always export to the same file."""
+    item.uuid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"armfuzzy/{key}"))
+    return item
+
+
+def _line(points: np.ndarray, colour: int, key: str) -> mg.Line:
+    geometry = _stable(mg.PointsGeometry(points.T), key + "/points")
+    material = _stable(mg.LineBasicMaterial(color=colour, linewidth=2), key + "/material")
+    line = mg.Line(geometry, material)
+    return _stable(line, key)
+
+
+def _translation(p) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = p
+    return m
+
+
+def _reach(robot: RobotModel) -> float:
+    """Upper bound of the tool's distance from the base [m]: sum of the joint offsets."""
+    lengths = [
+        np.linalg.norm(robot.model.jointPlacements[j].translation) for j in range(2, robot.n + 1)
+    ]
+    tool = np.linalg.norm(robot.model.frames[robot._tool_id].placement.translation)
+    return float(sum(lengths) + tool) or 1.0
+
+
+def export_html(
+    runs: SimulationResult | Mapping[str, SimulationResult],
+    path: str | Path,
+    robot: RobotModel | None = None,
+    *,
+    fps: float = 30.0,
+    spacing: float = 6.5,
+) -> Path:
+    """Write the animation of one result, or of several named results side by side, as one
+    self-contained HTML file that plays offline (meshcat's viewer embedded, no network).
+
+    Parameters
+    ----------
+    runs : SimulationResult or mapping of name to SimulationResult
+        Single-run results of ``robot``'s model.
+    path : file to write; its folder must exist. Written atomically: a failure leaves no file.
+    robot : RobotModel, default the packaged thesis arm
+    fps : frames per simulated second (decimation; the player runs in real time)
+    spacing : distance [m] between the copies of the arm along world x
+    """
+    robot = robot if robot is not None else RobotModel()
+    path = Path(path)
+    _check_output(path)
+    if isinstance(runs, SimulationResult):
+        runs = {str(runs.meta.get("controller", "run")): runs}
+    window, _ = build_scene(runs, robot, fps=fps, spacing=spacing)
+    html = window.get_scene()
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(html)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
