@@ -240,16 +240,21 @@ def build_scene(
                 _stable(material, f"{name}/{obj.name}/material"),
             )
             root[obj.name].set_object(_stable(mesh, f"{name}/{obj.name}"))
+
+        def place(target, q, offset=offset):
+            """Set every visual's world pose for joint angles ``q`` under ``target``."""
+            pin.forwardKinematics(model, data, q)
+            pin.updateGeometryPlacements(model, data, geom_model, geom_data, q)
+            for g, (obj, (_, correction)) in enumerate(zip(geom_model.geometryObjects, shapes)):
+                pose = geom_data.oMg[g].homogeneous @ correction
+                pose[:3, 3] += offset
+                target[obj.name].set_transform(pose)
+
         frames = _decimate(res, fps)
         built["frames"][name] = frames
         for f, i in enumerate(frames):
-            pin.forwardKinematics(model, data, res.q[i])
-            pin.updateGeometryPlacements(model, data, geom_model, geom_data, res.q[i])
             with animation.at_frame(vis, f) as frame:
-                for g, (obj, (_, correction)) in enumerate(zip(geom_model.geometryObjects, shapes)):
-                    pose = geom_data.oMg[g].homogeneous @ correction
-                    pose[:3, 3] += offset
-                    frame["armfuzzy"][name][obj.name].set_transform(pose)
+                place(frame["armfuzzy"][name], res.q[i])
         # Tool paths in the world: actual (the run's colour) and reference (black, dashed look).
         # Paths need no 1 kHz detail: at most ~2,000 points keep the page small.
         stride = max(1, res.t.size // 2000)
@@ -260,13 +265,7 @@ def build_scene(
             ref = robot.tool_position(res.signal("q_d")[::stride]) + offset
             root["reference_path"].set_object(_line(ref, 0x000000, f"{name}/reference_path"))
         lowest = min(lowest, float(tool[:, 2].min()))
-        # Start pose, so the page shows the arm before the player starts.
-        pin.forwardKinematics(model, data, res.q[0])
-        pin.updateGeometryPlacements(model, data, geom_model, geom_data, res.q[0])
-        for g, (obj, (_, correction)) in enumerate(zip(geom_model.geometryObjects, shapes)):
-            pose = geom_data.oMg[g].homogeneous @ correction
-            pose[:3, 3] += offset
-            root[obj.name].set_transform(pose)
+        place(root, res.q[0])  # the start pose, shown before the player starts
 
     reach = _reach(robot)
     # A ground grid below the lowest point the arm can reach, a camera facing the arm plane.

@@ -141,6 +141,33 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from .plotting import plot_open_loop
+    from .verification import run_open_loop_verification
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = run_open_loop_verification(duration=args.duration)
+    figure = plot_open_loop(
+        {k: r.result for k, r in runs.items()}, out / "open_loop_verification.png"
+    )
+    summary = {k: r.summary() for k, r in runs.items()}
+    (out / "open_loop_verification.json").write_text(json.dumps(summary, indent=2))
+    for name, s in summary.items():
+        energy = s["energy_drift_J"]
+        what = (
+            f"energy drift {energy:.2e} J"
+            if name == "tau=0"
+            else (f"energy change {energy:.3g} J (work of tau)")
+        )
+        print(
+            f"{name:9s} q1: {s['q_initial_rad'][0]:+.3f} -> {s['q_final_rad'][0]:+.3f} rad, "
+            f"rises at start: {s['q1_rises_at_start']}, {what}"
+        )
+    print(f"figure: {figure}")
+    return 0
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
@@ -237,6 +264,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
     p.add_argument("--out", required=True, metavar="FILE.html", help="HTML file to write")
     p.set_defaults(func=_cmd_animate)
+
+    p = sub.add_parser(
+        "verify",
+        help="open-loop model verification (thesis Fig. 3.3-3.5)",
+        description="Run the thesis's three open-loop runs from (30, 40, 20) deg "
+        "under tau = 0, +20, -20 N m on joint 1; write a figure and a JSON summary.",
+    )
+    p.add_argument("--out", default="armfuzzy-output", help="output folder (default: %(default)s)")
+    p.add_argument("--duration", type=float, default=10.0, help="seconds (default 10)")
+    p.set_defaults(func=_cmd_verify)
 
     p = sub.add_parser(
         "reproduce",

@@ -41,3 +41,10 @@ def test_console_script_from_another_directory(tmp_path):
         check=True,
     )
     assert out.stdout.split() == ["3", "True"]
+
+
+def test_verify_command(tmp_path):
+    assert main(["verify", "--out", str(tmp_path), "--duration", "1"]) == 0
+    summary = json.loads((tmp_path / "open_loop_verification.json").read_text())
+    assert set(summary) == {"tau=0", "tau1=+20", "tau1=-20"}
+    assert (tmp_path / "open_loop_verification.png").stat().st_size > 10_000
