@@ -20,26 +20,6 @@ def as_vector_batch(x: object, n: int, name: str, unit: str = "") -> np.ndarray:
     return arr
 
 
-def as_gain(
-    x: object, n: int, name: str, *, positive: bool = False, allow_zero: bool = True
-) -> np.ndarray:
-    """A per-joint gain: a scalar (broadcast) or a length-``n`` vector, finite and >= 0."""
-    arr = np.asarray(x, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise InputError(f"gain {name} must be a scalar or have length {n}, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"gain {name} must be finite, got {arr}")
-    if positive and np.any(arr <= 0):
-        raise InputError(f"gain {name} must be > 0, got {arr}")
-    if not allow_zero and np.any(arr == 0):
-        raise InputError(f"gain {name} must be non-zero, got {arr}")
-    if np.any(arr < 0):
-        raise InputError(f"gain {name} must be >= 0, got {arr}")
-    return arr
-
-
 def positive_float(x: object, name: str, unit: str = "") -> float:
     """A finite scalar > 0."""
     try:

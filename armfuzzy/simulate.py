@@ -72,7 +72,8 @@ class OpenLoop:
 
 
 def _time_function(fn: TimeFunction | None, shape: tuple[int, int], name: str):
-    """Wrap an optional ``fn(t)`` so it always returns a float ``(B, n)`` array."""
+    """Wrap an optional ``fn(t)`` into a float array function, checked once to broadcast to
+    ``shape``; returns ``(function, is_zero)``."""
     if fn is None:
         zero = np.zeros(shape)
         return lambda t: zero, True
