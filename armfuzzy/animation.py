@@ -56,6 +56,7 @@ class StaticSceneWindow:
         self.tree = SceneTree()
 
     def send(self, command) -> None:
+        """Apply one meshcat command (``meshcat.commands.*``) to the scene tree."""
         import umsgpack
 
         data = command.lower()

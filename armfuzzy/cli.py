@@ -176,6 +176,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``armfuzzy`` and its subcommands."""
     from .controllers import CONTROLLERS
     from .scenarios import SCENARIOS
 

@@ -163,6 +163,7 @@ class SlidingModeController:
         return [self.kp, self.ki, self.kd]
 
     def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
+        """``{"int_e": 0, "s_prev": s(t0), "sdot": 0}``, each ``(B, n)``, for ``q0, v0: (B, n)``."""
         qd, vd, _ = self.reference(t0)
         e, ed = qd - q0, vd - v0
         s0 = ed + self.kp * e
@@ -189,6 +190,8 @@ class SlidingModeController:
         return self.model._rnea(q, v, acc)
 
     def step(self, t: float, q: np.ndarray, v: np.ndarray, state: State):
+        """One control tick: ``(tau (B, n) N m, next_state, signals)`` (see ``TorqueSource``);
+        signals ``q_d, v_d, e, edot, s, tau_eq`` and the switching law's own (``u_f``, ``K_f``)."""
         qd, vd, ad = self.reference(t)
         e = qd - q
         ed = vd - v
@@ -203,6 +206,7 @@ class SlidingModeController:
         return tau_eq + tau_sw, next_state, signals
 
     def switching(self, s, sdot, e, ed) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The switching torque [N m] from s, ṡ, e, ė (all ``(B, n)``) and signals to record."""
         raise NotImplementedError
 
 
@@ -226,6 +230,7 @@ class SMC(SlidingModeController):
         return [*super()._gain_arrays(), self.k]
 
     def switching(self, s, sdot, e, ed):
+        """K sign(s), or K sat(s/φ) with a boundary layer."""
         if self.boundary_layer > 0:
             return self.k * np.clip(s / self.boundary_layer, -1.0, 1.0), {}
         return self.k * np.sign(s), {}
@@ -260,6 +265,7 @@ class FSMC(SlidingModeController):
         return [*super()._gain_arrays(), self.kf]
 
     def switching(self, s, sdot, e, ed):
+        """K_f u_f(s, ṡ); records ``u_f``."""
         u = self.fuzzy(s, sdot)
         return self.kf * u, {"u_f": u}
 
@@ -293,6 +299,7 @@ class AFSMC(FSMC):
         )
 
     def switching(self, s, sdot, e, ed):
+        """K_f(e, ė) u_f(s, ṡ); records ``u_f`` and ``K_f``."""
         u = self.fuzzy(s, sdot)
         kf = self.supervisor(e, ed)
         return kf * u, {"u_f": u, "K_f": kf}
@@ -314,9 +321,11 @@ class PID:
         )
 
     def initial_state(self, t0, q0, v0) -> State:
+        """``{"int_e": 0}`` as ``(B, n)``."""
         return {"int_e": np.zeros_like(q0)}
 
     def step(self, t, q, v, state):
+        """One tick of the PID law; signals ``q_d, v_d, e, edot``."""
         qd, vd, ad = self.reference(t)
         e, ed = qd - q, vd - v
         int_e = state["int_e"]
@@ -331,6 +340,7 @@ class ComputedTorque(PID):
     name = "ctc"
 
     def step(self, t, q, v, state):
+        """One tick of the computed-torque law; signals ``q_d, v_d, e, edot``."""
         qd, vd, ad = self.reference(t)
         e, ed = qd - q, vd - v
         int_e = state["int_e"]

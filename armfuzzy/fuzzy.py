@@ -105,6 +105,7 @@ class FuzzyVariable:
         return np.clip(np.minimum(rise, fall), 0.0, 1.0)
 
     def index_of(self, label: str) -> int:
+        """Index of the set called ``label``; an unknown label lists the valid ones."""
         try:
             return self.labels.index(label)
         except ValueError:
@@ -130,6 +131,8 @@ class MamdaniSystem:
     defuzzifier : {"exact", "sampled"}
     n_samples : int
         Output samples of the ``"sampled"`` centroid (MATLAB uses 101).
+    name : str
+        Used in error messages.
     backend : {"auto", "numba", "numpy"}
         Implementation of the exact centroid (see the module docstring).
     """

@@ -51,6 +51,7 @@ class Scenario:
     description: str = ""
 
     def initial_state(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(q0, v0)``, each ``(n,)`` (rad, rad/s); zeros where the scenario sets none."""
         q0 = np.zeros(n) if self.q0 is None else np.asarray(self.q0, dtype=float)
         v0 = np.zeros(n) if self.v0 is None else np.asarray(self.v0, dtype=float)
         return q0, v0

@@ -44,11 +44,15 @@ class TorqueSource(Protocol):
 
     name: str
 
-    def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State: ...
+    def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
+        """The internal state at ``t0`` for a batch ``q0, v0: (B, n)``."""
+        ...
 
     def step(
         self, t: float, q: np.ndarray, v: np.ndarray, state: State
-    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]: ...
+    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
+        """``(tau (B, n) N m, next_state, signals)`` at time ``t`` [s]."""
+        ...
 
 
 class OpenLoop:
@@ -64,9 +68,11 @@ class OpenLoop:
             self._torque = lambda t, q, v: const
 
     def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
+        """No state."""
         return {}
 
     def step(self, t, q, v, state):
+        """The torque function at ``(t, q, v)``, broadcast to ``(B, n)``."""
         tau = np.broadcast_to(np.asarray(self._torque(t, q, v), dtype=float), q.shape)
         return tau, state, {}
 
@@ -154,6 +160,8 @@ def simulate(
         ``"raise"``: stop with :class:`SimulationDiverged` naming the time and state. ``"freeze"``
         (batched tuning): hold the diverged members at their last finite state with zero
         torque, flag them in ``result.diverged`` and go on with the others.
+    meta : dict, optional
+        Provenance stored in ``result.meta`` (scenario name, gains, ...).
 
     Returns
     -------

@@ -37,6 +37,7 @@ class VerificationRun:
     energy_drift: float  #: max |E(t) - E(0)| [J]; meaningful only for tau = 0 (conservative)
 
     def summary(self) -> dict:
+        """Initial and final angles, q1's range, whether q1 rises at first, the energy drift."""
         q = self.result.q
         return {
             "torque_Nm": self.torque.tolist(),

@@ -1,0 +1,60 @@
+"""Public API documentation: every public function and method has a docstring, and a numpydoc
+``Parameters`` section names every parameter of its signature (docstrings that drift from the
+code are how swapped or missing parameters slip in)."""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import pkgutil
+import re
+
+import armfuzzy
+
+MODULES = [
+    importlib.import_module(f"armfuzzy.{m.name}")
+    for m in pkgutil.iter_modules(armfuzzy.__path__)
+    if not m.name.startswith("_")
+]
+
+
+def _public_callables():
+    for module in MODULES:
+        for name, obj in vars(module).items():
+            if name.startswith("_") or getattr(obj, "__module__", None) != module.__name__:
+                continue
+            if inspect.isfunction(obj):
+                yield f"{module.__name__}.{name}", obj
+            elif inspect.isclass(obj):
+                yield f"{module.__name__}.{name}", obj
+                for mname, member in vars(obj).items():
+                    if inspect.isfunction(member) and not mname.startswith("_"):
+                        yield f"{module.__name__}.{name}.{mname}", member
+
+
+def test_every_public_callable_has_a_docstring():
+    missing = [name for name, obj in _public_callables() if not inspect.getdoc(obj)]
+    # Protocol-conforming methods documented on their base class are fine.
+    missing = [m for m in missing if not m.endswith((".initial_state", ".step", ".switching"))]
+    assert missing == []
+
+
+def test_parameters_sections_name_every_parameter():
+    problems = []
+    for name, obj in _public_callables():
+        doc = inspect.getdoc(obj) or ""
+        target = obj.__init__ if inspect.isclass(obj) else obj
+        if "Parameters\n----------" not in doc:
+            continue
+        section = doc.split("Parameters\n----------", 1)[1]
+        section = re.split(r"\n(Returns|Raises|Attributes|Notes|Examples)\n-+", section)[0]
+        try:
+            params = inspect.signature(target).parameters.values()
+        except (TypeError, ValueError):
+            continue
+        for p in params:
+            if p.name in ("self", "cls") or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+                continue
+            if not re.search(rf"(^|[\s,`]){re.escape(p.name)}([\s,:`]|$)", section):
+                problems.append(f"{name}: parameter {p.name!r} not documented")
+    assert problems == []
