@@ -189,7 +189,9 @@ class SlidingModeController:
         acc = ad + self._kp_over_kd * ed + self._ki_over_kd * e
         return self.model._rnea(q, v, acc)
 
-    def step(self, t: float, q: np.ndarray, v: np.ndarray, state: State):
+    def step(
+        self, t: float, q: np.ndarray, v: np.ndarray, state: State
+    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
         """One control tick: ``(tau (B, n) N m, next_state, signals)`` (see ``TorqueSource``);
         signals ``q_d, v_d, e, edot, s, tau_eq`` and the switching law's own (``u_f``, ``K_f``)."""
         qd, vd, ad = self.reference(t)
@@ -205,7 +207,9 @@ class SlidingModeController:
         signals = {"q_d": qd, "v_d": vd, "e": e, "edot": ed, "s": s, "tau_eq": tau_eq, **extra}
         return tau_eq + tau_sw, next_state, signals
 
-    def switching(self, s, sdot, e, ed) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def switching(
+        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """The switching torque [N m] from s, ṡ, e, ė (all ``(B, n)``) and signals to record."""
         raise NotImplementedError
 
@@ -229,7 +233,9 @@ class SMC(SlidingModeController):
     def _gain_arrays(self):
         return [*super()._gain_arrays(), self.k]
 
-    def switching(self, s, sdot, e, ed):
+    def switching(
+        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """K sign(s), or K sat(s/φ) with a boundary layer."""
         if self.boundary_layer > 0:
             return self.k * np.clip(s / self.boundary_layer, -1.0, 1.0), {}
@@ -264,7 +270,9 @@ class FSMC(SlidingModeController):
     def _gain_arrays(self):
         return [*super()._gain_arrays(), self.kf]
 
-    def switching(self, s, sdot, e, ed):
+    def switching(
+        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """K_f u_f(s, ṡ); records ``u_f``."""
         u = self.fuzzy(s, sdot)
         return self.kf * u, {"u_f": u}
@@ -298,7 +306,9 @@ class AFSMC(FSMC):
             supervisor if isinstance(supervisor, MamdaniSystem) else afsmc_supervisor(supervisor)
         )
 
-    def switching(self, s, sdot, e, ed):
+    def switching(
+        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """K_f(e, ė) u_f(s, ṡ); records ``u_f`` and ``K_f``."""
         u = self.fuzzy(s, sdot)
         kf = self.supervisor(e, ed)
@@ -320,11 +330,13 @@ class PID:
             _gain(g, n, name) for g, name in ((kp, "kp"), (ki, "ki"), (kd, "kd"))
         )
 
-    def initial_state(self, t0, q0, v0) -> State:
+    def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
         """``{"int_e": 0}`` as ``(B, n)``."""
         return {"int_e": np.zeros_like(q0)}
 
-    def step(self, t, q, v, state):
+    def step(
+        self, t: float, q: np.ndarray, v: np.ndarray, state: State
+    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
         """One tick of the PID law; signals ``q_d, v_d, e, edot``."""
         qd, vd, ad = self.reference(t)
         e, ed = qd - q, vd - v
@@ -339,7 +351,9 @@ class ComputedTorque(PID):
 
     name = "ctc"
 
-    def step(self, t, q, v, state):
+    def step(
+        self, t: float, q: np.ndarray, v: np.ndarray, state: State
+    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
         """One tick of the computed-torque law; signals ``q_d, v_d, e, edot``."""
         qd, vd, ad = self.reference(t)
         e, ed = qd - q, vd - v

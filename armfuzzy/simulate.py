@@ -71,7 +71,9 @@ class OpenLoop:
         """No state."""
         return {}
 
-    def step(self, t, q, v, state):
+    def step(
+        self, t: float, q: np.ndarray, v: np.ndarray, state: State
+    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
         """The torque function at ``(t, q, v)``, broadcast to ``(B, n)``."""
         tau = np.broadcast_to(np.asarray(self._torque(t, q, v), dtype=float), q.shape)
         return tau, state, {}
