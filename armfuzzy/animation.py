@@ -38,6 +38,7 @@ RUN_COLOURS = {
     "smc": 0xD62728,
     "fsmc": 0x1F77B4,
     "afsmc": 0x2CA02C,
+    "asmc": 0xFF7F0E,
     "pid": 0x9467BD,
     "ctc": 0x7F7F7F,
 }

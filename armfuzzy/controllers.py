@@ -16,6 +16,7 @@ and differ only in the switching term:
 SMC       τ = τ_eq + K sign(s)                  (``boundary_layer`` φ > 0: K sat(s / φ))
 FSMC      τ = τ_eq + K_f u_f(s, ṡ)              (u_f: Mamdani system of thesis Table 4.1)
 AFSMC     τ = τ_eq + K_f(e, ė) u_f(s, ṡ)        (K_f: supervisory Mamdani system, §4.4)
+ASMC      τ = τ_eq + K̂ sat(s/φ), K̂ adapted by a Lyapunov update law (beyond the thesis)
 PID       τ = K_p e + K_i ∫e + K_d ė            (independent joints, no model)
 CTC       τ = M̂ (q̈_d + K_d ė + K_p e + K_i ∫e) + Ĉ q̇ + ĝ   (computed torque; PD when K_i = 0)
 ========  ===================================================================================
@@ -47,7 +48,7 @@ from .trajectories import as_reference
 
 State = dict[str, np.ndarray]
 
-CONTROLLERS = ("smc", "fsmc", "afsmc", "pid", "ctc")
+CONTROLLERS = ("smc", "fsmc", "afsmc", "asmc", "pid", "ctc")
 
 
 def _gain(value: object, n: int, name: str, *, positive: bool = False) -> np.ndarray:
@@ -81,6 +82,10 @@ def _gain(value: object, n: int, name: str, *, positive: bool = False) -> np.nda
 #   2.6e6 at 10, 2.7e7 at 20, against 3.4e7 for sign-based SMC; scale_sdot above ~0.005 lets the
 #   backward-difference sdot drive u_f bang-bang again (the derivative gain K_f scale_sdot must
 #   stay well below the smallest eigenvalue of M, ~39 kg m^2).
+# * ASMC (Lyapunov-adaptive, not in the thesis): the surface of the others; saturation width
+#   0.2 rad/s (where the fuzzy term saturates too) so that K_max = 7500 N m stays below the
+#   discrete limit; K(0) = 1000 N m, gamma = 2e5 N m s/rad, dead zone 0.002 rad/s, leak 0.2 1/s.
+#   Measured ITAE: Disturbance I 0.0069 (0.0103 with dead zone 0.005 and leak 0.5), payload 0.128.
 # * PID: pole placement on the diagonal of M(0) = (462.5, 275, 127.5) kg m^2 with
 #   omega = 40 rad/s, zeta = 1: K_p = m omega^2, K_d = 2 m omega, K_i = K_p omega / 10.
 #   Measured final |e| on high-speed: 0.076 rad at omega = 20, 0.027 at 30, 0.013 at 40; higher
@@ -91,6 +96,18 @@ DEFAULT_GAINS: dict[str, dict[str, object]] = {
     "smc": {"kp": 10.0, "ki": 25.0, "kd": 1.0, "k": 5750.0, "boundary_layer": 0.0},
     "fsmc": {"kp": 10.0, "ki": 25.0, "kd": 1.0, "kf": 5750.0, "scale_s": 5.0, "scale_sdot": 0.001},
     "afsmc": {"kp": 10.0, "ki": 25.0, "kd": 1.0, "scale_s": 5.0, "scale_sdot": 0.001},
+    "asmc": {
+        "kp": 10.0,
+        "ki": 25.0,
+        "kd": 1.0,
+        "k0": 1000.0,
+        "gamma": 2.0e5,
+        "boundary_layer": 0.2,
+        "dead_zone": 0.002,
+        "leak": 0.2,
+        "k_min": 0.0,
+        "k_max": 7500.0,
+    },
     "pid": {
         "kp": (_M0_DIAG * 1600.0).tolist(),
         "ki": (_M0_DIAG * 6400.0).tolist(),
@@ -202,15 +219,16 @@ class SlidingModeController:
         sdot_raw = (s - state["s_prev"]) / self.dt
         sdot = state["sdot"] + self._alpha * (sdot_raw - state["sdot"])
         tau_eq = self.equivalent_control(q, v, ad, e, ed)
-        tau_sw, extra = self.switching(s, sdot, e, ed)
+        tau_sw, extra = self.switching(s, sdot, e, ed, state)
         next_state = {"int_e": int_e + e * self.dt, "s_prev": s, "sdot": sdot}
         signals = {"q_d": qd, "v_d": vd, "e": e, "edot": ed, "s": s, "tau_eq": tau_eq, **extra}
         return tau_eq + tau_sw, next_state, signals
 
     def switching(
-        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray
+        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray, state: State
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """The switching torque [N m] from s, ṡ, e, ė (all ``(B, n)``) and signals to record."""
+        """The switching torque [N m] from s, ṡ, e, ė (all ``(B, n)``) and the tick's state, and
+        signals to record."""
         raise NotImplementedError
 
 
@@ -234,7 +252,7 @@ class SMC(SlidingModeController):
         return [*super()._gain_arrays(), self.k]
 
     def switching(
-        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray
+        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray, state: State
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """K sign(s), or K sat(s/φ) with a boundary layer."""
         if self.boundary_layer > 0:
@@ -271,7 +289,7 @@ class FSMC(SlidingModeController):
         return [*super()._gain_arrays(), self.kf]
 
     def switching(
-        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray
+        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray, state: State
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """K_f u_f(s, ṡ); records ``u_f``."""
         u = self.fuzzy(s, sdot)
@@ -307,12 +325,101 @@ class AFSMC(FSMC):
         )
 
     def switching(
-        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray
+        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray, state: State
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """K_f(e, ė) u_f(s, ṡ); records ``u_f`` and ``K_f``."""
         u = self.fuzzy(s, sdot)
         kf = self.supervisor(e, ed)
         return kf * u, {"u_f": u, "K_f": kf}
+
+
+class AdaptiveSMC(SlidingModeController):
+    """Lyapunov-adaptive sliding mode control (a fourth sliding controller, not in the thesis).
+
+    τ = τ_eq + K̂ sat(s/φ), with the switching gain K̂ [N m] per joint adapted online by
+
+        dK̂/dt = γ (|s| − δ)₊ − λ (K̂ − K_min),    K_min <= K̂ <= K_max,
+
+    the classical update law from V = ½ sᵀ M s + Σ_i (K̂_i − K_i*)² / (2 γ_i): outside the dead
+    zone δ [rad/s] the gain grows with |s| until it dominates the uncertainty K*; the leakage
+    λ [1/s] (σ-modification) lets it relax afterwards instead of drifting upwards for ever.
+    K̂ is a controller state (``state.k_hat``, integrated by forward Euler at the control
+    period) and is recorded. The update law's Lyapunov argument neglects ½ sᵀ Ṁ s, which this
+    equivalent control does not cancel; the tests check V decreases outside the layer.
+
+    Parameters
+    ----------
+    model, reference, kp, ki, kd, dt, sdot_filter : as :class:`SlidingModeController`
+    k0 : initial gain K̂(0) [N m]
+    gamma : adaptation rate γ [N m s / rad per s], > 0
+    boundary_layer : φ [rad/s], > 0 (width of the saturation)
+    dead_zone : δ [rad/s], >= 0 (no adaptation while |s| <= δ)
+    leak : λ [1/s], >= 0
+    k_min, k_max : bounds of K̂ [N m]
+    """
+
+    name = "asmc"
+
+    def __init__(
+        self,
+        model,
+        reference,
+        *,
+        k0=1000.0,
+        gamma=2.0e5,
+        boundary_layer: float = 0.2,
+        dead_zone: float = 0.002,
+        leak: float = 0.2,
+        k_min=0.0,
+        k_max=7500.0,
+        **kw,
+    ):
+        super().__init__(model, reference, **kw)
+        n = model.n
+        self.k0 = _gain(k0, n, "k0")
+        self.gamma = _gain(gamma, n, "gamma", positive=True)
+        self.k_min = _gain(k_min, n, "k_min")
+        self.k_max = _gain(k_max, n, "k_max", positive=True)
+        if np.any(self.k_min > self.k_max) or np.any(self.k0 > self.k_max):
+            raise InputError("need k_min <= k0 <= k_max and k_min <= k_max")
+        if not (np.isfinite(boundary_layer) and boundary_layer > 0):
+            raise InputError(f"boundary_layer must be finite and > 0 rad/s, got {boundary_layer}")
+        if not (np.isfinite(dead_zone) and dead_zone >= 0):
+            raise InputError(f"dead_zone must be finite and >= 0 rad/s, got {dead_zone}")
+        if not (np.isfinite(leak) and leak >= 0):
+            raise InputError(f"leak must be finite and >= 0 1/s, got {leak}")
+        self.boundary_layer = float(boundary_layer)
+        self.dead_zone = float(dead_zone)
+        self.leak = float(leak)
+
+    def _gain_arrays(self):
+        return [*super()._gain_arrays(), self.k0, self.gamma, self.k_min, self.k_max]
+
+    def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
+        """The surface states plus ``k_hat`` = K̂(0), each ``(B, n)``."""
+        state = super().initial_state(t0, q0, v0)
+        state["k_hat"] = np.broadcast_to(np.maximum(self.k0, self.k_min), q0.shape).copy()
+        return state
+
+    def step(
+        self, t: float, q: np.ndarray, v: np.ndarray, state: State
+    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
+        """The sliding step with τ_sw = K̂ sat(s/φ), then one Euler step of the update law."""
+        k_hat = state["k_hat"]
+        tau, next_state, signals = super().step(t, q, v, state)
+        s = signals["s"]
+        rate = self.gamma * np.maximum(np.abs(s) - self.dead_zone, 0.0) - self.leak * (
+            k_hat - self.k_min
+        )
+        next_state["k_hat"] = np.clip(k_hat + self.dt * rate, self.k_min, self.k_max)
+        return tau, next_state, signals
+
+    def switching(
+        self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray, state: State
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """K̂ sat(s/φ); records ``K_hat``."""
+        k_hat = state["k_hat"]
+        return k_hat * np.clip(s / self.boundary_layer, -1.0, 1.0), {"K_hat": k_hat}
 
 
 class PID:
@@ -363,13 +470,33 @@ class ComputedTorque(PID):
         return tau, {"int_e": int_e + e * self.dt}, {"q_d": qd, "v_d": vd, "e": e, "edot": ed}
 
 
-_CLASSES = {"smc": SMC, "fsmc": FSMC, "afsmc": AFSMC, "pid": PID, "ctc": ComputedTorque}
+_CLASSES = {
+    "smc": SMC,
+    "fsmc": FSMC,
+    "afsmc": AFSMC,
+    "asmc": AdaptiveSMC,
+    "pid": PID,
+    "ctc": ComputedTorque,
+}
 
 #: Gain names each controller accepts (what a gains file may contain).
 GAIN_NAMES: dict[str, tuple[str, ...]] = {
     "smc": ("kp", "ki", "kd", "k", "boundary_layer", "sdot_filter"),
     "fsmc": ("kp", "ki", "kd", "kf", "scale_s", "scale_sdot", "sdot_filter"),
     "afsmc": ("kp", "ki", "kd", "scale_s", "scale_sdot", "sdot_filter", "supervisor"),
+    "asmc": (
+        "kp",
+        "ki",
+        "kd",
+        "k0",
+        "gamma",
+        "boundary_layer",
+        "dead_zone",
+        "leak",
+        "k_min",
+        "k_max",
+        "sdot_filter",
+    ),
     "pid": ("kp", "ki", "kd"),
     "ctc": ("kp", "ki", "kd"),
 }

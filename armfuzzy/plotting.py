@@ -107,6 +107,7 @@ CONTROLLER_COLOURS = {
     "smc": "tab:red",
     "fsmc": "tab:blue",
     "afsmc": "tab:green",
+    "asmc": "tab:orange",
     "pid": "tab:purple",
     "ctc": "tab:gray",
 }

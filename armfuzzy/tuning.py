@@ -48,6 +48,7 @@ DEFAULT_BOUNDS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
     "smc": (THESIS_LOWER, THESIS_UPPER),
     "fsmc": (THESIS_LOWER, THESIS_UPPER),
     "afsmc": (THESIS_LOWER, THESIS_UPPER),
+    "asmc": (THESIS_LOWER, THESIS_UPPER),
     "ctc": ((0.0, 0.0, 1.0) * 3, (2000.0, 4000.0, 100.0) * 3),
     "pid": ((0.0, 0.0, 1.0) * 3, (1.5e6, 6e6, 8e4) * 3),
 }

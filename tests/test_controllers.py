@@ -66,7 +66,7 @@ def test_equivalent_control_alone_tracks_to_discretisation_accuracy(robot):
     assert 1.8 < errors[0] / errors[1] < 2.2, errors
 
 
-@pytest.mark.parametrize("name", ["smc", "fsmc", "afsmc"])
+@pytest.mark.parametrize("name", ["smc", "fsmc", "afsmc", "asmc"])
 def test_lyapunov_function_decreases_outside_boundary_layer(robot, name):
     """V = 1/2 s^T M s decreases at every tick while |s| is outside the boundary layer, with
     Disturbance II (30 N m) below the switching gain and a 0.4 rad initial error. Sign-based SMC
@@ -89,6 +89,7 @@ BOUNDS = {
     "smc": (2e-3, 1e-2),
     "fsmc": (2e-3, 1e-2),
     "afsmc": (2e-3, 1e-2),
+    "asmc": (2e-3, 1e-2),
     "pid": (2e-2, 2e-2),
     "ctc": (2e-3, 1e-2),
 }
@@ -164,7 +165,7 @@ def test_user_reference_sampled(robot):
 
 def test_unknown_names_list_the_valid_ones(robot):
     with pytest.raises(
-        InputError, match="unknown controller 'lqr'; valid: smc, fsmc, afsmc, pid, ctc"
+        InputError, match="unknown controller 'lqr'; valid: smc, fsmc, afsmc, asmc, pid, ctc"
     ):
         run_scenario("lqr", "high-speed", robot)
     with pytest.raises(
@@ -247,3 +248,35 @@ def test_cli_simulate_json_and_gains_file(tmp_path):
     assert doc["indices"]["itae"] > 0 and plot.stat().st_size > 10_000
     # the boundary layer removes SMC's chattering
     assert doc["indices"]["chattering"] < 1e6
+
+
+def test_adaptive_smc_update_law_recomputed(robot):
+    """K_hat follows K(k+1) = clip(K + dt (gamma (|s| - delta)+ - leak (K - K_min))) from the
+    recorded s, grows under Disturbance I and relaxes after it, within its bounds."""
+    g = {"gamma": 2e5, "dead_zone": 0.002, "leak": 0.2, "k0": 1000.0, "k_min": 0.0, "k_max": 7500.0}
+    res = run_scenario("asmc", "disturbance-1", robot, g)
+    k = res.signal("state.k_hat")
+    s = res.signal("s")
+    dt = res.dt
+    expected = np.clip(
+        k[:-1] + dt * (2e5 * np.maximum(np.abs(s[:-1]) - 0.002, 0) - 0.2 * k[:-1]), 0.0, 7500.0
+    )
+    np.testing.assert_allclose(k[1:], expected, rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(res.signal("K_hat"), k)
+    assert k.max() > 1500 and k.min() >= 0 and k.max() <= 7500
+    quiet = run_scenario("asmc", "high-speed", robot, g).signal("state.k_hat")
+    assert quiet[-1].max() < k[-1].max()  # without the disturbance the gain stays lower
+
+
+@pytest.mark.parametrize(
+    "gains, match",
+    [
+        ({"gamma": 0.0}, "gain gamma must be > 0"),
+        ({"k_min": 8000.0}, "need k_min <= k0 <= k_max"),
+        ({"dead_zone": -1.0}, "dead_zone must be finite and >= 0"),
+        ({"boundary_layer": 0.0}, "boundary_layer must be finite and > 0"),
+    ],
+)
+def test_adaptive_smc_bad_parameters(robot, gains, match):
+    with pytest.raises(InputError, match=match):
+        make_controller("asmc", robot, high_speed(), gains)
