@@ -210,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "compare",
         help="run every controller on one scenario: table and figure",
-        description="Run SMC, FSMC, AFSMC, PID and CTC on one scenario.",
+        description=f"Run every controller ({', '.join(CONTROLLERS)}) on one scenario.",
     )
     sim_options(p)
     p.add_argument("--plot", metavar="FILE", help="figure path (default compare_SCENARIO.png)")

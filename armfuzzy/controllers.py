@@ -444,12 +444,15 @@ class PID:
     def step(
         self, t: float, q: np.ndarray, v: np.ndarray, state: State
     ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
-        """One tick of the PID law; signals ``q_d, v_d, e, edot``."""
+        """One tick of the control law; signals ``q_d, v_d, e, edot``."""
         qd, vd, ad = self.reference(t)
         e, ed = qd - q, vd - v
         int_e = state["int_e"]
-        tau = self.kp * e + self.ki * int_e + self.kd * ed
+        tau = self._law(q, v, ad, e, ed, int_e)
         return tau, {"int_e": int_e + e * self.dt}, {"q_d": qd, "v_d": vd, "e": e, "edot": ed}
+
+    def _law(self, q, v, ad, e, ed, int_e) -> np.ndarray:
+        return self.kp * e + self.ki * int_e + self.kd * ed
 
 
 class ComputedTorque(PID):
@@ -458,16 +461,9 @@ class ComputedTorque(PID):
 
     name = "ctc"
 
-    def step(
-        self, t: float, q: np.ndarray, v: np.ndarray, state: State
-    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
-        """One tick of the computed-torque law; signals ``q_d, v_d, e, edot``."""
-        qd, vd, ad = self.reference(t)
-        e, ed = qd - q, vd - v
-        int_e = state["int_e"]
+    def _law(self, q, v, ad, e, ed, int_e) -> np.ndarray:
         acc = ad + self.kd * ed + self.kp * e + self.ki * int_e
-        tau = self.model._rnea(q, v, acc)  # = M̂ acc + Ĉ q̇ + ĝ in one pass
-        return tau, {"int_e": int_e + e * self.dt}, {"q_d": qd, "v_d": vd, "e": e, "edot": ed}
+        return self.model._rnea(q, v, acc)  # = M̂ acc + Ĉ q̇ + ĝ in one pass
 
 
 _CLASSES = {

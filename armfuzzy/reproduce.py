@@ -208,12 +208,11 @@ def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict
     ]
     for c in CONTROLLERS:
         thesis = THESIS_ITAE_DISTURBANCE_1.get(c)
+        thesis_value = "-" if thesis is None else f"{thesis}"
+        thesis_ratio = "-" if thesis is None else f"{thesis / THESIS_ITAE_DISTURBANCE_1['smc']:.3g}"
         lines.append(
-            f"| {c.upper()} | {itae[c]:.5g} | {thesis if thesis is not None else '-'} | "
-            f"{itae[c] / itae['smc']:.3g} | "
-            f"{(thesis / THESIS_ITAE_DISTURBANCE_1['smc']) if thesis is not None else '-':.3g} |"
-            if thesis is not None
-            else f"| {c.upper()} | {itae[c]:.5g} | - | {itae[c] / itae['smc']:.3g} | - |"
+            f"| {c.upper()} | {itae[c]:.5g} | {thesis_value} | {itae[c] / itae['smc']:.3g} | "
+            f"{thesis_ratio} |"
         )
     ordering = sorted(("smc", "fsmc", "afsmc"), key=lambda c: itae[c])
     lines += [
@@ -238,6 +237,7 @@ def _pso(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:
     if quick:
         scenario = scenario.with_(duration=2.0)
     results = {}
+    tuned_runs = {}
     summary: dict = {
         "settings": {"particles": particles, "iters": iters, "seed": 0, "scenario": scenario.name}
     }
@@ -263,7 +263,8 @@ def _pso(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:
         results[name] = res
         res.save(out / f"pso_gains_{name}.json")
         default_itae = compute_indices(run_scenario(name, scenario, robot))["itae"]
-        tuned_itae = compute_indices(run_scenario(name, scenario, robot, res.best_gains))["itae"]
+        tuned_runs[name] = run_scenario(name, scenario, robot, res.best_gains)
+        tuned_itae = compute_indices(tuned_runs[name])["itae"]
         summary[name] = {
             "best_cost": res.best_cost,
             "cost_history": res.cost_history,
@@ -283,10 +284,6 @@ def _pso(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:
         out / "appendixA_pso_convergence.png",
         f"PSO convergence, thesis preset, {scenario.name} (thesis Appendix A)",
     )
-    tuned_runs = {
-        f"{n}": run_scenario(n, scenario, robot, results[n].best_gains)
-        for n in ("smc", "fsmc", "afsmc")
-    }
     plot_comparison(
         tuned_runs,
         out / "appendixA_pso_tuned_comparison.png",

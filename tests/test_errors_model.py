@@ -47,12 +47,9 @@ def test_not_a_robot(tmp_path):
 )
 def test_bad_mass(tmp_path, mass, match):
     path = _variant(tmp_path, '<mass value="10"/>', f'<mass value="{mass}"/>')
-    with pytest.raises(
-        URDFError, match=f"link 'link1'.*{match}|{match}.*link 'link1'|link 'link1'"
-    ):
+    with pytest.raises(URDFError, match=match) as info:
         RobotModel(path)
-    with pytest.raises(URDFError, match=match):
-        RobotModel(path)
+    assert "link 'link1'" in str(info.value) and str(path) in str(info.value)
 
 
 def test_non_physical_inertia(tmp_path):
