@@ -25,20 +25,23 @@ def stage(q, v, vk, ak, c):
 
 
 @njit(cache=True, nogil=True)
-def combine(q, v, v2, v3, v4, a1, a2, a3, a4, h):
-    """The RK4 update ``x + h/6 (k1 + 2 k2 + 2 k3 + k4)`` for positions and velocities, and the
-    largest |q| or |v| of the result (NaN if any is NaN), for the divergence check."""
+def combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound):
+    """The RK4 update ``x + h/6 (k1 + 2 k2 + 2 k3 + k4)`` for positions and velocities, and
+    whether every member stayed healthy: all ``|q| <= q_bound`` and ``|v| <= v_bound``.
+
+    The test is written so that NaN fails it (every comparison with NaN is false), element by
+    element: no later finite value can mask an earlier NaN, whatever the batch position.
+    """
     h6 = h / 6.0
     qo = np.empty_like(q)
     vo = np.empty_like(v)
-    peak = 0.0
+    ok = True
     for i in range(q.shape[0]):
         for j in range(q.shape[1]):
             qn = q[i, j] + h6 * (v[i, j] + 2.0 * v2[i, j] + 2.0 * v3[i, j] + v4[i, j])
             vn = v[i, j] + h6 * (a1[i, j] + 2.0 * a2[i, j] + 2.0 * a3[i, j] + a4[i, j])
             qo[i, j] = qn
             vo[i, j] = vn
-            m = max(abs(qn), abs(vn))
-            if not m <= peak:  # also catches NaN, which max() would drop
-                peak = m
-    return qo, vo, peak
+            if not (abs(qn) <= q_bound and abs(vn) <= v_bound):
+                ok = False
+    return qo, vo, ok

@@ -9,9 +9,23 @@ import numpy as np
 from .errors import InputError
 
 
+def as_float_array(x: object, name: str) -> np.ndarray:
+    """``x`` as a float64 array; complex, text, ``None`` or ragged input raise :class:`InputError`
+    (numpy would truncate a complex value with only a warning)."""
+    if x is None:
+        raise InputError(f"{name} must be numbers, got None")
+    if np.iscomplexobj(x):
+        raise InputError(f"{name} must be real, got a complex value: {x!r}")
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be numbers, got {x!r} ({exc})") from None
+    return arr
+
+
 def as_vector_batch(x: object, n: int, name: str, unit: str = "") -> np.ndarray:
     """Return ``x`` as a float array of shape ``(..., n)``, finite, or raise :class:`InputError`."""
-    arr = np.asarray(x, dtype=float)
+    arr = as_float_array(x, name)
     if arr.ndim == 0 or arr.shape[-1] != n:
         raise InputError(f"{name} must have shape ({n},) or (batch, {n}), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -20,12 +34,19 @@ def as_vector_batch(x: object, n: int, name: str, unit: str = "") -> np.ndarray:
     return arr
 
 
+def real_float(x: object, name: str) -> float:
+    """``x`` as a Python float: a real number (bools, text, complex and arrays are refused)."""
+    if isinstance(x, bool | str | bytes) or np.iscomplexobj(x) or np.ndim(x) != 0:  # type: ignore[arg-type]
+        raise InputError(f"{name} must be a real number, got {x!r}")
+    try:
+        return float(x)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a real number, got {x!r}") from None
+
+
 def positive_float(x: object, name: str, unit: str = "") -> float:
     """A finite scalar > 0."""
-    try:
-        val = float(x)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a number, got {x!r}") from exc
+    val = real_float(x, name)
     if not np.isfinite(val) or val <= 0:
         raise InputError(
             f"{name} must be a finite number > 0{(' ' + unit) if unit else ''}, got {x!r}"
@@ -33,8 +54,27 @@ def positive_float(x: object, name: str, unit: str = "") -> float:
     return val
 
 
+def nonnegative_float(x: object, name: str, unit: str = "") -> float:
+    """A finite scalar >= 0."""
+    val = real_float(x, name)
+    if not np.isfinite(val) or val < 0:
+        raise InputError(
+            f"{name} must be a finite number >= 0{(' ' + unit) if unit else ''}, got {x!r}"
+        )
+    return val
+
+
+def positive_int(x: object, name: str) -> int:
+    """An integer >= 1 (an integral float such as 2.0 is accepted; bools are not)."""
+    if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):
+        raise InputError(f"{name} must be an integer >= 1, got {x!r}")
+    if not np.isfinite(x) or int(x) != x or x < 1:
+        raise InputError(f"{name} must be an integer >= 1, got {x!r}")
+    return int(x)
+
+
 def choice(value: str, valid: Sequence[str], what: str) -> str:
     """``value`` if it is one of ``valid``, else an error listing the valid names."""
-    if value not in valid:
+    if not isinstance(value, str) or value not in valid:
         raise InputError(f"unknown {what} {value!r}; valid: {', '.join(valid)}")
     return value

@@ -39,7 +39,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ._validation import choice, positive_float
+from ._validation import as_float_array, choice, nonnegative_float, positive_float
 from .errors import InputError
 from .fuzzy import MamdaniSystem
 from .model import RobotModel
@@ -53,7 +53,12 @@ CONTROLLERS = ("smc", "fsmc", "afsmc", "asmc", "pid", "ctc")
 
 def _gain(value: object, n: int, name: str, *, positive: bool = False) -> np.ndarray:
     """A per-joint gain as ``(n,)`` or ``(B, n)``: finite, >= 0 (> 0 if ``positive``)."""
-    arr = np.asarray(value, dtype=float)
+    if isinstance(value, str | bytes | dict | bool) or value is None:
+        raise InputError(
+            f"gain {name} must be a number or a list of numbers, got {type(value).__name__} "
+            f"{value!r}"
+        )
+    arr = as_float_array(value, f"gain {name}")
     if arr.ndim == 0:
         arr = np.full(n, float(arr))
     if arr.ndim not in (1, 2) or arr.shape[-1] != n:
@@ -92,6 +97,8 @@ def _gain(value: object, n: int, name: str, *, positive: bool = False) -> np.nda
 #   omega brings K_d dt towards the smallest eigenvalue of M (~39 kg m^2), the discrete limit.
 # * CTC: K_p = omega^2 = 400, K_d = 2 omega = 40 (omega = 20 rad/s, critically damped), K_i = 0.
 _M0_DIAG = np.array([462.5, 275.0, 127.5])
+DEFAULT_SCALE_S = 5.0
+DEFAULT_SCALE_SDOT = 0.001
 DEFAULT_GAINS: dict[str, dict[str, object]] = {
     "smc": {"kp": 10.0, "ki": 25.0, "kd": 1.0, "k": 5750.0, "boundary_layer": 0.0},
     "fsmc": {"kp": 10.0, "ki": 25.0, "kd": 1.0, "kf": 5750.0, "scale_s": 5.0, "scale_sdot": 0.001},
@@ -159,11 +166,7 @@ class SlidingModeController:
         self.kp = _gain(kp, n, "kp")
         self.ki = _gain(ki, n, "ki")
         self.kd = _gain(kd, n, "kd", positive=True)
-        if not (np.isfinite(sdot_filter) and sdot_filter >= 0):
-            raise InputError(
-                f"sdot_filter must be a finite time constant >= 0 s, got {sdot_filter}"
-            )
-        self.sdot_filter = float(sdot_filter)
+        self.sdot_filter = nonnegative_float(sdot_filter, "sdot_filter", "s")
         self._alpha = self.dt / (self.sdot_filter + self.dt)
         self._kp_over_kd = self.kp / self.kd
         self._ki_over_kd = self.ki / self.kd
@@ -244,9 +247,7 @@ class SMC(SlidingModeController):
     def __init__(self, model, reference, *, k=5750.0, boundary_layer: float = 0.0, **kw):
         super().__init__(model, reference, **kw)
         self.k = _gain(k, model.n, "k")
-        if not (np.isfinite(boundary_layer) and boundary_layer >= 0):
-            raise InputError(f"boundary_layer must be finite and >= 0 rad/s, got {boundary_layer}")
-        self.boundary_layer = float(boundary_layer)
+        self.boundary_layer = nonnegative_float(boundary_layer, "boundary_layer", "rad/s")
 
     def _gain_arrays(self):
         return [*super()._gain_arrays(), self.k]
@@ -275,15 +276,22 @@ class FSMC(SlidingModeController):
         reference,
         *,
         kf=5750.0,
-        scale_s: float = 5.0,
-        scale_sdot: float = 0.001,
+        scale_s: float | None = None,
+        scale_sdot: float | None = None,
         fuzzy: MamdaniSystem | None = None,
         **kw,
     ):
         super().__init__(model, reference, **kw)
         self.kf = _gain(kf, model.n, "kf")
-        system = fuzzy if fuzzy is not None else fsmc_system()
-        self.fuzzy = system.with_scales(scale_s, scale_sdot)
+        if fuzzy is not None and not isinstance(fuzzy, MamdaniSystem):
+            raise InputError(f"fuzzy must be a MamdaniSystem, got {type(fuzzy).__name__}")
+        # A user's own system keeps its own input scales unless scales are given explicitly.
+        system = fuzzy if fuzzy is not None else fsmc_system(DEFAULT_SCALE_S, DEFAULT_SCALE_SDOT)
+        sx, sy = system.input_scales
+        self.fuzzy = system.with_scales(
+            sx if scale_s is None else positive_float(scale_s, "scale_s", "s/rad"),
+            sy if scale_sdot is None else positive_float(scale_sdot, "scale_sdot", "s^2/rad"),
+        )
 
     def _gain_arrays(self):
         return [*super()._gain_arrays(), self.kf]
@@ -312,17 +320,23 @@ class AFSMC(FSMC):
         reference,
         *,
         supervisor: MamdaniSystem | str = "amer2011",
-        scale_s: float = 5.0,
-        scale_sdot: float = 0.001,
+        scale_s: float | None = None,
+        scale_sdot: float | None = None,
         fuzzy: MamdaniSystem | None = None,
         **kw,
     ):
         super().__init__(
             model, reference, kf=1.0, scale_s=scale_s, scale_sdot=scale_sdot, fuzzy=fuzzy, **kw
         )
-        self.supervisor = (
-            supervisor if isinstance(supervisor, MamdaniSystem) else afsmc_supervisor(supervisor)
-        )
+        if isinstance(supervisor, MamdaniSystem):
+            self.supervisor = supervisor
+        elif isinstance(supervisor, str):
+            self.supervisor = afsmc_supervisor(supervisor)
+        else:
+            raise InputError(
+                "supervisor must be a preset name ('amer2011', 'symmetric') or a MamdaniSystem, "
+                f"got {type(supervisor).__name__} {supervisor!r}"
+            )
 
     def switching(
         self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray, state: State
@@ -382,15 +396,9 @@ class AdaptiveSMC(SlidingModeController):
         self.k_max = _gain(k_max, n, "k_max", positive=True)
         if np.any(self.k_min > self.k_max) or np.any(self.k0 > self.k_max):
             raise InputError("need k_min <= k0 <= k_max and k_min <= k_max")
-        if not (np.isfinite(boundary_layer) and boundary_layer > 0):
-            raise InputError(f"boundary_layer must be finite and > 0 rad/s, got {boundary_layer}")
-        if not (np.isfinite(dead_zone) and dead_zone >= 0):
-            raise InputError(f"dead_zone must be finite and >= 0 rad/s, got {dead_zone}")
-        if not (np.isfinite(leak) and leak >= 0):
-            raise InputError(f"leak must be finite and >= 0 1/s, got {leak}")
-        self.boundary_layer = float(boundary_layer)
-        self.dead_zone = float(dead_zone)
-        self.leak = float(leak)
+        self.boundary_layer = positive_float(boundary_layer, "boundary_layer", "rad/s")
+        self.dead_zone = nonnegative_float(dead_zone, "dead_zone", "rad/s")
+        self.leak = nonnegative_float(leak, "leak", "1/s")
 
     def _gain_arrays(self):
         return [*super()._gain_arrays(), self.k0, self.gamma, self.k_min, self.k_max]
@@ -515,10 +523,12 @@ def make_controller(
             raise InputError(
                 f"unknown gain {key!r} for {name}; valid: {', '.join(GAIN_NAMES[name])}"
             )
-    params.update(gains or {})
-    if name in ("pid", "ctc") and model.n != 3:
+    if model.n != 3:
+        # The thesis-arm defaults are per joint of a 3-joint arm; on another arm a per-joint
+        # default becomes its mean on every joint. A caller's own gains are never changed.
         params = {
-            k: (np.broadcast_to(np.mean(v), (model.n,)) if np.ndim(v) else v)
+            k: (np.full(model.n, float(np.mean(v))) if np.ndim(v) else v)
             for k, v in params.items()
         }
+    params.update(gains or {})
     return _CLASSES[name](model, reference, dt=dt, **params)

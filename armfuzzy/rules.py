@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
 from .fuzzy import FuzzyVariable, MamdaniSystem
 
 LABELS = ("NB", "NM", "NS", "Z", "PS", "PM", "PB")
@@ -48,7 +49,7 @@ def afsmc_rule_indices(preset: str = "amer2011") -> np.ndarray:
         return 3 + np.abs(i - 3) - np.abs(j - 3)
     if preset == "symmetric":
         return np.minimum(6, np.abs(i - 3) + np.abs(j - 3))
-    raise ValueError(f"unknown AFSMC rule preset {preset!r}; valid: amer2011, symmetric")
+    raise InputError(f"unknown AFSMC supervisor preset {preset!r}; valid: amer2011, symmetric")
 
 
 AFSMC_RULE_PRESETS = ("amer2011", "symmetric")

@@ -8,11 +8,29 @@ evaluated at the RK4 stage times. One code path serves one arm and a batch of ar
 
 A torque source (controller) follows :class:`TorqueSource`: explicit state in, explicit state
 out, so the same inputs give bit-identical runs.
+
+The engine is four pieces, each readable and testable alone:
+
+* :func:`_validate` checks every argument before any work and raises :class:`InputError`;
+* :class:`_Recorder` preallocates the time series (after a memory estimate) and fills them;
+* :func:`_integrate_tick` advances the plant over one control period (RK4 substeps);
+* :class:`_DivergenceGuard` finds, per batch member, a non-finite or runaway state at the tick it
+  happens, names its cause, and raises or freezes that member.
+
+Errors: an argument that is wrong (shape, type, value, a disturbance of the wrong shape) is an
+:class:`InputError` raised before the run or at the call that misbehaves; only what happens
+during the run (a non-finite torque from the controller or the disturbance, a non-finite
+acceleration from the dynamics, a state beyond the divergence bound) is a
+:class:`SimulationDiverged`. No result contains a non-finite value for a member whose
+``diverged`` flag is False.
 """
 
 from __future__ import annotations
 
+import math
+import warnings
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -20,8 +38,8 @@ import pinocchio as pin
 
 from ._rk4_kernel import combine as rk4_combine
 from ._rk4_kernel import stage as rk4_stage
-from ._validation import as_vector_batch, choice, positive_float
-from .errors import InputError, SimulationDiverged
+from ._validation import as_float_array, as_vector_batch, choice, positive_float, positive_int
+from .errors import ArmfuzzyWarning, InputError, SimulationDiverged
 from .model import RobotModel
 from .result import SimulationResult
 
@@ -29,6 +47,14 @@ from .result import SimulationResult
 TimeFunction = Callable[[float], np.ndarray]
 
 State = dict[str, np.ndarray]
+
+#: Default bound on |v| [rad/s or m/s] beyond which a run has diverged.
+VELOCITY_BOUND = 1e4
+#: Default bound on |q| [rad or m]: far beyond any physical angle, but a position this large has
+#: lost the precision that sin/cos need (1e6 rad: steps of ~1e-10 rad).
+POSITION_BOUND = 1e6
+#: Default budget [bytes] for the recorded time series of one call (see ``memory_budget``).
+MEMORY_BUDGET = 2**30
 
 
 class TorqueSource(Protocol):
@@ -64,7 +90,7 @@ class OpenLoop:
         if callable(torque):
             self._torque = torque
         else:
-            const = np.asarray(torque, dtype=float)
+            const = as_float_array(torque, "open-loop torque")
             self._torque = lambda t, q, v: const
 
     def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
@@ -75,26 +101,244 @@ class OpenLoop:
         self, t: float, q: np.ndarray, v: np.ndarray, state: State
     ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
         """The torque function at ``(t, q, v)``, broadcast to ``(B, n)``."""
-        tau = np.broadcast_to(np.asarray(self._torque(t, q, v), dtype=float), q.shape)
-        return tau, state, {}
+        tau = as_float_array(self._torque(t, q, v), "open-loop torque")
+        try:
+            return np.broadcast_to(tau, q.shape), state, {}
+        except ValueError:
+            raise InputError(
+                f"open-loop torque at t = {t} s has shape {tau.shape}; need (), "
+                f"({q.shape[1]},) or {q.shape}"
+            ) from None
 
 
-def _time_function(fn: TimeFunction | None, shape: tuple[int, int], name: str):
-    """Wrap an optional ``fn(t)`` into a float array function, checked once to broadcast to
-    ``shape``; returns ``(function, is_zero)``."""
-    if fn is None:
-        zero = np.zeros(shape)
-        return lambda t: zero, True
+# ---------------------------------------------------------------------------------- validation
+@dataclass(frozen=True)
+class _Run:
+    """Everything :func:`simulate` checked, in the form the loop uses."""
 
-    def wrapped(t: float) -> np.ndarray:
-        # Broadcasting happens in ``tau + tau_d``: no per-call broadcast_to (~3 us) here.
-        return np.asarray(fn(t), dtype=float)
+    q0: np.ndarray  # (B, n)
+    v0: np.ndarray  # (B, n)
+    batched: bool
+    n_ticks: int
+    dt: float
+    substeps: int
+    record_every: int
+    position_bound: float
+    velocity_bound: float
+    on_diverge: str
+    memory_budget: float
 
-    try:
-        np.broadcast_to(wrapped(0.0), shape)
-    except ValueError as exc:
-        raise InputError(f"{name}(t) must return a scalar, (n,) or {shape}: {exc}") from None
-    return wrapped, False
+
+def _validate(
+    plant: RobotModel,
+    controller: TorqueSource,
+    duration: object,
+    q0: object,
+    v0: object,
+    dt: object,
+    substeps: object,
+    record_every: object,
+    position_bound: object,
+    velocity_bound: object,
+    on_diverge: str,
+    memory_budget: object,
+) -> _Run:
+    """Check every argument of :func:`simulate`; raise :class:`InputError` naming the first bad
+    one. A duration that is not a whole number of ticks is rounded with an
+    :class:`ArmfuzzyWarning`."""
+    if not isinstance(plant, RobotModel):
+        raise InputError(f"plant must be a RobotModel, got {type(plant).__name__}")
+    if not (
+        callable(getattr(controller, "step", None))
+        and callable(getattr(controller, "initial_state", None))
+    ):
+        raise InputError(
+            f"controller must have step() and initial_state() (TorqueSource), got {controller!r}"
+        )
+    duration_f = positive_float(duration, "duration", "s")
+    dt_f = positive_float(dt, "dt", "s")
+    substeps_i = positive_int(substeps, "substeps")
+    record_every_i = positive_int(record_every, "record_every")
+    choice(on_diverge, ("raise", "freeze"), "on_diverge mode")
+    q_bound = positive_float(position_bound, "position_bound", "rad")
+    v_bound = positive_float(velocity_bound, "velocity_bound", "rad/s")
+    budget = positive_float(memory_budget, "memory_budget", "bytes")
+
+    n = plant.n
+    q0a = as_vector_batch(q0, n, "q0")
+    if q0a.ndim > 2:
+        raise InputError(f"q0 must be (n,) or (B, n), got shape {q0a.shape}")
+    q = np.atleast_2d(q0a).astype(float, copy=True)
+    if v0 is None:
+        v = np.zeros_like(q)
+    else:
+        v0a = as_vector_batch(v0, n, "v0")
+        try:
+            v = np.broadcast_to(v0a, q.shape).copy()
+        except ValueError:
+            raise InputError(f"v0 of shape {v0a.shape} does not match q0 {q0a.shape}") from None
+    for name, x, bound, what in (
+        ("q0", q, q_bound, "position_bound"),
+        ("v0", v, v_bound, "velocity_bound"),
+    ):
+        if np.abs(x).max() > bound:
+            raise InputError(
+                f"{name} has |value| {np.abs(x).max():.6g} above {what} = {bound:.6g}: raise "
+                f"{what} to simulate from there (it is the divergence bound, not a joint limit)"
+            )
+
+    ratio = duration_f / dt_f
+    n_ticks = int(round(ratio))
+    if n_ticks < 1:
+        raise InputError(
+            f"duration {duration_f} s is shorter than one control period dt = {dt_f} s"
+        )
+    if abs(n_ticks - ratio) > 1e-9 * max(1.0, ratio):
+        warnings.warn(
+            f"duration {duration_f} s is not a whole number of control periods dt = {dt_f} s: "
+            f"simulating {n_ticks} ticks = {n_ticks * dt_f:.12g} s",
+            ArmfuzzyWarning,
+            stacklevel=3,
+        )
+    if n_ticks // record_every_i < 1:
+        raise InputError(
+            f"record_every = {record_every_i} keeps fewer than 2 samples of a {n_ticks}-tick run; "
+            f"use record_every <= {n_ticks}"
+        )
+    controller_dt = getattr(controller, "dt", None)
+    if controller_dt is not None and abs(controller_dt - dt_f) > 1e-12 * dt_f:
+        raise InputError(
+            f"controller runs at dt = {controller_dt} s but the simulation at {dt_f} s"
+        )
+    return _Run(
+        q0=q,
+        v0=v,
+        batched=q0a.ndim == 2,
+        n_ticks=n_ticks,
+        dt=dt_f,
+        substeps=substeps_i,
+        record_every=record_every_i,
+        position_bound=q_bound,
+        velocity_bound=v_bound,
+        on_diverge=on_diverge,
+        memory_budget=budget,
+    )
+
+
+# ------------------------------------------------------------------------- time functions
+class _Disturbance:
+    """``tau_d(t)`` checked at every call: a real array of the shape of its first call, which
+    must broadcast to ``(B, n)``. The values of the current tick are kept, so that a divergence
+    can be traced to a non-finite disturbance without checking every call on the hot path."""
+
+    def __init__(self, fn: TimeFunction | None, shape: tuple[int, int]):
+        self.fn = fn
+        self.shape = shape
+        self.is_zero = fn is None
+        self.tick_values: list[tuple[float, np.ndarray]] = []
+        if fn is None:
+            self._zero = np.zeros(shape)
+            return
+        if not callable(fn):
+            raise InputError(f"disturbance must be a callable t -> tau_d, got {fn!r}")
+        first = self._call(0.0)
+        try:
+            np.broadcast_to(first, shape)
+        except ValueError:
+            raise InputError(
+                f"disturbance(t) must return a scalar, ({shape[1]},) or {shape} N m; "
+                f"at t = 0 it returned shape {np.shape(first)}"
+            ) from None
+        self.value_shape = np.shape(first)
+
+    def _call(self, t: float) -> np.ndarray:
+        assert self.fn is not None
+        try:
+            raw = self.fn(t)
+            # The common returns skip the full conversion (it costs ~2 us a call, 3 calls a tick).
+            if type(raw) is float or (type(raw) is np.ndarray and raw.dtype == np.float64):
+                return raw  # type: ignore[return-value]
+        except InputError:
+            raise
+        except Exception as exc:
+            raise InputError(
+                f"disturbance(t = {t:.6g} s) raised {type(exc).__name__}: {exc}"
+            ) from exc
+        return as_float_array(raw, f"disturbance(t = {t:.6g} s)")
+
+    def __call__(self, t: float) -> np.ndarray:
+        if self.fn is None:
+            return self._zero
+        d = self._call(t)
+        if (() if type(d) is float else d.shape) != self.value_shape:
+            raise InputError(
+                f"disturbance(t = {t:.6g} s) returned shape {np.shape(d)}; it returned "
+                f"{self.value_shape} at t = 0 and must keep one shape"
+            )
+        self.tick_values.append((t, d))
+        return d
+
+    def first_bad(self, member: int) -> tuple[float, np.ndarray] | None:
+        """The first value of the current tick that is non-finite for ``member``."""
+        for t, d in self.tick_values:
+            row = np.broadcast_to(d, self.shape)[member]
+            if not np.all(np.isfinite(row)):
+                return t, row
+        return None
+
+
+class _MassSchedule:
+    """``scale(t)`` checked at every tick and applied to the plant (one model per member for a
+    ``(B, n)`` schedule)."""
+
+    def __init__(self, fn: TimeFunction | None, plant: RobotModel, batch: int):
+        self.fn = fn
+        self.target: RobotModel | _MemberPlants = plant
+        if fn is None:
+            return
+        if not callable(fn):
+            raise InputError(f"mass_scale must be a callable t -> scale, got {fn!r}")
+        scale0 = self._value(0.0)
+        self.value_shape = scale0.shape
+        if scale0.ndim == 2:
+            if scale0.shape != (batch, plant.n):
+                raise InputError(
+                    f"mass_scale(t) of shape {scale0.shape} does not match ({batch}, {plant.n})"
+                )
+            self.target = _MemberPlants(plant, batch)
+        elif scale0.ndim == 1 and scale0.shape != (plant.n,):
+            raise InputError(
+                f"mass_scale(t) must be a scalar, ({plant.n},) or ({batch}, {plant.n}); "
+                f"got shape {scale0.shape}"
+            )
+        self.apply(0.0, scale0)
+
+    def _value(self, t: float) -> np.ndarray:
+        assert self.fn is not None
+        try:
+            raw = self.fn(t)
+        except InputError:
+            raise
+        except Exception as exc:
+            raise InputError(
+                f"mass_scale(t = {t:.6g} s) raised {type(exc).__name__}: {exc}"
+            ) from exc
+        return as_float_array(raw, f"mass_scale(t = {t:.6g} s)")
+
+    def apply(self, t: float, scale: np.ndarray | None = None) -> None:
+        if self.fn is None:
+            return
+        if scale is None:
+            scale = self._value(t)
+            if scale.shape != self.value_shape:
+                raise InputError(
+                    f"mass_scale(t = {t:.6g} s) returned shape {scale.shape}; it returned "
+                    f"{self.value_shape} at t = 0 and must keep one shape"
+                )
+        try:
+            self.target.set_mass_scale(scale)
+        except InputError as exc:
+            raise InputError(f"mass_scale(t = {t:.6g} s): {exc}") from None
 
 
 class _MemberPlants:
@@ -114,6 +358,214 @@ class _MemberPlants:
         return out
 
 
+# ---------------------------------------------------------------------------------- recorder
+class _Recorder:
+    """Preallocated time series of one run: ``(T, B, ...)`` arrays filled sample by sample.
+
+    Built from the first tick's controller output, when the recorded signals are known; refuses
+    a run whose recording would exceed ``budget`` bytes, before allocating.
+    """
+
+    def __init__(
+        self,
+        run: _Run,
+        n: int,
+        has_disturbance: bool,
+        signals: dict[str, np.ndarray],
+        state: State,
+        keep: set[str] | None,
+    ):
+        B = run.q0.shape[0]
+        self.B = B
+        self.n_rec = run.n_ticks // run.record_every + 1
+        self.has_disturbance = has_disturbance
+        self.keep = keep
+        shapes: dict[str, tuple[int, ...]] = {}
+        for prefix, values in (("", signals), ("state.", state)):
+            for key, val in values.items():
+                name = prefix + key
+                if keep is not None and name not in keep:
+                    continue
+                shape = np.shape(val)
+                shapes[name] = shape if len(shape) >= 2 else (B, *shape)
+        if keep is not None:
+            unknown = sorted(keep - set(shapes) - {"q", "v", "tau"})
+            if unknown:
+                available = sorted([*signals, *("state." + k for k in state)])
+                raise InputError(
+                    f"record names {unknown} are not recorded by the controller; "
+                    f"available: q, v, tau, {', '.join(available)}"
+                )
+        per_sample = (3 + has_disturbance) * B * n + sum(
+            math.prod(shape) for shape in shapes.values()
+        )
+        self.nbytes = 8 * self.n_rec * (per_sample + 1)
+        if self.nbytes > run.memory_budget:
+            fits = max(1, math.ceil(self.nbytes / run.memory_budget)) * run.record_every
+            raise InputError(
+                f"recording {self.n_rec} samples of {B} arm(s) would take "
+                f"{self.nbytes / 1e9:.2f} GB, above memory_budget = "
+                f"{run.memory_budget / 1e9:.2f} GB: decimate (record_every >= {fits}), keep fewer "
+                f"signals (record=('e',)) or raise memory_budget"
+            )
+        self.t = np.empty(self.n_rec)
+        self.q = np.empty((self.n_rec, B, n))
+        self.v = np.empty((self.n_rec, B, n))
+        self.tau = np.empty((self.n_rec, B, n))
+        # Without a disturbance tau_d is zero throughout: a read-only view costs no memory.
+        self.tau_d = (
+            np.empty((self.n_rec, B, n))
+            if has_disturbance
+            else np.broadcast_to(0.0, (self.n_rec, B, n))
+        )
+        self.signals = {name: np.empty((self.n_rec, *shape)) for name, shape in shapes.items()}
+        self._items = [
+            (prefix, key, prefix + key)
+            for prefix, values in (("", signals), ("state.", state))
+            for key in values
+            if prefix + key in self.signals
+        ]
+
+    def record(self, k_rec: int, t: float, q, v, tau, tau_d, signals, state) -> None:
+        self.t[k_rec] = t
+        self.q[k_rec] = q
+        self.v[k_rec] = v
+        self.tau[k_rec] = tau
+        if self.has_disturbance:
+            self.tau_d[k_rec] = tau_d
+        for prefix, key, name in self._items:
+            self.signals[name][k_rec] = (signals if not prefix else state)[key]
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every recorded array by name (``q``, ``v``, ``tau``, ``tau_d``, signals)."""
+        return {"q": self.q, "v": self.v, "tau": self.tau, "tau_d": self.tau_d, **self.signals}
+
+
+# --------------------------------------------------------------------------------- the tick
+def _integrate_tick(
+    aba,
+    dist: _Disturbance,
+    q,
+    v,
+    tau,
+    d0,
+    t: float,
+    h: float,
+    substeps: int,
+    q_bound: float,
+    v_bound: float,
+):
+    """Advance ``(q, v)`` over one control period with ``substeps`` RK4 steps of ``h`` under the
+    held torque ``tau`` plus the disturbance at the stage times; ``(q, v, ok)`` where ``ok`` is
+    False if any member's new state is non-finite or beyond the bounds."""
+    half_h = 0.5 * h
+    ok = True
+    for j in range(substeps):
+        ts = t + j * h
+        if dist.is_zero:
+            u1 = u2 = u3 = tau
+        else:
+            u1 = tau + (d0 if j == 0 else dist(ts))
+            u2 = tau + dist(ts + half_h)
+            u3 = tau + dist(ts + h)
+        a1 = aba(q, v, u1)
+        q2, v2 = rk4_stage(q, v, v, a1, half_h)
+        a2 = aba(q2, v2, u2)
+        q3, v3 = rk4_stage(q, v, v2, a2, half_h)
+        a3 = aba(q3, v3, u2)
+        q4, v4 = rk4_stage(q, v, v3, a3, h)
+        a4 = aba(q4, v4, u3)
+        q, v, ok_j = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound)
+        ok = ok and ok_j
+        if not ok:
+            break  # later substeps would only spread the non-finite values
+    return q, v, ok
+
+
+# ------------------------------------------------------------------------------- divergence
+class _DivergenceGuard:
+    """Per-member divergence bookkeeping: who diverged, when and why; raise or freeze."""
+
+    def __init__(self, run: _Run):
+        self.run = run
+        B = run.q0.shape[0]
+        self.diverged = np.zeros(B, dtype=bool)
+        self.active = np.ones(B, dtype=bool)
+        self.any_frozen = False
+        self.events: dict[int, dict[str, object]] = {}
+
+    def healthy(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``(B,)`` True where every |q| and |v| is finite and within the bounds."""
+        with np.errstate(invalid="ignore"):
+            return (np.abs(q) <= self.run.position_bound).all(axis=1) & (
+                np.abs(v) <= self.run.velocity_bound
+            ).all(axis=1)
+
+    def _cause(self, i: int, tau, dist: _Disturbance, q, v) -> tuple[str, str]:
+        if not np.all(np.isfinite(tau[i])):
+            return "controller", f"tau = {np.asarray(tau[i]).tolist()} N m"
+        bad = None if dist.is_zero else dist.first_bad(i)
+        if bad is not None:
+            return "disturbance", f"tau_d(t = {bad[0]:.6g} s) = {bad[1].tolist()} N m"
+        if not (np.all(np.isfinite(q[i])) and np.all(np.isfinite(v[i]))):
+            return "dynamics", "non-finite acceleration from a finite state and torque"
+        vmax, qmax = float(np.abs(v[i]).max()), float(np.abs(q[i]).max())
+        if vmax > self.run.velocity_bound:
+            return "bound", f"|v| = {vmax:.6g} > velocity_bound = {self.run.velocity_bound:.6g}"
+        return "bound", f"|q| = {qmax:.6g} > position_bound = {self.run.position_bound:.6g}"
+
+    def handle(self, t: float, bad: np.ndarray, tau, dist, q_prev, v_prev, q, v) -> None:
+        """Members ``bad`` (B,) left the healthy set during the tick starting at ``t``: raise
+        :class:`SimulationDiverged` or freeze them (``on_diverge="freeze"``, batched runs)."""
+        new = np.flatnonzero(bad & self.active)
+        if new.size == 0:
+            return
+        found = [self._cause(int(i), tau, dist, q, v) for i in new]
+        causes = [c for c, _ in found]
+        if self.run.on_diverge == "raise" or not self.run.batched:
+            raise SimulationDiverged(
+                t,
+                q_prev[new] if self.run.batched else q_prev[0],
+                v_prev[new] if self.run.batched else v_prev[0],
+                new,
+                causes,
+                found[0][1],
+            )
+        for i, (cause, detail) in zip(new.tolist(), found):
+            self.events[i] = {"time": t, "cause": cause, "detail": detail}
+        self.diverged[new] = True
+        self.active = ~self.diverged
+        self.any_frozen = True
+
+    def final_scan(self, arrays: dict[str, np.ndarray], t_rec: np.ndarray) -> None:
+        """The safety net: a member not flagged as diverged must have only finite recordings
+        (a controller may report a non-finite signal while its torque stays finite). Flags or
+        raises for such a member; then zeroes the non-finite values of diverged members, so no
+        result contains NaN or inf at all."""
+        B = self.diverged.size
+        for name, arr in arrays.items():
+            if arr.ndim < 2 or not arr.flags.writeable:
+                continue
+            flat = arr.reshape(arr.shape[0], B, -1)
+            finite = np.isfinite(flat).all(axis=2)  # (T, B)
+            clean = finite.all(axis=0)
+            for i in np.flatnonzero(~clean & self.active):
+                k = int(np.argmin(finite[:, i]))
+                t = float(t_rec[k])
+                detail = f"{name!r} at t = {t:.6g} s"
+                if self.run.on_diverge == "raise" or not self.run.batched:
+                    q = arrays["q"][max(k - 1, 0), i]
+                    v = arrays["v"][max(k - 1, 0), i]
+                    raise SimulationDiverged(t, q, v, np.array([i]), ["signal"], detail)
+                self.events[int(i)] = {"time": t, "cause": "signal", "detail": detail}
+                self.diverged[i] = True
+                self.active[i] = False
+            if self.diverged.any():
+                rows = flat[:, self.diverged]
+                flat[:, self.diverged] = np.where(np.isfinite(rows), rows, 0.0)
+
+
+# ---------------------------------------------------------------------------------- simulate
 def simulate(
     plant: RobotModel,
     controller: TorqueSource,
@@ -127,8 +579,10 @@ def simulate(
     mass_scale: TimeFunction | None = None,
     record_every: int = 1,
     record: Sequence[str] | None = None,
-    state_limit: float = 1e4,
+    position_bound: float = POSITION_BOUND,
+    velocity_bound: float = VELOCITY_BOUND,
     on_diverge: str = "raise",
+    memory_budget: float = MEMORY_BUDGET,
     meta: dict | None = None,
 ) -> SimulationResult:
     """Simulate ``controller`` driving ``plant`` for ``duration`` seconds.
@@ -140,177 +594,132 @@ def simulate(
     controller : TorqueSource
         Runs every ``dt``; see :class:`TorqueSource`. :class:`OpenLoop` wraps a torque function.
     duration : float s
-        Simulated time; the run has ``round(duration / dt)`` ticks.
+        Simulated time; the run has ``round(duration / dt)`` ticks (an
+        :class:`~armfuzzy.errors.ArmfuzzyWarning` says so when that is not exact).
     q0, v0 : (n,) or (B, n) rad, rad/s
         Initial state (``v0`` default 0). A 2-D ``q0`` makes a batched run of B arms.
     dt : float s
         Control period (zero-order hold). ``substeps`` RK4 steps integrate each tick.
+    substeps : int
+        RK4 steps per control period, >= 1.
     disturbance : callable, optional
-        ``tau_d(t) -> (n,) or (B, n)`` N m added to the controller torque at the plant joints.
+        ``tau_d(t) -> scalar, (n,) or (B, n)`` N m added to the controller torque at the plant
+        joints; it must keep the shape of its first call. A non-finite value makes the member
+        diverge (cause ``"disturbance"``); a wrong shape or type is an :class:`InputError`.
     mass_scale : callable, optional
         ``scale(t) -> scalar, (n,) or (B, n)``: the plant's body inertias relative to the URDF at
         time t (the payload scenario); ``(B, n)`` gives each arm of a batch its own masses
-        (Monte-Carlo studies). Sampled at each tick, constant within it.
+        (Monte-Carlo studies). Sampled at each tick, constant within it; finite and > 0.
     record_every : int
-        Record every k-th tick (the controller still runs every tick).
+        Record every k-th tick (the controller still runs every tick); at least 2 samples.
     record : sequence of str, optional
         Controller signals (and ``state.*`` states) to keep; default all. ``q``, ``v`` and ``tau``
         are always kept. Large batches keep only what their indices need (``("e",)`` for ITAE).
-    state_limit : float
-        A state with ``|q|`` (rad) or ``|v|`` (rad/s) above this, or non-finite, has diverged.
+        A name the controller does not produce is an :class:`InputError`.
+    position_bound : float rad (or m)
+        Divergence bound on |q|: a state beyond it has diverged. It is not a joint limit (those
+        come from the robot); the default 1e6 only catches runaways.
+    velocity_bound : float rad/s (or m/s)
+        Divergence bound on |v|.
     on_diverge : {"raise", "freeze"}
-        ``"raise"``: stop with :class:`SimulationDiverged` naming the time and state. ``"freeze"``
-        (batched tuning): hold the diverged members at their last finite state with zero
-        torque, flag them in ``result.diverged`` and go on with the others.
+        ``"raise"``: stop with :class:`SimulationDiverged` naming the member, the time, the last
+        finite state and the cause. ``"freeze"`` (batched runs): hold each diverged member at its
+        last finite state with zero velocity and torque from that tick on, flag it in
+        ``result.diverged``, note time and cause in ``result.meta["divergence"]`` and go on
+        with the others. A single run always raises.
+    memory_budget : float bytes
+        Largest recording allowed (default 1 GiB); a longer run is refused before it starts
+        with the estimate and what to change.
     meta : dict, optional
         Provenance stored in ``result.meta`` (scenario name, gains, ...).
 
     Returns
     -------
     SimulationResult
+        Every array is finite: a diverged member's non-finite values are set to 0.
     """
-    duration = positive_float(duration, "duration", "s")
-    dt = positive_float(dt, "dt", "s")
-    if int(substeps) != substeps or substeps < 1:
-        raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
-    if int(record_every) != record_every or record_every < 1:
-        raise InputError(f"record_every must be an integer >= 1, got {record_every!r}")
-    choice(on_diverge, ("raise", "freeze"), "on_diverge mode")
-    n = plant.n
-    q0a = as_vector_batch(q0, n, "q0")
-    if q0a.ndim > 2:
-        raise InputError(f"q0 must be (n,) or (B, n), got shape {q0a.shape}")
-    batched = q0a.ndim == 2
-    q = np.atleast_2d(q0a).astype(float, copy=True)
-    B = q.shape[0]
-    v = (
-        np.zeros_like(q)
-        if v0 is None
-        else np.broadcast_to(as_vector_batch(v0, n, "v0"), q.shape).copy()
+    run = _validate(
+        plant,
+        controller,
+        duration,
+        q0,
+        v0,
+        dt,
+        substeps,
+        record_every,
+        position_bound,
+        velocity_bound,
+        on_diverge,
+        memory_budget,
     )
-    n_ticks = int(round(duration / dt))
-    if n_ticks < 1:
-        raise InputError(f"duration {duration} s is shorter than one control period dt = {dt} s")
-    h = dt / substeps
-    half_h = 0.5 * h
-    controller_dt = getattr(controller, "dt", None)
-    if controller_dt is not None and abs(controller_dt - dt) > 1e-12 * dt:
-        raise InputError(f"controller runs at dt = {controller_dt} s but the simulation at {dt} s")
-
+    B, n = run.q0.shape
     plant = plant.copy()
-    dist, no_dist = _time_function(disturbance, (B, n), "disturbance")
-    scale_fn = None
-    target = plant
-    if mass_scale is not None:
-        scale_fn = mass_scale
-        scale0 = np.asarray(scale_fn(0.0), dtype=float)
-        if scale0.ndim == 2:
-            if scale0.shape != (B, n):
-                raise InputError(f"mass_scale(t) of shape {scale0.shape} does not match ({B}, {n})")
-            target = _MemberPlants(plant, B)
-        target.set_mass_scale(scale0)
-    aba = target._aba
-    keep = None if record is None else set(record)
+    dist = _Disturbance(disturbance, (B, n))
+    schedule = _MassSchedule(mass_scale, plant, B)
+    aba = schedule.target._aba
+    guard = _DivergenceGuard(run)
+    q, v = run.q0, run.v0
+    h = run.dt / run.substeps
+    q_bound, v_bound = run.position_bound, run.velocity_bound
+    keep = None if record is None else {str(name) for name in record}
 
     state = controller.initial_state(0.0, q.copy(), v.copy())
-    n_rec = n_ticks // record_every + 1
-    t_rec = np.empty(n_rec)
-    q_rec = np.empty((n_rec, B, n))
-    v_rec = np.empty((n_rec, B, n))
-    tau_rec = np.empty((n_rec, B, n))
-    # Without a disturbance tau_d is zero throughout: a read-only view costs no memory.
-    d_rec = np.broadcast_to(0.0, (n_rec, B, n)) if no_dist else np.empty((n_rec, B, n))
-    sig_rec: dict[str, np.ndarray] = {}
-    diverged = np.zeros(B, dtype=bool)
-    active = np.ones(B, dtype=bool)
-    any_frozen = False
+    tau, next_state, signals = controller.step(0.0, q, v, state)
+    recorder = _Recorder(run, n, not dist.is_zero, signals, state, keep)
+    every = run.record_every
 
-    def record(k_rec: int, t: float, tau, tau_d, signals, state):
-        t_rec[k_rec] = t
-        q_rec[k_rec] = q
-        v_rec[k_rec] = v
-        tau_rec[k_rec] = tau
-        if not no_dist:
-            d_rec[k_rec] = tau_d
-        for prefix, values in (("", signals), ("state.", state)):
-            for key, val in values.items():
-                name = prefix + key
-                if keep is not None and name not in keep:
-                    continue
-                buf = sig_rec.get(name)
-                if buf is None:
-                    shape = np.shape(val)
-                    per_arm = shape if len(shape) >= 2 else (B, *shape)
-                    buf = sig_rec[name] = np.empty((n_rec, *per_arm))
-                buf[k_rec] = val
-
-    for k in range(n_ticks + 1):
-        t = k * dt
-        if scale_fn is not None:
-            target.set_mass_scale(np.asarray(scale_fn(t), dtype=float))
-        tau, next_state, signals = controller.step(t, q, v, state)
-        if any_frozen:
-            tau = np.where(active[:, None], tau, 0.0)
+    for k in range(run.n_ticks + 1):
+        t = k * run.dt
+        if k > 0:
+            schedule.apply(t)
+            tau, next_state, signals = controller.step(t, q, v, state)
+        if guard.any_frozen:
+            tau = np.where(guard.active[:, None], tau, 0.0)
+        dist.tick_values.clear()
         d0 = dist(t)
-        if k % record_every == 0:
-            record(k // record_every, t, tau, d0, signals, state)
-        if k == n_ticks:
+        if k == run.n_ticks:
+            # No integration follows the last sample: check its torque here.
+            if not math.isfinite(float(np.sum(tau))):
+                bad = ~np.isfinite(tau).all(axis=1)
+                guard.handle(t, bad, tau, dist, q, v, q, v)
+            if k % every == 0:
+                recorder.record(k // every, t, q, v, tau, d0, signals, state)
             break
-        state = next_state
-        q_prev, v_prev = q, v
-        for j in range(substeps):
-            ts = t + j * h
-            if no_dist:
-                u1 = u2 = u3 = tau
-            else:
-                u1 = tau + (d0 if j == 0 else dist(ts))
-                u2 = tau + dist(ts + 0.5 * h)
-                u3 = tau + dist(ts + h)
-            a1 = aba(q, v, u1)
-            q2, v2 = rk4_stage(q, v, v, a1, half_h)
-            a2 = aba(q2, v2, u2)
-            q3, v3 = rk4_stage(q, v, v2, a2, half_h)
-            a3 = aba(q3, v3, u2)
-            q4, v4 = rk4_stage(q, v, v3, a3, h)
-            a4 = aba(q4, v4, u3)
-            q, v, peak = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h)
-        if any_frozen:
-            q = np.where(active[:, None], q, q_prev)
-            v = np.where(active[:, None], v, 0.0)
-            peak = max(float(np.abs(q).max()), float(np.abs(v).max()))
-        # Whole-batch test first (the RK4 kernel's peak); per member only when something is off.
-        if not peak <= state_limit:  # NaN fails <= too
-            bound = np.maximum(np.abs(q).max(axis=1), np.abs(v).max(axis=1))
-            bad = ~(bound <= state_limit)
-            if on_diverge == "raise" or not batched:
-                members = np.flatnonzero(bad)
-                raise SimulationDiverged(
-                    t,
-                    q_prev[members] if batched else q_prev[0],
-                    v_prev[members] if batched else v_prev[0],
-                    members,
-                )
-            # Freeze the new casualties at their last finite state; the others go on.
-            q = np.where(bad[:, None], q_prev, q)
-            v = np.where(bad[:, None], 0.0, v)
-            diverged |= bad
-            active = ~diverged
-            any_frozen = True
-            state = {
-                key: np.where(active.reshape(-1, *([1] * (val.ndim - 1))), val, 0.0)
-                for key, val in state.items()
+        q_new, v_new, ok = _integrate_tick(
+            aba, dist, q, v, tau, d0, t, h, run.substeps, q_bound, v_bound
+        )
+        if not ok:
+            guard.handle(t, ~guard.healthy(q_new, v_new), tau, dist, q, v, q_new, v_new)
+        if guard.any_frozen:
+            q_new = np.where(guard.active[:, None], q_new, q)
+            v_new = np.where(guard.active[:, None], v_new, 0.0)
+            next_state = {
+                key: np.where(guard.active.reshape(-1, *([1] * (val.ndim - 1))), val, 0.0)
+                if np.ndim(val) >= 1 and np.shape(val)[0] == B
+                else val
+                for key, val in next_state.items()
             }
+        if k % every == 0:
+            recorder.record(k // every, t, q, v, tau, d0, signals, state)
+        q, v, state = q_new, v_new, next_state
 
-    sl = slice(None) if batched else 0
+    guard.final_scan(recorder.arrays(), recorder.t)
+    sl = slice(None) if run.batched else 0
+    info = {
+        "controller": getattr(controller, "name", type(controller).__name__),
+        **(meta or {}),
+    }
+    if guard.events:
+        info["divergence"] = guard.events
     return SimulationResult(
-        t=t_rec,
-        q=q_rec[:, sl],
-        v=v_rec[:, sl],
-        tau=tau_rec[:, sl],
-        tau_d=d_rec[:, sl],
-        signals={key: buf[:, sl] for key, buf in sig_rec.items()},
-        dt=dt,
-        substeps=int(substeps),
-        diverged=diverged if batched else np.asarray(diverged[0]),
-        meta={"controller": getattr(controller, "name", type(controller).__name__), **(meta or {})},
+        t=recorder.t,
+        q=recorder.q[:, sl],
+        v=recorder.v[:, sl],
+        tau=recorder.tau[:, sl],
+        tau_d=recorder.tau_d[:, sl],
+        signals={key: buf[:, sl] for key, buf in recorder.signals.items()},
+        dt=run.dt,
+        substeps=run.substeps,
+        diverged=guard.diverged if run.batched else np.asarray(guard.diverged[0]),
+        meta=info,
     )

@@ -217,5 +217,5 @@ def test_bad_definitions():
         afsmc_supervisor(scale_e=-2.0)
     with pytest.raises(InputError, match="defuzzifier"):
         fsmc_system(defuzzifier="bisector")
-    with pytest.raises(ValueError, match="unknown AFSMC rule preset"):
+    with pytest.raises(InputError, match="unknown AFSMC supervisor preset"):
         afsmc_supervisor("aggressive")

@@ -118,7 +118,7 @@ def test_bad_arguments(robot, kwargs, match):
 
 def test_diverging_run_names_time_and_state(robot):
     with pytest.raises(SimulationDiverged, match=r"diverged at t = .* q = \[") as info:
-        simulate(robot, OpenLoop(np.array([1e7, 0, 0])), 1.0, np.zeros(3), state_limit=1e3)
+        simulate(robot, OpenLoop(np.array([1e7, 0, 0])), 1.0, np.zeros(3), velocity_bound=1e3)
     assert 0 < info.value.time < 1.0
     assert np.all(np.isfinite(info.value.q))
 
@@ -130,7 +130,7 @@ def test_batched_freeze_keeps_healthy_members(robot):
         return out
 
     res = simulate(
-        robot, OpenLoop(torque), 0.5, np.zeros((3, 3)), state_limit=1e3, on_diverge="freeze"
+        robot, OpenLoop(torque), 0.5, np.zeros((3, 3)), velocity_bound=1e3, on_diverge="freeze"
     )
     np.testing.assert_array_equal(res.diverged, [False, True, False])
     assert np.all(np.isfinite(res.q))
