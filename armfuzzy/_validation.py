@@ -14,13 +14,15 @@ def as_float_array(x: object, name: str) -> np.ndarray:
     (numpy would truncate a complex value with only a warning)."""
     if x is None:
         raise InputError(f"{name} must be numbers, got None")
-    if np.iscomplexobj(x):
-        raise InputError(f"{name} must be real, got a complex value: {x!r}")
     try:
-        arr = np.asarray(x, dtype=float)
+        arr = np.asarray(x)
+        if np.iscomplexobj(arr):
+            raise InputError(f"{name} must be real, got a complex value: {x!r}")
+        return arr.astype(float, copy=False)
     except (TypeError, ValueError) as exc:
+        if isinstance(exc, InputError):
+            raise
         raise InputError(f"{name} must be numbers, got {x!r} ({exc})") from None
-    return arr
 
 
 def as_vector_batch(x: object, n: int, name: str, unit: str = "") -> np.ndarray:
@@ -36,9 +38,11 @@ def as_vector_batch(x: object, n: int, name: str, unit: str = "") -> np.ndarray:
 
 def real_float(x: object, name: str) -> float:
     """``x`` as a Python float: a real number (bools, text, complex and arrays are refused)."""
-    if isinstance(x, bool | str | bytes) or np.iscomplexobj(x) or np.ndim(x) != 0:  # type: ignore[arg-type]
+    if isinstance(x, bool | str | bytes | complex | np.complexfloating) or x is None:
         raise InputError(f"{name} must be a real number, got {x!r}")
     try:
+        if np.ndim(x) != 0:
+            raise TypeError
         return float(x)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         raise InputError(f"{name} must be a real number, got {x!r}") from None

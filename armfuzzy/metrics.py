@@ -25,9 +25,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
 from .result import SimulationResult
 
 THESIS_ITAE_DISTURBANCE_1 = {"smc": 10.02, "fsmc": 8.25, "afsmc": 5.12}
+
+
+def _check(result: SimulationResult) -> None:
+    if result.t.shape[0] < 2:
+        raise InputError(
+            f"indices need at least 2 samples; the result has {result.t.shape[0]} "
+            "(a record_every as long as the run?)"
+        )
 
 
 def _integrate(y: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -88,6 +97,7 @@ def control_effort(result: SimulationResult, per_joint: bool = False) -> np.ndar
 
 def chattering(result: SimulationResult, per_joint: bool = False) -> np.ndarray:
     """Total variation of τ per second [N m/s]: large when the torque switches every tick."""
+    _check(result)
     duration = result.t[-1] - result.t[0]
     tv = np.abs(np.diff(result.tau, axis=0)).sum(axis=0) / duration
     return _joints(tv, per_joint)
@@ -112,7 +122,11 @@ INDICES = {
 
 
 def compute_indices(result: SimulationResult) -> dict[str, object]:
-    """All indices: totals as floats (lists for a batch) and ITAE per joint."""
+    """All indices: totals as floats (lists for a batch) and ITAE per joint.
+
+    A settling time that never comes is ``inf`` here; JSON writers turn it into ``null``.
+    """
+    _check(result)
     out: dict[str, object] = {}
     for name, fn in INDICES.items():
         value = fn(result)

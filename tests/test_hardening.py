@@ -1,0 +1,185 @@
+"""Bad or edge input to the simulator and the controllers: each a clear armfuzzy error raised
+before any work (never reported as a divergence), or a documented warning."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from armfuzzy import InputError, OpenLoop, SimulationDiverged, simulate
+from armfuzzy.controllers import FSMC, make_controller
+from armfuzzy.errors import ArmfuzzyWarning
+from armfuzzy.metrics import chattering
+from armfuzzy.rules import fsmc_system
+from armfuzzy.trajectories import high_speed
+
+ZERO = OpenLoop(np.zeros(3))
+
+
+def test_large_valid_angle_is_not_a_divergence(robot):
+    """1e4 rad used to be the divergence bound on q as well: a valid (if odd) angle."""
+    q0 = np.array([2.0e4, 0.0, 0.0])
+    res = simulate(robot, ZERO, 0.05, q0)
+    assert np.all(np.isfinite(res.q)) and res.q[0, 0] == 2.0e4
+
+
+def test_initial_state_beyond_the_bound_is_an_input_error(robot):
+    with pytest.raises(InputError, match="q0 has .* above position_bound"):
+        simulate(robot, ZERO, 0.05, np.array([1e7, 0, 0]))
+    with pytest.raises(InputError, match="v0 has .* above velocity_bound"):
+        simulate(robot, ZERO, 0.05, np.zeros(3), np.array([0, 2e4, 0]))
+
+
+@pytest.mark.parametrize("name", ["position_bound", "velocity_bound"])
+@pytest.mark.parametrize("value", [0.0, -1.0, np.nan, "big"])
+def test_bad_bound(robot, name, value):
+    with pytest.raises(InputError, match=name):
+        simulate(robot, ZERO, 0.05, np.zeros(3), **{name: value})
+
+
+def test_dt_longer_than_duration(robot):
+    with pytest.raises(InputError, match="shorter than one control period"):
+        simulate(robot, ZERO, 1e-4, np.zeros(3), dt=1e-3)
+
+
+def test_duration_not_whole_ticks_warns_and_says_what_it_simulates(robot):
+    with pytest.warns(ArmfuzzyWarning, match=r"not a whole number .* simulating 100 ticks"):
+        res = simulate(robot, ZERO, 0.1004, np.zeros(3))
+    assert res.t[-1] == pytest.approx(0.1)
+
+
+def test_whole_ticks_do_not_warn(robot):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        simulate(robot, ZERO, 0.3, np.zeros(3), dt=1e-3)  # 0.3 / 1e-3 is 299.99999999999994
+
+
+def test_record_every_longer_than_the_run(robot):
+    with pytest.raises(InputError, match="record_every = 500 keeps fewer than 2 samples"):
+        simulate(robot, ZERO, 0.1, np.zeros(3), record_every=500)
+    res = simulate(robot, ZERO, 0.1, np.zeros(3), record_every=100)
+    assert res.t.shape == (2,) and np.isfinite(chattering(res))
+
+
+def test_indices_of_a_single_sample_are_refused(robot):
+    from dataclasses import replace
+
+    res = simulate(robot, ZERO, 0.01, np.zeros(3))
+    one = replace(res, t=res.t[:1], q=res.q[:1], v=res.v[:1], tau=res.tau[:1])
+    with pytest.raises(InputError, match="at least 2 samples"):
+        chattering(one)
+
+
+def test_complex_state_is_refused_not_truncated(robot):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ComplexWarning either
+        with pytest.raises(InputError, match="q0 must be real"):
+            simulate(robot, ZERO, 0.05, np.array([0.1 + 1j, 0, 0]))
+
+
+@pytest.mark.parametrize("q0", [None, "zero", [[0, 0, 0], [0, 0]], {"q": 1}])
+def test_non_numeric_state(robot, q0):
+    with pytest.raises(InputError, match="q0"):
+        simulate(robot, ZERO, 0.05, q0)
+
+
+def test_memory_estimate_refuses_before_work(robot):
+    calls = []
+
+    def torque(t, q, v):
+        calls.append(t)
+        return np.zeros(3)
+
+    # The thesis arm's AFSMC for 5000 s would record ~1.7 GB: refused with the estimate.
+    sc = high_speed(3)
+    ctrl = make_controller("afsmc", robot, sc)
+    with pytest.raises(InputError, match=r"would take 1\.[0-9]+ GB.*record_every >= 2"):
+        simulate(robot, ctrl, 5000.0, np.zeros(3))
+    with pytest.raises(InputError, match="memory_budget"):
+        simulate(robot, OpenLoop(torque), 1.0, np.zeros(3), memory_budget=1e4)
+    assert len(calls) == 1  # one controller call to learn the signals, no integration
+    res = simulate(robot, OpenLoop(torque), 1.0, np.zeros(3), memory_budget=1e4, record_every=20)
+    assert res.t.size == 51
+
+
+def test_unknown_record_name(robot):
+    ctrl = make_controller("smc", robot, high_speed(3))
+    with pytest.raises(InputError, match=r"record names \['sdot_typo'\].*available"):
+        simulate(robot, ctrl, 0.05, np.zeros(3), record=("e", "sdot_typo"))
+
+
+def test_disturbance_returning_none(robot):
+    dist = lambda t: None if t > 0.01 else 0.0  # noqa: E731
+    with pytest.raises(InputError, match=r"disturbance\(t = 0\.01.* None"):
+        simulate(robot, ZERO, 0.05, np.zeros(3), disturbance=dist)
+
+
+def test_disturbance_changing_shape(robot):
+    dist = lambda t: np.zeros(3) if t < 0.02 else np.zeros(2)  # noqa: E731
+    with pytest.raises(InputError, match=r"returned shape \(2,\).*must keep one shape"):
+        simulate(robot, ZERO, 0.05, np.zeros(3), disturbance=dist)
+
+
+def test_disturbance_of_wrong_shape_from_the_start(robot):
+    with pytest.raises(InputError, match=r"disturbance\(t\) must return"):
+        simulate(robot, ZERO, 0.05, np.zeros(3), disturbance=lambda t: np.zeros(4))
+
+
+def test_disturbance_that_raises(robot):
+    def dist(t):
+        return 1.0 / (t - t) if t > 0.01 else 0.0
+
+    with pytest.raises(InputError, match="disturbance.*raised ZeroDivisionError"):
+        simulate(robot, ZERO, 0.05, np.zeros(3), disturbance=dist)
+
+
+def test_nan_disturbance_is_a_divergence_naming_the_disturbance(robot):
+    dist = lambda t: np.nan if t > 0.01 else 0.0  # noqa: E731
+    with pytest.raises(SimulationDiverged, match="the disturbance returned a non-finite"):
+        simulate(robot, ZERO, 0.05, np.zeros(3), disturbance=dist)
+
+
+@pytest.mark.parametrize("bad", [-1.0, 0.0, np.nan, "heavy"])
+def test_mass_schedule_misbehaving_mid_run(robot, bad):
+    sched = lambda t: bad if t > 0.02 else 1.0  # noqa: E731
+    with pytest.raises(InputError, match=r"mass_scale\(t = 0\.02"):
+        simulate(robot, ZERO, 0.05, np.zeros(3), mass_scale=sched)
+
+
+def test_not_a_controller(robot):
+    with pytest.raises(InputError, match="TorqueSource"):
+        simulate(robot, lambda t: 0, 0.05, np.zeros(3))
+
+
+@pytest.mark.parametrize(
+    "controller, gains, match",
+    [
+        ("smc", {"kp": "fast"}, "gain kp must be a number"),
+        ("smc", {"k": {"a": 1}}, "gain k must be a number"),
+        ("smc", {"ki": None}, "gain ki must be a number"),
+        ("smc", {"kd": [1.0, "x", 1.0]}, "gain kd must be numbers"),
+        ("smc", {"boundary_layer": [0.1, 0.1, 0.1]}, "boundary_layer must be a real number"),
+        ("smc", {"boundary_layer": "wide"}, "boundary_layer must be a real number"),
+        ("fsmc", {"scale_s": "x"}, "scale_s must be a real number"),
+        ("fsmc", {"kf": True}, "gain kf must be a number"),
+        ("asmc", {"leak": [0.1]}, "leak must be a real number"),
+        ("afsmc", {"supervisor": "nope"}, "unknown AFSMC supervisor preset 'nope'"),
+        ("afsmc", {"supervisor": 3}, "supervisor must be a preset name"),
+        ("pid", {"kp": [1.0, 2.0]}, r"gain kp must be a scalar, \(3,\)"),
+        ("ctc", {"kd": 1 + 2j}, "gain kd must be real"),
+    ],
+)
+def test_gain_of_the_wrong_type(robot, controller, gains, match):
+    with pytest.raises(InputError, match=match):
+        make_controller(controller, robot, high_speed(3), gains)
+
+
+def test_user_fuzzy_system_keeps_its_scales(robot):
+    mine = fsmc_system(2.0, 0.003)
+    ctrl = FSMC(robot, high_speed(3), fuzzy=mine)
+    assert ctrl.fuzzy.input_scales == (2.0, 0.003)
+    ctrl = FSMC(robot, high_speed(3), fuzzy=mine, scale_s=4.0)
+    assert ctrl.fuzzy.input_scales == (4.0, 0.003)
+    assert FSMC(robot, high_speed(3)).fuzzy.input_scales == (5.0, 0.001)
