@@ -96,6 +96,7 @@ BOUNDS = {
 PICK_AND_PLACE_RMS = 0.35
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", CONTROLLERS)
 @pytest.mark.parametrize("scenario", SCENARIOS)
 def test_each_controller_tracks_each_scenario(runs, controller, scenario):
@@ -108,6 +109,7 @@ def test_each_controller_tracks_each_scenario(runs, controller, scenario):
     assert np.all(np.isfinite(res.tau))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["disturbance-1", "disturbance-2", "payload"])
 def test_fuzzy_controllers_chatter_less_than_smc(runs, scenario, capsys):
     chat = {c: float(mx.chattering(runs[(c, scenario)])) for c in ("smc", "fsmc", "afsmc")}
@@ -119,6 +121,7 @@ def test_fuzzy_controllers_chatter_less_than_smc(runs, scenario, capsys):
         print(f"\n[{scenario}] ITAE ordering: {order}  {itae}  chattering {chat}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["fsmc", "afsmc", "pid", "ctc"])
 def test_halving_the_step_changes_itae_by_at_most_one_percent(robot, controller):
     """On pick-and-place, where the error is physics (a 2 rad reaching phase), not sampling.
@@ -138,6 +141,7 @@ def test_deterministic(robot):
         np.testing.assert_array_equal(a.signals[key], b.signals[key])
 
 
+@pytest.mark.slow
 def test_controller_states_are_recorded(runs):
     res = runs[("afsmc", "high-speed")]
     for key in ("state.int_e", "state.s_prev", "state.sdot", "K_f", "s", "u_f", "q_d"):
@@ -196,6 +200,7 @@ def test_diverging_run_stops_with_time_and_state(robot):
         run_scenario("pid", "high-speed", robot, {"kd": 1e8})
 
 
+@pytest.mark.slow
 def test_cli_errors_are_one_line_without_traceback(tmp_path):
     for argv in (
         ["simulate", "--controller", "lqr", "--scenario", "high-speed"],
@@ -218,6 +223,7 @@ def test_cli_errors_are_one_line_without_traceback(tmp_path):
         assert "Traceback" not in out.stderr
 
 
+@pytest.mark.slow
 def test_cli_simulate_json_and_gains_file(tmp_path):
     gains = tmp_path / "g.json"
     gains.write_text(

@@ -58,3 +58,18 @@ def test_parameters_sections_name_every_parameter():
             if not re.search(rf"(^|[\s,`]){re.escape(p.name)}([\s,:`]|$)", section):
                 problems.append(f"{name}: parameter {p.name!r} not documented")
     assert problems == []
+
+
+def test_ci_runs_the_readmes_test_command():
+    """The README's second quick-start command installs everything its tests need (the browser
+    included) and `.ci/run` executes exactly that line."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    lines = (root / "README.md").read_text().splitlines()
+    command = lines[[i for i, line in enumerate(lines) if line.startswith("# 2. ")][0] + 1]
+    for part in ('pip install ".[test]"', ".ci/install-browser", "pytest tests benchmarks"):
+        assert part in command
+    ci = (root / ".ci" / "run").read_text()
+    assert "awk '/^# 2\\. /{getline; print; exit}' README.md" in ci
+    assert 'bash -euo pipefail -c "$readme_test_command"' in ci

@@ -40,6 +40,7 @@ def _skfuzzy_simulation(system: MamdaniSystem, n_points: int):
     return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules)), out.label
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SYSTEMS)
 def test_exact_centroid_agrees_with_scikit_fuzzy(name):
     """scikit-fuzzy integrates its *sampled* aggregate, so it approaches the exact centroid as its

@@ -15,6 +15,7 @@ def test_there_are_notebooks():
     assert NOTEBOOKS, "notebooks/ has no notebook"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_notebook_runs_and_is_clean(path, tmp_path, monkeypatch):
     nb = json.loads(path.read_text())
