@@ -11,10 +11,21 @@ Geometry comes from the URDF's visual elements through Pinocchio (``buildGeomFro
 cylinders, spheres and mesh files (STL, OBJ, DAE, embedded in the page) are supported. The
 animation is sampled at ``fps`` frames per second of simulated time, so the player's real-time
 playback matches the run; the reference and actual tool paths are drawn as lines.
+
+Each distinct geometry is embedded once. Meshcat parses every ``set_object`` command on its own,
+so a geometry cannot be shared through three.js's scene JSON across commands; instead the first
+object that uses a geometry carries it and every later one names it by UUID only
+(:class:`SharedGeometry`), and a short script before the commands (``_SHARE_JS``) keeps each
+parsed geometry by UUID in the page and hands it to the objects that name it. Six copies of a
+mesh arm so cost about one copy's meshes. A second script (``_OVERLAY``) labels each copy with its
+run name in its colour and shows the animation clock (``viewer.animator.time``).
 """
 
 from __future__ import annotations
 
+import hashlib
+import html
+import json
 import os
 import tempfile
 import uuid
@@ -25,6 +36,7 @@ import meshcat
 import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
+import umsgpack
 from meshcat.animation import Animation
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
@@ -33,7 +45,8 @@ from .errors import InputError, URDFError
 from .model import RobotModel
 from .result import SimulationResult
 
-#: Colours of the copies in a multi-run page, by controller name (others cycle through the rest).
+#: Colours of the copies in a multi-run page, by controller name (other names take the first
+#: colour of ``_CYCLE`` no run of the page uses yet).
 RUN_COLOURS = {
     "smc": 0xD62728,
     "fsmc": 0x1F77B4,
@@ -42,7 +55,18 @@ RUN_COLOURS = {
     "pid": 0x9467BD,
     "ctc": 0x7F7F7F,
 }
-_CYCLE = (0xFF7F0E, 0x8C564B, 0xE377C2, 0x17BECF, 0xBCBD22)
+_CYCLE = (0x8C564B, 0xE377C2, 0x17BECF, 0xBCBD22, *RUN_COLOURS.values())
+
+
+def _run_colours(names) -> dict[str, int]:
+    """A colour per run: its controller's, else the first one free in the page (distinct for up
+    to ten runs, then repeating)."""
+    colours = {name: RUN_COLOURS[name] for name in names if name in RUN_COLOURS}
+    free = [c for c in _CYCLE if c not in colours.values()]
+    others = [name for name in names if name not in colours]
+    for k, name in enumerate(others):
+        colours[name] = free[k % len(free)] if free else _CYCLE[k % len(_CYCLE)]
+    return colours
 
 
 class StaticSceneWindow:
@@ -58,8 +82,6 @@ class StaticSceneWindow:
 
     def send(self, command) -> None:
         """Apply one meshcat command (``meshcat.commands.*``) to the scene tree."""
-        import umsgpack
-
         data = command.lower()
         cmd = data["type"]
         path = [p for p in data["path"].split("/") if p]
@@ -83,8 +105,16 @@ class StaticSceneWindow:
         else:
             raise InputError(f"a static page cannot hold a {cmd!r} command")
 
-    def get_scene(self) -> str:
-        """The static page, assembled as meshcat's server does it."""
+    def get_scene(self, before_commands: str = "", after_commands: str = "") -> str:
+        """The static page, assembled as meshcat's server does it.
+
+        Parameters
+        ----------
+        before_commands, after_commands : str
+            HTML inserted between the viewer's script and the scene commands' script, and after
+            the commands' script. Empty (the default), the page is meshcat's own, up to
+            whitespace.
+        """
         commands = []
         for node in walk(self.tree):
             if node.object is not None:
@@ -95,10 +125,16 @@ class StaticSceneWindow:
             if node.animation is not None:
                 commands.append(create_command(node.animation))
         main_js = Path(VIEWER_ROOT, "main.min.js").read_text()
-        return _PAGE.format(mainminjs=main_js, commands="".join(commands))
+        return _PAGE.format(
+            mainminjs=main_js,
+            commands="".join(commands),
+            before_commands=before_commands,
+            after_commands=after_commands,
+        )
 
 
-# The page template of meshcat 0.3's server (``get_scene``), so both produce the same document.
+# The page template of meshcat 0.3's server (``get_scene``), so both produce the same document,
+# with two insertion points for armfuzzy's scripts.
 _PAGE = """
                 <!DOCTYPE html>
                 <html>
@@ -109,10 +145,12 @@ _PAGE = """
                         <script>
                             {mainminjs}
                         </script>
+                        {before_commands}
                         <script>
                             var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
                             {commands}
                         </script>
+                        {after_commands}
                          <style>
                             body {{margin: 0; }}
                             #meshcat-pane {{
@@ -125,6 +163,149 @@ _PAGE = """
                     </body>
                 </html>
             """
+
+
+# Runs before the commands (whose fetch() promises resolve later, in any order): every geometry
+# three.js's ObjectLoader parses is kept by UUID, and an object naming a geometry its own command
+# does not carry gets the kept one, or an empty placeholder swapped for it when it arrives.
+# MeshCat.THREE is the three.js instance the packaged viewer uses; ExtensibleObjectLoader's
+# parseObject ends in ObjectLoader.prototype.parseObject for every non-"_meshfile_object" type.
+_SHARE_JS = """<!-- armfuzzy: shared geometries -->
+<script>
+(function () {
+    var THREE = MeshCat.THREE;
+    var kept = {};
+    var waiting = {};
+    var parseObject = THREE.ObjectLoader.prototype.parseObject;
+    THREE.ObjectLoader.prototype.parseObject = function (data, geometries, materials, textures,
+                                                         animations) {
+        Object.keys(geometries).forEach(function (id) {
+            var geometry = geometries[id];
+            if (id in kept || geometry.userData.armfuzzyPlaceholder) return;
+            kept[id] = geometry;
+            (waiting[id] || []).forEach(function (object) { object.geometry = geometry; });
+            delete waiting[id];
+            if (window.viewer) window.viewer.set_dirty();
+        });
+        var id = data.geometry;
+        var absent = id !== undefined && geometries[id] === undefined;
+        if (absent && !(id in kept)) {
+            var placeholder = new THREE.BufferGeometry();
+            placeholder.userData.armfuzzyPlaceholder = true;
+            geometries[id] = placeholder;
+        } else if (absent) {
+            geometries[id] = kept[id];
+        }
+        var object = parseObject.call(this, data, geometries, materials, textures, animations);
+        if (absent && !(id in kept)) (waiting[id] = waiting[id] || []).push(object);
+        return object;
+    };
+})();
+</script>
+"""
+
+# Labels above each copy, kept on their arm as the camera moves, and the animation clock. The
+# animator's ``time`` is what its own time scrubber shows: the latest action time while playing,
+# the clip's end once it has finished.
+_OVERLAY = """<!-- armfuzzy: labels and clock -->
+<div id="armfuzzy-overlay">
+<div id="armfuzzy-time">t = {t0:.2f} s</div>
+{labels}
+</div>
+<style>
+    #armfuzzy-overlay {{position: fixed; left: 0; top: 0; width: 100vw; height: 100vh;
+        pointer-events: none; font: bold 16px/1.25 sans-serif;}}
+    #armfuzzy-time {{position: absolute; left: 10px; top: 8px; padding: 2px 8px; color: #000;
+        background: rgba(255, 255, 255, 0.85); font-variant-numeric: tabular-nums;}}
+    .armfuzzy-label {{position: absolute; transform: translate(-50%, -100%); padding: 1px 6px;
+        background: rgba(255, 255, 255, 0.8); white-space: nowrap;}}
+</style>
+<script>
+(function () {{
+    var config = {config};
+    var THREE = MeshCat.THREE;
+    var clock = document.getElementById("armfuzzy-time");
+    var labels = document.querySelectorAll(".armfuzzy-label");
+    var point = new THREE.Vector3();
+    function update() {{
+        var t = config.t0 + (viewer.animator ? viewer.animator.time : 0);
+        clock.textContent = "t = " + t.toFixed(2) + " s / " + config.t_end.toFixed(2) + " s";
+        var rect = viewer.renderer.domElement.getBoundingClientRect();
+        viewer.scene.updateMatrixWorld();
+        labels.forEach(function (label, k) {{
+            point.fromArray(config.anchors[k]);
+            viewer.scene.localToWorld(point);
+            point.project(viewer.camera);
+            var shown = point.z < 1 && Math.abs(point.x) <= 1 && Math.abs(point.y) <= 1;
+            label.style.display = shown ? "" : "none";
+            label.style.left = (rect.left + 0.5 * (point.x + 1) * rect.width) + "px";
+            label.style.top = (rect.top + 0.5 * (1 - point.y) * rect.height) + "px";
+        }});
+        requestAnimationFrame(update);
+    }}
+    update();
+}})();
+</script>
+"""
+
+
+def page_html(window: StaticSceneWindow, built: dict) -> str:
+    """The exported page: meshcat's static page of ``window`` with the geometry-sharing script
+    before the commands and the labels and clock after them.
+
+    Parameters
+    ----------
+    window : StaticSceneWindow
+        The scene, from :func:`build_scene`.
+    built : dict
+        What :func:`build_scene` returned with it (labels, anchors, time span).
+    """
+    labels = "\n".join(
+        f'<div class="armfuzzy-label" data-run="{html.escape(name)}" style="color: {colour}">'
+        f"{html.escape(name)}</div>"
+        for name, colour, _ in built["labels"]
+    )
+    config = {
+        "anchors": [list(anchor) for _, _, anchor in built["labels"]],
+        "t0": built["t0"],
+        "t_end": built["t_end"],
+    }
+    # "</" would end the script element early; JSON allows "<\/" for it.
+    config_js = json.dumps(config).replace("</", "<\\/")
+    overlay = _OVERLAY.format(t0=built["t0"], labels=labels, config=config_js)
+    return window.get_scene(before_commands=_SHARE_JS, after_commands=overlay)
+
+
+class SharedGeometry(mg.Geometry):
+    """A geometry embedded in the page by an earlier object, named here by its UUID only.
+
+    Parameters
+    ----------
+    geometry : meshcat.geometry.Geometry
+        The geometry as first embedded.
+    """
+
+    def __init__(self, geometry: mg.Geometry):
+        super().__init__()
+        self.uuid = geometry.uuid
+        self._intrinsic = geometry.intrinsic_transform()
+
+    def intrinsic_transform(self) -> np.ndarray:
+        """The shared geometry's own transform (4, 4)."""
+        return self._intrinsic
+
+    def lower_in_object(self, object_data: dict) -> str:
+        """Name the geometry without adding it to the object's ``geometries``."""
+        return self.uuid
+
+
+def _content_uuid(geom: mg.Geometry) -> str:
+    """A UUID from what the geometry is (type, sizes, mesh bytes), so identical meshes, in one
+    arm or in several copies, are one geometry and the same results export to the same file."""
+    lowered = dict(geom.lower({}))
+    lowered.pop("uuid", None)
+    digest = hashlib.sha256(umsgpack.packb(lowered)).hexdigest()
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"armfuzzy/geometry/{digest}"))
 
 
 def _visual_model(robot: RobotModel) -> pin.GeometryModel:
@@ -193,10 +374,31 @@ def build_scene(
     robot: RobotModel,
     *,
     fps: float = 30.0,
-    spacing: float = 6.5,
+    spacing: float | None = None,
 ) -> tuple[StaticSceneWindow, dict]:
-    """Put the arm of every run (offset by ``spacing`` m along world x) and its animation in a
-    scene. Returns the window and what was built (frame indices, paths) for checks."""
+    """Put the arm of every run and its animation in a scene.
+
+    Parameters
+    ----------
+    runs : mapping of name to SimulationResult
+        Single-run results of ``robot``'s model, in the order the copies stand along world x.
+    robot : RobotModel
+        The arm the runs were simulated on; its URDF's visuals are drawn.
+    fps : float
+        Frames per simulated second.
+    spacing : float, optional
+        Distance [m] between neighbouring copies along world x; default 6.5/3 of the arm's reach
+        (6.5 m for the thesis arm, whose reach is 3 m).
+
+    Returns
+    -------
+    window : StaticSceneWindow
+        The scene.
+    built : dict
+        What was built, for checks and for :func:`page_html`: ``frames`` and ``paths`` per run,
+        ``labels`` (name, CSS colour, world anchor [m]) per run, the animation's ``t0`` and
+        ``t_end`` [s], and ``embedded``, the UUID of every geometry embedded once.
+    """
     if not runs:
         raise InputError("nothing to animate: no results given")
     for name, res in runs.items():
@@ -211,6 +413,11 @@ def build_scene(
             )
     if not (np.isfinite(fps) and fps > 0):
         raise InputError(f"fps must be > 0, got {fps}")
+    reach = _reach(robot)
+    if spacing is None:
+        spacing = 6.5 / 3.0 * reach
+    if not (np.isfinite(spacing) and spacing >= 0):
+        raise InputError(f"spacing must be a finite distance >= 0 m, got {spacing}")
 
     window = StaticSceneWindow()
     vis = meshcat.Visualizer(window=window)
@@ -218,16 +425,20 @@ def build_scene(
     geom_data = geom_model.createData()
     model, data = robot.model, robot.model.createData()
     shapes = [_meshcat_geometry(obj) for obj in geom_model.geometryObjects]
+    for geom, _ in shapes:
+        geom.uuid = _content_uuid(geom)
+    embedded: set[str] = set()
 
     n_runs = len(runs)
     offsets = {
         name: np.array([spacing * (k - (n_runs - 1) / 2), 0.0, 0.0]) for k, name in enumerate(runs)
     }
     animation = Animation(default_framerate=fps)
-    built = {"frames": {}, "paths": {}}
+    colours = _run_colours(list(runs))
+    built: dict = {"frames": {}, "paths": {}, "labels": [], "embedded": embedded}
     lowest = 0.0
-    for k, (name, res) in enumerate(runs.items()):
-        colour = RUN_COLOURS.get(name, _CYCLE[k % len(_CYCLE)])
+    for name, res in runs.items():
+        colour = colours[name]
         offset = offsets[name]
         root = vis["armfuzzy"][name]
         for obj, (geom, _) in zip(geom_model.geometryObjects, shapes):
@@ -237,10 +448,10 @@ def build_scene(
                 else _rgb(obj.meshColor)
             )
             material = mg.MeshLambertMaterial(color=tint, reflectivity=0.6)
-            mesh = mg.Mesh(
-                _stable(geom, f"{name}/{obj.name}/geometry"),
-                _stable(material, f"{name}/{obj.name}/material"),
-            )
+            # The first object using a geometry carries it; the page's script shares it.
+            shared = geom if geom.uuid not in embedded else SharedGeometry(geom)
+            embedded.add(geom.uuid)
+            mesh = mg.Mesh(shared, _stable(material, f"{name}/{obj.name}/material"))
             root[obj.name].set_object(_stable(mesh, f"{name}/{obj.name}"))
 
         def place(target, q, offset=offset):
@@ -268,8 +479,13 @@ def build_scene(
             root["reference_path"].set_object(_line(ref, 0x000000, f"{name}/reference_path"))
         lowest = min(lowest, float(tool[:, 2].min()))
         place(root, res.q[0])  # the start pose, shown before the player starts
+        # The label floats above the highest point the copy can reach, so it never hides it.
+        built["labels"].append((name, f"#{colour:06x}", (float(offset[0]), 0.0, 1.1 * reach)))
 
-    reach = _reach(robot)
+    starts = {float(res.t[0]) for res in runs.values()}
+    # The clock shows simulated time when the runs start together, else time since their starts.
+    built["t0"] = starts.pop() if len(starts) == 1 else 0.0
+    built["t_end"] = built["t0"] + max(len(f) - 1 for f in built["frames"].values()) / fps
     # A ground grid below the lowest point the arm can reach, a camera facing the arm plane.
     vis["/Grid"].set_transform(_translation([0.0, 0.0, min(lowest, -reach) - 0.05]))
     vis["/Axes"].set_property("visible", False)
@@ -318,31 +534,45 @@ def export_html(
     robot: RobotModel | None = None,
     *,
     fps: float = 30.0,
-    spacing: float = 6.5,
+    spacing: float | None = None,
 ) -> Path:
     """Write the animation of one result, or of several named results side by side, as one
     self-contained HTML file that plays offline (meshcat's viewer embedded, no network).
 
+    Each copy of the arm is labelled with its run name in its colour, the page shows the
+    animation's simulated time, and each distinct mesh is embedded once however many copies use
+    it.
+
     Parameters
     ----------
     runs : SimulationResult or mapping of name to SimulationResult
-        Single-run results of ``robot``'s model.
-    path : file to write; its folder must exist. Written atomically: a failure leaves no file.
-    robot : RobotModel, default the packaged thesis arm
-    fps : frames per simulated second (decimation; the player runs in real time)
-    spacing : distance [m] between the copies of the arm along world x
+        Single-run results of ``robot``'s model. A lone result is named by its controller.
+    path : str or Path
+        File to write; its folder must exist. Written atomically: a failure leaves no file.
+    robot : RobotModel, optional
+        The arm the runs were simulated on; default the packaged thesis arm.
+    fps : float
+        Frames per simulated second (decimation; the player runs in real time).
+    spacing : float, optional
+        Distance [m] between the copies of the arm along world x; default 6.5/3 of the arm's
+        reach (6.5 m for the thesis arm).
+
+    Returns
+    -------
+    Path
+        The file written.
     """
     robot = robot if robot is not None else RobotModel()
     path = Path(path)
     _check_output(path)
     if isinstance(runs, SimulationResult):
         runs = {str(runs.meta.get("controller", "run")): runs}
-    window, _ = build_scene(runs, robot, fps=fps, spacing=spacing)
-    html = window.get_scene()
+    window, built = build_scene(runs, robot, fps=fps, spacing=spacing)
+    page = page_html(window, built)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(html)
+            fh.write(page)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
