@@ -16,8 +16,8 @@ Each distinct geometry is embedded once. Meshcat parses every ``set_object`` com
 so a geometry cannot be shared through three.js's scene JSON across commands; instead the first
 object that uses a geometry carries it and every later one names it by UUID only
 (:class:`SharedGeometry`), and a short script before the commands (``_SHARE_JS``) keeps each
-parsed geometry by UUID in the page and hands it to the objects that name it. Six copies of a
-mesh arm so cost about one copy's meshes. A second script (``_OVERLAY``) labels each copy with its
+parsed geometry by UUID in the page and hands it to the objects that name it: six copies of a
+mesh arm cost about as much as one. A second script (``_OVERLAY``) labels each copy with its
 run name in its colour and shows the animation clock (``viewer.animator.time``).
 """
 

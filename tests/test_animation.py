@@ -216,6 +216,7 @@ def test_each_geometry_is_embedded_once_and_every_reference_resolves(ur5):
     assert len(meshes) == 7 and all(m.is_file() for m in meshes)
     runs = {f"run{k}": _fabricated(ur5.n) for k in range(6)}
     window, built = build_scene(runs, ur5, fps=10)
+    assert len({colour for _, colour, _ in built["labels"]}) == 6  # six distinct run colours
     objects = [
         c["object"] for c in _commands(page_html(window, built)) if c["type"] == "set_object"
     ]
@@ -357,21 +358,25 @@ def test_bad_input(runs, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["locked"]
 
 
-def test_another_urdf_animates(tmp_path):
-    """A UR5 from example-robot-data (mesh visuals) exports too."""
-    import sysconfig
-
+def test_another_urdf_animates(ur5, tmp_path):
+    """A UR5 from example-robot-data (mesh visuals), simulated, exports with its meshes."""
     from armfuzzy import OpenLoop, simulate
 
-    ur5 = (
-        Path(sysconfig.get_paths()["purelib"])
-        / "cmeel.prefix/share/example-robot-data/robots"
-        / "ur_description/urdf/ur5_robot.urdf"
+    res = simulate(ur5, OpenLoop(np.zeros(6)), 0.5, np.linspace(-0.5, 0.5, 6))
+    path = export_html(res, tmp_path / "ur5.html", ur5)
+    mesh_bytes = sum(m.stat().st_size for m in set(_visual_meshes(UR5)))
+    # The viewer plus every mesh, base64-encoded, plus a little scene and animation.
+    assert path.stat().st_size > VIEWER_BYTES + 4 / 3 * mesh_bytes
+    assert path.stat().st_size < 1.1 * (VIEWER_BYTES + 4 / 3 * mesh_bytes)
+
+
+def test_run_names_are_escaped_in_labels(runs, tmp_path):
+    name = '<b onclick="x()">A&B</b>'
+    text = export_html({name: runs["smc"]}, tmp_path / "a.html").read_text()
+    label = (
+        '<div class="armfuzzy-label" data-run="&lt;b onclick=&quot;x()&quot;&gt;A&amp;B&lt;/b&gt;"'
     )
-    robot = RobotModel(ur5, tool_frame="tool0")
-    res = simulate(robot, OpenLoop(np.zeros(6)), 0.5, np.linspace(-0.5, 0.5, 6))
-    path = export_html(res, tmp_path / "ur5.html", robot)
-    assert path.stat().st_size > 1e5
+    assert label in text and name not in text
 
 
 @pytest.mark.browser
