@@ -15,17 +15,30 @@ thesis's planar tool coordinates: ``x = l1 c1 + l2 c12 + l3 c123``, ``phi = q1 +
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from pinocchio.robot_wrapper import RobotWrapper
 
 from ._validation import as_vector_batch, choice
 from .errors import InputError, UnreachableError, URDFError
-from .urdf import check_urdf, default_urdf_path
+from .urdf import (
+    check_meshes,
+    check_urdf,
+    continuous_joints,
+    default_package_dirs,
+    default_urdf_path,
+    has_mimic,
+    urdf_xml_for_pinocchio,
+)
 
 _F64 = np.dtype(np.float64)
 _isfinite = math.isfinite
+#: Pinocchio's "no limit": limits at or beyond this magnitude are reported as infinite.
+_NO_LIMIT = 1e300
+_DBL_MAX = float(np.finfo(float).max)
 
 
 def _cols(x: np.ndarray) -> np.ndarray:
@@ -39,46 +52,296 @@ def _flatten(x: np.ndarray, n: int) -> tuple[np.ndarray, tuple[int, ...]]:
     return np.ascontiguousarray(x.reshape(-1, n)), lead
 
 
+def _is_mimic(joint: pin.JointModel) -> bool:
+    return joint.shortname() == "JointModelMimic"
+
+
+def _mimic_leader(model: pin.Model, j: int) -> int:
+    """Joint id of the leader of mimic joint ``j`` (the follower shares its velocity index)."""
+    idx_v = model.joints[j].idx_v
+    return next(
+        i
+        for i in range(1, model.njoints)
+        if not _is_mimic(model.joints[i])
+        and model.joints[i].nv == 1
+        and model.joints[i].idx_v == idx_v
+    )
+
+
+def _body_name(model: pin.Model, joint_id: int) -> str:
+    """The link a joint moves: the first body frame attached to it (its URDF child link)."""
+    for frame in model.frames:
+        if frame.parentJoint == joint_id and frame.type == pin.FrameType.BODY:
+            return str(frame.name)
+    return "?"
+
+
+def _check_joint_types(model: pin.Model, where: str) -> None:
+    """Refuse what the (n,) joint-space state cannot carry: floating bases, multi-DoF joints."""
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        kind = joint.shortname()
+        name = str(model.names[j])
+        if kind == "JointModelFreeFlyer" or (j == 1 and kind in ("JointModelPlanar",)):
+            raise URDFError(
+                f"{where}: joint {name!r} is a {kind}: a floating (mobile) base is not supported; "
+                "armfuzzy models fixed-base arms"
+            )
+        if _is_mimic(joint):
+            continue
+        if kind.startswith("JointModelRUB"):
+            raise URDFError(
+                f"{where}: joint {name!r} is an unbounded revolute joint ({kind}, nq = 2, "
+                "nv = 1); armfuzzy needs nq == nv. Build from the URDF with "
+                "continuous='revolute' to take it as a revolute joint."
+            )
+        if joint.nq != 1 or joint.nv != 1:
+            raise URDFError(
+                f"{where}: joint {name!r} is a {kind} (nq = {joint.nq}, nv = {joint.nv}); "
+                "armfuzzy supports one-degree-of-freedom revolute and prismatic joints"
+            )
+
+
+def _check_inertias(model: pin.Model, where: str) -> None:
+    """Refuse a model whose forward dynamics (ABA) would divide by zero.
+
+    A moving body that, together with everything attached beyond it, has zero mass and zero
+    inertia gives its joint a zero articulated inertia: ABA returns NaN at the first tick. More
+    subtle degeneracies (mass only on the joint axis) leave M(q) singular; both are caught here.
+    """
+    for j in range(1, model.njoints):
+        if model.joints[j].nv == 0 and not _is_mimic(model.joints[j]):
+            continue
+        subtree = model.subtrees[j]
+        mass = sum(model.inertias[k].mass for k in subtree)
+        rot = sum(float(np.abs(model.inertias[k].inertia).sum()) for k in subtree)
+        if mass == 0 and rot == 0:
+            raise URDFError(
+                f"{where}: joint {str(model.names[j])!r} moves link {_body_name(model, j)!r}, "
+                "which (with every link beyond it) has zero mass and zero inertia: forward "
+                "dynamics would give NaN. Give the link a mass and inertia, or make the joint "
+                "fixed (or lock it)."
+            )
+    q = pin.neutral(model)
+    mass_matrix = pin.crba(model, model.createData(), q)
+    scale = max(1.0, float(np.abs(np.diag(mass_matrix)).max()))
+    for k in range(1, model.nv + 1):
+        # Leading minors: the first one that is not positive definite names the joint.
+        eig = np.linalg.eigvalsh(mass_matrix[:k, :k]).min()
+        if not eig > 1e-12 * scale:
+            j = next(
+                i
+                for i in range(1, model.njoints)
+                if model.joints[i].nv == 1 and model.joints[i].idx_v == k - 1
+            )
+            raise URDFError(
+                f"{where}: joint {str(model.names[j])!r} (link {_body_name(model, j)!r}) has no "
+                "effective inertia about its axis at the neutral configuration (M(q) is "
+                "singular): forward dynamics would give NaN"
+            )
+
+
 class RobotModel:
-    """A URDF arm in Pinocchio.
+    """A fixed-base robot arm in Pinocchio: dynamics, limits and tool kinematics.
 
     Parameters
     ----------
-    urdf_path : path, optional
-        URDF file; default: the packaged thesis arm (:func:`armfuzzy.urdf.default_urdf_path`).
+    source : path, pinocchio.Model or pinocchio.RobotWrapper, optional
+        A URDF file, a Pinocchio model (copied; never modified) or a ``RobotWrapper`` (its
+        ``model`` and ``visual_model``). Default: the packaged thesis arm
+        (:func:`armfuzzy.urdf.default_urdf_path`).
     tool_frame : str, optional
         Frame whose pose is the tool pose. Default: a frame named ``"tool"`` if present, else
         the last frame of the model.
+    locked_joints : sequence of str, optional
+        Joints fixed at their value in ``q_ref`` (Pinocchio's ``buildReducedModel``), e.g. a
+        gripper's fingers. A mimic joint whose leader is locked is locked with it.
+    q_ref : array_like or mapping of str to float, optional
+        Reference configuration of the full model for the locked joints [rad or m]: an array
+        of the full model's ``nq`` values or ``{joint name: value}`` (others neutral). Default:
+        the neutral configuration (zeros).
+    continuous : {"refuse", "revolute"}
+        URDF ``continuous`` joints: ``"refuse"`` (default) raises :class:`URDFError`;
+        ``"revolute"`` builds them as revolute joints with no position limit.
+    visual_model : pinocchio.GeometryModel, optional
+        Visual geometry of a ``pinocchio.Model`` source (for animations).
+    package_dirs : sequence of path, optional
+        Extra folders to search for ``package://`` meshes of a URDF source, before
+        :func:`armfuzzy.urdf.default_package_dirs`.
+    check_visual_meshes : bool
+        URDF source: check at load that every visual mesh file exists (default True).
 
     Attributes
     ----------
     model, data : pinocchio.Model, pinocchio.Data
+        The (reduced) model and its workspace.
     n : int
         Number of actuated joints (``model.nv``).
     joint_names : list of str
+        The actuated joints, in the order of q.
+    tool_frame : str
+    urdf_path : pathlib.Path or None
+        The URDF file, None for a ``pinocchio.Model`` or ``RobotWrapper`` source.
+    package_dirs : list of pathlib.Path
+        Folders searched for ``package://`` meshes (empty for a ``pinocchio.Model``).
+    locked_joints : tuple of str
+        The joints locked (including mimic joints locked with their leader).
+
+    Notes
+    -----
+    Limits (:attr:`effort_limit`, :attr:`velocity_limit`, :attr:`position_lower`,
+    :attr:`position_upper`) are read from the model. The packaged thesis arm declares
+    ``effort="10000"`` N m on every joint: a placeholder, not an actuator rating. The thesis
+    models no actuator and its reproduction runs unsaturated (its SMC peaks near 15 kN m under
+    Disturbance I, above the placeholder); :attr:`is_thesis_arm` tells such a model apart.
+
+    Mimic joints (URDF ``<mimic>``) are honoured: the follower has no coordinate of its own
+    and moves with its leader. Pinocchio's ABA does not support them, so such a model's
+    forward dynamics solves ``M(q) a = tau - C v - g`` instead (slower, same result).
     """
 
-    def __init__(self, urdf_path: str | Path | None = None, tool_frame: str | None = None):
-        path = Path(urdf_path) if urdf_path is not None else default_urdf_path()
-        check_urdf(path)
+    def __init__(
+        self,
+        source: str | Path | pin.Model | RobotWrapper | None = None,
+        tool_frame: str | None = None,
+        *,
+        locked_joints: Sequence[str] | None = None,
+        q_ref: np.ndarray | Mapping[str, float] | None = None,
+        continuous: str = "refuse",
+        visual_model: pin.GeometryModel | None = None,
+        package_dirs: Iterable[str | Path] | None = None,
+        check_visual_meshes: bool = True,
+    ):
+        choice(continuous, ("refuse", "revolute"), "continuous")
+        self.urdf_path: Path | None = None
+        self.package_dirs: list[Path] = []
+        self._urdf_xml: str | None = None  # rewritten URDF text, when continuous joints were
+        self._visual_cache: pin.GeometryModel | None = None
+        if isinstance(source, RobotWrapper):
+            visual_model = source.visual_model if visual_model is None else visual_model
+            source = source.model
+        if isinstance(source, pin.Model):
+            where = f"pinocchio.Model {str(source.name)!r}"
+            full = pin.Model(source)
+            if not isinstance(visual_model, (pin.GeometryModel, type(None))):
+                raise InputError(
+                    f"visual_model must be a pinocchio.GeometryModel, got {type(visual_model)}"
+                )
+            self._visual_cache = visual_model
+        else:
+            if visual_model is not None:
+                raise InputError("visual_model is for a pinocchio.Model source; a URDF has its own")
+            path = Path(source) if source is not None else default_urdf_path()
+            where = str(path)
+            full = self._build_from_urdf(path, continuous, package_dirs, check_visual_meshes)
+        _check_joint_types(full, where)
+        self._where = where
+        self._full_model = full
+        model, locked, self._locked_ids, self._q_ref = self._reduce(
+            full, locked_joints, q_ref, where
+        )
+        self.locked_joints = locked
+        if locked and self._visual_cache is not None:
+            _, self._visual_cache = pin.buildReducedModel(
+                full, self._visual_cache, self._locked_ids, self._q_ref
+            )
+        if model.nv == 0:
+            raise URDFError(f"{where}: the model has zero joints")
+        _check_inertias(model, where)
+        self._init_from_model(model, tool_frame)
+
+    def _build_from_urdf(self, path, continuous, package_dirs, check_visual_meshes) -> pin.Model:
+        root = check_urdf(path, continuous=continuous)
+        dirs = [Path(d) for d in package_dirs] if package_dirs is not None else []
+        self.package_dirs = dirs + [d for d in default_package_dirs(path) if d not in dirs]
+        if check_visual_meshes:
+            check_meshes(path, self.package_dirs, root=root)
+        rewritten = continuous_joints(root)
+        mimic = has_mimic(root)
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            if rewritten:
+                self._urdf_xml = urdf_xml_for_pinocchio(root, path)
+                model = pin.buildModelFromXML(self._urdf_xml, mimic=mimic)
+            else:
+                model = pin.buildModelFromUrdf(str(path), mimic=mimic)
         except (ValueError, RuntimeError) as exc:
             raise URDFError(f"{path}: Pinocchio could not build a model: {exc}") from None
-        if model.nv == 0:
-            raise URDFError(f"{path}: the model has zero joints")
-        if model.nq != model.nv:
-            raise URDFError(f"{path}: nq = {model.nq} != nv = {model.nv}; unsupported joint types")
+        if rewritten:
+            lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+            for name in rewritten:
+                idx = model.joints[model.getJointId(name)].idx_q
+                lower[idx], upper[idx] = -_DBL_MAX, _DBL_MAX
+            model.lowerPositionLimit, model.upperPositionLimit = lower, upper
         self.urdf_path = path
+        return model
+
+    @staticmethod
+    def _reduce(full: pin.Model, locked_joints, q_ref, where: str):
+        if locked_joints is None or len(locked_joints) == 0:
+            if q_ref is not None:
+                raise InputError("q_ref is the reference of locked_joints; none are locked")
+            return full, (), [], None
+        if isinstance(locked_joints, str):
+            raise InputError(f"locked_joints must be a list of joint names, got {locked_joints!r}")
+        valid = [str(name) for name in full.names[1:]]
+        for name in locked_joints:
+            if name not in valid:
+                raise InputError(
+                    f"locked joint {name!r} is not a joint of {where}; joints: {valid}"
+                )
+        ids = {full.getJointId(name) for name in locked_joints}
+        # Pinocchio cannot lock a leader and keep its follower: lock mimic followers too.
+        for j in range(1, full.njoints):
+            if _is_mimic(full.joints[j]) and _mimic_leader(full, j) in ids:
+                ids.add(j)
+        q0 = pin.neutral(full)
+        if isinstance(q_ref, Mapping):
+            for name, value in q_ref.items():
+                if name not in valid or full.joints[full.getJointId(name)].nq != 1:
+                    raise InputError(
+                        f"q_ref names {name!r}, not a joint with a coordinate; joints: {valid}"
+                    )
+                q0[full.joints[full.getJointId(name)].idx_q] = float(value)
+        elif q_ref is not None:
+            q0 = np.asarray(q_ref, dtype=float).copy()
+            if q0.shape != (full.nq,):
+                raise InputError(
+                    f"q_ref must have shape ({full.nq},) (the full model), got {q0.shape}"
+                )
+        if not np.all(np.isfinite(q0)):
+            raise InputError(f"q_ref must be finite, got {q0}")
+        try:
+            reduced = pin.buildReducedModel(full, sorted(ids), q0)
+        except (ValueError, RuntimeError) as exc:
+            raise InputError(f"{where}: cannot lock {list(locked_joints)}: {exc}") from None
+        names = tuple(str(full.names[j]) for j in sorted(ids))
+        return reduced, names, sorted(ids), q0
+
+    def _init_from_model(self, model: pin.Model, tool_frame: str | None) -> None:
         self.model = model
         self.data = model.createData()
         self.n = int(model.nv)
-        self.joint_names = [str(name) for name in model.names[1:]]
+        # Joints with a coordinate of their own, in the order of q (mimic followers have none).
+        self._dofs = sorted(
+            (
+                j
+                for j in range(1, model.njoints)
+                if model.joints[j].nv == 1 and not _is_mimic(model.joints[j])
+            ),
+            key=lambda j: model.joints[j].idx_v,
+        )
+        self._mimic = any(_is_mimic(model.joints[j]) for j in range(1, model.njoints))
+        self.joint_names = [str(model.names[j]) for j in self._dofs]
+        # Index into the (n,) mass scale for each joint's body; a follower scales with its leader.
+        self._scale_of = [0] + [
+            model.joints[_mimic_leader(model, j) if _is_mimic(model.joints[j]) else j].idx_v
+            for j in range(1, model.njoints)
+        ]
         if tool_frame is None:
             tool_frame = "tool" if model.existFrame("tool") else str(model.frames[-1].name)
-        if not model.existFrame(tool_frame):
+        if not isinstance(tool_frame, str) or not model.existFrame(tool_frame):
             names = [str(f.name) for f in model.frames]
-            raise InputError(f"tool frame {tool_frame!r} not in {path}; frames: {names}")
+            raise InputError(f"tool frame {tool_frame!r} not in {self._where}; frames: {names}")
         self.tool_frame = tool_frame
         self._tool_id = model.getFrameId(tool_frame)
         self._shape = (self.n,)
@@ -87,20 +350,108 @@ class RobotModel:
         self._pool_cache: pin.ModelPool | None = None
         self._nominal_inertias = [pin.Inertia(inertia) for inertia in model.inertias]
         self._mass_scale = np.ones(self.n)
+        self._payloads: list[tuple[str, float, np.ndarray, int, pin.Inertia]] = []
+        self._payload_active = True
+        self._thesis = (
+            self.urdf_path is not None
+            and self.urdf_path.resolve() == default_urdf_path().resolve()
+            and not self.locked_joints
+        )
         # Arm plane: placement of joint 1's frame at q = 0 (fixed: the base does not move).
         data0 = model.createData()
         pin.forwardKinematics(model, data0, pin.neutral(model))
-        self._plane = pin.SE3(data0.oMi[1])
+        self._plane = pin.SE3(data0.oMi[self._dofs[0]])
         self._plane_rot_t = np.ascontiguousarray(self._plane.rotation.T)
 
     def __repr__(self) -> str:
-        return f"RobotModel({str(self.urdf_path)!r}, n={self.n}, tool_frame={self.tool_frame!r})"
+        source = str(self.urdf_path) if self.urdf_path is not None else self._where
+        return f"RobotModel({source!r}, n={self.n}, tool_frame={self.tool_frame!r})"
+
+    # ------------------------------------------------------------------ identity, visuals
+    @property
+    def is_thesis_arm(self) -> bool:
+        """True for the packaged thesis arm (its URDF, no joint locked), whatever its masses.
+
+        Its limits are placeholders (``effort="10000"``); controller defaults use the
+        ``thesis`` preset for it and its reproduction runs unsaturated.
+        """
+        return self._thesis
+
+    @property
+    def visual_model(self) -> pin.GeometryModel | None:
+        """Visual geometry matching :attr:`model` (locked joints applied), or None.
+
+        Built from the URDF on first use (meshes resolved through :attr:`package_dirs`); for a
+        ``pinocchio.Model`` source, the geometry given to the constructor.
+        """
+        if self._visual_cache is None and self.urdf_path is not None:
+            full, dirs = self._full_model, [str(d) for d in self.package_dirs]
+            kind = pin.GeometryType.VISUAL
+            try:
+                if self._urdf_xml is not None:
+                    geom = pin.buildGeomFromUrdfString(
+                        full, self._urdf_xml, kind, package_dirs=dirs
+                    )
+                else:
+                    geom = pin.buildGeomFromUrdf(full, str(self.urdf_path), kind, package_dirs=dirs)
+            except (ValueError, RuntimeError) as exc:
+                raise URDFError(
+                    f"{self.urdf_path}: cannot load the visual geometry: {exc}"
+                ) from None
+            if self.locked_joints:
+                _, geom = pin.buildReducedModel(full, geom, self._locked_ids, self._q_ref)
+            self._visual_cache = geom
+        return self._visual_cache
+
+    # ------------------------------------------------------------------ limits
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """Effort limit of each joint [N m; N for a prismatic joint], shape ``(n,)``.
+
+        ``inf`` where the model declares none (a URDF ``effort`` of 0 or absent, or
+        Pinocchio's unbounded default). For the thesis arm, 10000: a placeholder.
+        """
+        e = np.array(self.model.effortLimit, dtype=float)
+        e[~(e > 0) | (e >= _NO_LIMIT)] = np.inf
+        return e
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """Velocity limit of each joint [rad/s; m/s], shape ``(n,)``; ``inf`` where none."""
+        v = np.array(self.model.velocityLimit, dtype=float)
+        v[~(v > 0) | (v >= _NO_LIMIT)] = np.inf
+        return v
+
+    def _position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.array(self.model.lowerPositionLimit, dtype=float)
+        hi = np.array(self.model.upperPositionLimit, dtype=float)
+        # lower = upper = 0 is what a URDF without lower/upper leaves: no limit declared.
+        none = (lo == 0) & (hi == 0)
+        lo[none | (lo <= -_NO_LIMIT)] = -np.inf
+        hi[none | (hi >= _NO_LIMIT)] = np.inf
+        return lo, hi
+
+    @property
+    def position_lower(self) -> np.ndarray:
+        """Lower position limit of each joint [rad; m], shape ``(n,)``; ``-inf`` where none."""
+        return self._position_limits()[0]
+
+    @property
+    def position_upper(self) -> np.ndarray:
+        """Upper position limit of each joint [rad; m], shape ``(n,)``; ``inf`` where none."""
+        return self._position_limits()[1]
+
+    @property
+    def has_effort_limits(self) -> bool:
+        """Whether any joint declares a finite effort limit."""
+        return bool(np.isfinite(self.effort_limit).any())
 
     # ------------------------------------------------------------------ parameters
     @property
     def link_masses(self) -> np.ndarray:
-        """Current mass [kg] of each joint's body, shape ``(n,)`` (fixed links merged in)."""
-        return np.array([self.model.inertias[j].mass for j in range(1, self.n + 1)])
+        """Current mass [kg] of each joint's body, shape ``(n,)`` (fixed links merged in,
+        attached point masses included while active)."""
+        return np.array([self.model.inertias[j].mass for j in self._dofs])
 
     @property
     def mass_scale(self) -> np.ndarray:
@@ -110,30 +461,120 @@ class RobotModel:
     def set_mass_scale(self, scale: float | np.ndarray) -> None:
         """Scale each body's mass (and rotational inertia with it) relative to the URDF values.
 
-        ``scale``: scalar or ``(n,)``, > 0. The centre of mass stays where it is, so the body
-        behaves as the same shape of a denser material (the payload scenario of SPEC section 4).
-        Takes effect at once; no URDF reload.
+        The centre of mass stays where it is, so the body behaves as the same shape of a denser
+        material (the payload scenario of SPEC section 4). Takes effect at once; no URDF
+        reload. Point masses from :meth:`with_point_mass` are not scaled.
+
+        Parameters
+        ----------
+        scale : float or (n,) array
+            Scale of each joint's body, > 0 (a mimic follower's body takes its leader's).
         """
         s = np.broadcast_to(np.asarray(scale, dtype=float), (self.n,))
         if not np.all(np.isfinite(s)) or np.any(s <= 0):
             raise InputError(f"mass scale must be finite and > 0, got {s}")
         if np.array_equal(s, self._mass_scale):
             return
-        for j in range(1, self.n + 1):
-            nominal = self._nominal_inertias[j]
-            self.model.inertias[j] = pin.Inertia(
-                nominal.mass * s[j - 1], nominal.lever, nominal.inertia * s[j - 1]
-            )
         self._mass_scale = s.copy()
+        self._apply_inertias()
+
+    def _apply_inertias(self) -> None:
+        s = self._mass_scale
+        for j in range(1, self.model.njoints):
+            nominal = self._nominal_inertias[j]
+            k = s[self._scale_of[j]]
+            inertia = pin.Inertia(nominal.mass * k, nominal.lever, nominal.inertia * k)
+            if self._payload_active:
+                for payload in self._payloads:
+                    if payload[3] == j:
+                        inertia = inertia + payload[4]
+            self.model.inertias[j] = inertia
         self._pool_cache = None  # the pool holds copies of the model: rebuild with the new masses
 
+    def with_point_mass(
+        self, frame: str, mass: float, offset: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0)
+    ) -> RobotModel:
+        """A copy of this model carrying a point mass fixed to ``frame`` (a payload as a body).
+
+        The point mass (no rotational inertia of its own) is added to the inertia of the body
+        that ``frame`` moves with (its parent joint's body), so M(q), C(q, v) and g(q) include
+        it exactly. This model is unchanged. Point masses accumulate over repeated calls.
+
+        Parameters
+        ----------
+        frame : str
+            A frame of the model (e.g. the tool frame).
+        mass : float
+            Mass [kg], finite and >= 0.
+        offset : (3,) array_like
+            Position of the mass in ``frame`` [m].
+
+        Returns
+        -------
+        RobotModel
+            The copy, with the point mass active (see :meth:`set_payload_active`).
+        """
+        if not isinstance(frame, str) or not self.model.existFrame(frame):
+            names = [str(f.name) for f in self.model.frames]
+            raise InputError(f"payload frame {frame!r} not in {self._where}; frames: {names}")
+        try:
+            m = float(mass)
+        except (TypeError, ValueError):
+            raise InputError(f"payload mass must be a number in kg, got {mass!r}") from None
+        if not (math.isfinite(m) and m >= 0):
+            raise InputError(f"payload mass must be finite and >= 0 kg, got {mass!r}")
+        p = np.asarray(offset, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise InputError(f"payload offset must be 3 finite values in m, got {offset!r}")
+        fid = self.model.getFrameId(frame)
+        joint = int(self.model.frames[fid].parentJoint)
+        if joint == 0:
+            raise InputError(
+                f"payload frame {frame!r} is fixed to the base: a mass there does not move"
+            )
+        point = self.model.frames[fid].placement.act(p)  # in the parent joint's frame
+        inertia = pin.Inertia(m, point, np.zeros((3, 3)))
+        other = self.copy()
+        other._payloads.append((frame, m, p.copy(), joint, inertia))
+        other._apply_inertias()
+        return other
+
+    @property
+    def payloads(self) -> list[tuple[str, float, np.ndarray]]:
+        """The attached point masses: ``(frame, mass [kg], offset [m])`` each."""
+        return [(f, m, p.copy()) for f, m, p, _, _ in self._payloads]
+
+    @property
+    def payload_active(self) -> bool:
+        """Whether the attached point masses are part of the dynamics now."""
+        return self._payload_active
+
+    def set_payload_active(self, active: bool) -> None:
+        """Switch the attached point masses in or out of the dynamics, at once, no reload.
+
+        Cheap when nothing changes (the simulator may call it every tick); a change costs one
+        pass over the bodies.
+
+        Parameters
+        ----------
+        active : bool
+            True: the point masses from :meth:`with_point_mass` count; False: the bare arm.
+        """
+        active = bool(active)
+        if active == self._payload_active:
+            return
+        self._payload_active = active
+        self._apply_inertias()
+
     def copy(self) -> RobotModel:
-        """An independent model (own ``pin.Model`` and ``Data``) with the same current masses."""
+        """An independent model (own ``pin.Model`` and ``Data``) with the same current masses
+        and point masses (the visual geometry is shared: it is never modified)."""
         other = RobotModel.__new__(RobotModel)
         other.__dict__.update(self.__dict__)
         other.model = pin.Model(self.model)
         other.data = other.model.createData()
         other._mass_scale = self._mass_scale.copy()
+        other._payloads = list(self._payloads)
         other._pool_cache = None
         return other
 
@@ -178,6 +619,7 @@ class RobotModel:
             and self._plain(v)
             and self._plain(tau)
             and _isfinite(sum(q.tolist()) + sum(v.tolist()) + sum(tau.tolist()))
+            and not self._mimic
         ):
             return pin.aba(self.model, self.data, q, v, tau)
         qb, vb, lead = self._two(q, v, "v")
@@ -202,9 +644,24 @@ class RobotModel:
         qb, vb, lead = self._two(q, v, "v")
         out = np.empty(qb.shape[0])
         for i in range(qb.shape[0]):
+            if self._mimic:
+                out[i] = self._energy_mimic(qb[i], vb[i])
+                continue
             kin = pin.computeKineticEnergy(self.model, self.data, qb[i], vb[i])
             out[i] = kin + pin.computePotentialEnergy(self.model, self.data, qb[i])
         return out.reshape(lead)
+
+    def _energy_mimic(self, q: np.ndarray, v: np.ndarray) -> float:
+        # Pinocchio's energy algorithms refuse mimic joints; ½ vᵀ M v and −Σ m gᵀ c are exact.
+        kin = 0.5 * float(v @ pin.crba(self.model, self.data, q) @ v)
+        pin.forwardKinematics(self.model, self.data, q)
+        gravity = self.model.gravity.linear
+        pot = 0.0
+        for j in range(1, self.model.njoints):
+            inertia = self.model.inertias[j]
+            com = self.data.oMi[j].act(inertia.lever)
+            pot -= inertia.mass * float(gravity @ com)
+        return kin + pot
 
     # ------------------------------------------------------------------ kinematics
     def fk(self, q: np.ndarray) -> np.ndarray:
@@ -366,6 +823,14 @@ class RobotModel:
 
     def _aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Forward dynamics for ``(B, n)`` arrays (no checks)."""
+        if self._mimic:
+            # Pinocchio's ABA does not support mimic joints; CRBA and RNEA do.
+            out = np.empty_like(q)
+            for i in range(q.shape[0]):
+                mass = pin.crba(self.model, self.data, q[i])
+                bias = pin.nonLinearEffects(self.model, self.data, q[i], v[i])
+                out[i] = np.linalg.solve(mass, tau[i] - bias)
+            return out
         if q.shape[0] == 1:
             return pin.aba(self.model, self.data, q[0], v[0], tau[0])[None]
         out = np.empty((self.n, q.shape[0]), order="F")
@@ -373,6 +838,18 @@ class RobotModel:
         return out.T
 
 
-def load_robot(urdf_path: str | Path | None = None, tool_frame: str | None = None) -> RobotModel:
-    """Load a URDF (default: the packaged thesis arm) as a :class:`RobotModel`."""
-    return RobotModel(urdf_path, tool_frame)
+def load_robot(
+    urdf_path: str | Path | None = None, tool_frame: str | None = None, **kwargs
+) -> RobotModel:
+    """Load a URDF (default: the packaged thesis arm) as a :class:`RobotModel`.
+
+    Parameters
+    ----------
+    urdf_path : path, optional
+        The URDF file.
+    tool_frame : str, optional
+        The tool frame (see :class:`RobotModel`).
+    **kwargs
+        Further keyword arguments of :class:`RobotModel` (``locked_joints``, ...).
+    """
+    return RobotModel(urdf_path, tool_frame, **kwargs)
