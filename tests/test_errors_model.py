@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,22 @@ def _variant(tmp_path: Path, old: str, new: str, count: int = 1) -> Path:
     assert old in text
     path = tmp_path / "variant.urdf"
     path.write_text(text.replace(old, new, count))
+    return path
+
+
+_MASSLESS = '<mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>'
+
+
+def _link_inertial(tmp_path: Path, link: str, inner: str) -> Path:
+    """The thesis arm with the mass and inertia of ``link`` replaced by ``inner``."""
+    text = default_urdf_path().read_text()
+    pattern = (
+        rf'(<link name="{link}">\s*<inertial>\s*<origin[^>]*/>\s*)<mass[^>]*/>\s*<inertia[^>]*/>'
+    )
+    new, count = re.subn(pattern, lambda m: m.group(1) + inner, text)
+    assert count == 1
+    path = tmp_path / f"{link}_variant.urdf"
+    path.write_text(new)
     return path
 
 
@@ -116,3 +133,58 @@ def test_bad_mass_scale(robot):
     with pytest.raises(InputError, match="mass scale"):
         arm.set_mass_scale(-1.0)
     np.testing.assert_allclose(arm.link_masses, [10, 10, 10])
+
+
+def test_massless_moving_tip_link_refused(tmp_path):
+    """Issue 13: a moving link with zero mass and inertia made ABA return NaN; now refused."""
+    path = _link_inertial(tmp_path, "link3", _MASSLESS)
+    with pytest.raises(URDFError, match="zero mass and zero inertia") as info:
+        RobotModel(path)
+    msg = str(info.value)
+    assert str(path) in msg and "joint 'joint3'" in msg and "link 'link3'" in msg
+
+
+def test_massless_middle_link_with_massive_child_accepted(tmp_path):
+    """A massless link between two joints is fine when the links beyond it carry mass:
+    M(q) stays positive definite and ABA finite, so it must not be refused."""
+    arm = RobotModel(_link_inertial(tmp_path, "link2", _MASSLESS))
+    q, v, tau = np.array([0.3, -0.7, 1.1]), np.array([0.5, -0.2, 0.1]), np.array([5.0, -3, 1])
+    a = arm.forward_dynamics(q, v, tau)
+    assert np.all(np.isfinite(a))
+    np.testing.assert_allclose(arm.inverse_dynamics(q, v, a), tau, atol=1e-9)
+
+
+def test_mass_only_on_joint_axis_refused(tmp_path):
+    """A point mass on the last joint's axis (no rotational inertia): M(q) singular."""
+    text = default_urdf_path().read_text()
+    new, count = re.subn(
+        r'(<link name="link3">\s*<inertial>\s*)<origin[^>]*/>\s*<mass[^>]*/>\s*<inertia[^>]*/>',
+        lambda m: (
+            m.group(1) + '<origin xyz="0 0 0" rpy="0 0 0"/><mass value="1"/>'
+            '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>'
+        ),
+        text,
+    )
+    assert count == 1
+    path = tmp_path / "axis.urdf"
+    path.write_text(new)
+    with pytest.raises(URDFError, match="no effective inertia") as info:
+        RobotModel(path)
+    assert "joint 'joint3'" in str(info.value) and str(path) in str(info.value)
+
+
+@pytest.mark.parametrize("attr", ["izz", "ixy", "ixx"])
+def test_missing_inertia_attribute_named(tmp_path, attr):
+    """Issue 13: a missing attribute used to default silently to 0."""
+    full = 'ixx="0.05" ixy="0" ixz="0" iyy="125" iyz="0" izz="125"'
+    without = re.sub(rf'\s*{attr}="[^"]*"', "", full)
+    path = _variant(tmp_path, full, without)
+    with pytest.raises(URDFError, match=rf"missing attribute\(s\) \['{attr}'\]") as info:
+        RobotModel(path)
+    assert "link 'link1'" in str(info.value) and str(path) in str(info.value)
+
+
+def test_missing_mass_value_named(tmp_path):
+    path = _variant(tmp_path, '<mass value="10"/>', "<mass/>")
+    with pytest.raises(URDFError, match="link 'link1' mass is missing"):
+        RobotModel(path)
