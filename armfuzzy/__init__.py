@@ -4,6 +4,7 @@ Data path: URDF -> :class:`RobotModel` -> controller -> :func:`simulate` ->
 :class:`SimulationResult` -> indices, plots, HTML.
 """
 
+from . import robots
 from .errors import (
     ArmfuzzyError,
     InputError,
@@ -14,7 +15,7 @@ from .errors import (
 from .model import RobotModel, load_robot
 from .result import SimulationResult
 from .simulate import OpenLoop, TorqueSource, simulate
-from .urdf import check_urdf, default_urdf_path
+from .urdf import check_meshes, check_urdf, default_urdf_path
 
 __version__ = "0.1.0"
 
@@ -28,8 +29,10 @@ __all__ = [
     "TorqueSource",
     "URDFError",
     "UnreachableError",
+    "check_meshes",
     "check_urdf",
     "default_urdf_path",
     "load_robot",
+    "robots",
     "simulate",
 ]

@@ -68,6 +68,16 @@ def _mimic_leader(model: pin.Model, j: int) -> int:
     )
 
 
+def _frame_id(model: pin.Model, name: str) -> int:
+    """Id of the frame ``name``; where a joint and a link share it, the link's (body) frame."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    order = [pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT]
+    ids.sort(
+        key=lambda i: order.index(model.frames[i].type) if model.frames[i].type in order else 9
+    )
+    return ids[0]
+
+
 def _body_name(model: pin.Model, joint_id: int) -> str:
     """The link a joint moves: the first body frame attached to it (its URDF child link)."""
     for frame in model.frames:
@@ -343,7 +353,7 @@ class RobotModel:
             names = [str(f.name) for f in model.frames]
             raise InputError(f"tool frame {tool_frame!r} not in {self._where}; frames: {names}")
         self.tool_frame = tool_frame
-        self._tool_id = model.getFrameId(tool_frame)
+        self._tool_id = _frame_id(model, tool_frame)
         self._shape = (self.n,)
         #: Threads of Pinocchio's batch algorithms (ABA, RNEA over many arms).
         self.threads = 1
@@ -526,7 +536,7 @@ class RobotModel:
         p = np.asarray(offset, dtype=float)
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise InputError(f"payload offset must be 3 finite values in m, got {offset!r}")
-        fid = self.model.getFrameId(frame)
+        fid = _frame_id(self.model, frame)
         joint = int(self.model.frames[fid].parentJoint)
         if joint == 0:
             raise InputError(
