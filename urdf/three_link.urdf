@@ -14,6 +14,11 @@
     (a uniform 1 m, 10 kg rod would have 0.83); it is kept so the thesis can be reproduced.
     ixx (about the link's long axis) and iyy only matter out of plane; they are chosen
     physically consistent (triangle inequality) and play no role in planar motion.
+  * Limits: effort="10000" (N m) on every joint is a placeholder, not an actuator rating.
+    The thesis models no actuator and its reproduction runs unsaturated: its own runs exceed
+    this value (SMC peaks near 15 kN m under Disturbance I, CTC far more in pick-and-place).
+    armfuzzy tells this arm apart (RobotModel.is_thesis_arm) and does not saturate it by
+    default. velocity="100" rad/s and the +-2 pi position range are placeholders too.
 -->
 <robot name="three_link">
   <material name="base_grey"><color rgba="0.35 0.35 0.38 1"/></material>
