@@ -15,6 +15,7 @@ thesis's planar tool coordinates: ``x = l1 c1 + l2 c12 + l3 c123``, ``phi = q1 +
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
@@ -241,6 +242,11 @@ class RobotModel:
         else:
             if visual_model is not None:
                 raise InputError("visual_model is for a pinocchio.Model source; a URDF has its own")
+            if not isinstance(source, (str, os.PathLike, type(None))):
+                raise InputError(
+                    "source must be a URDF path, a pinocchio.Model or a RobotWrapper, "
+                    f"got {type(source).__name__}"
+                )
             path = Path(source) if source is not None else default_urdf_path()
             where = str(path)
             full = self._build_from_urdf(path, continuous, package_dirs, check_visual_meshes)

@@ -17,8 +17,9 @@ from __future__ import annotations
 import os
 import sys
 import sysconfig
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from .errors import InputError
 from .model import RobotModel
@@ -49,7 +50,6 @@ class RobotSpec:
     locked_joints: tuple[str, ...] = ()
     continuous: str = "refuse"
     description: str = ""
-    extra: dict = field(default_factory=dict)
 
 
 _UR = "ur_description/urdf/"
@@ -193,7 +193,7 @@ def load(name: str | os.PathLike, **kwargs) -> RobotModel:
     if isinstance(name, os.PathLike) or str(name).lower().endswith(".urdf"):
         return RobotModel(Path(name), **kwargs)
     s = spec(str(name))
-    options = {"tool_frame": s.tool_frame, "continuous": s.continuous}
+    options: dict[str, Any] = {"tool_frame": s.tool_frame, "continuous": s.continuous}
     if s.locked_joints:
         options["locked_joints"] = list(s.locked_joints)
     options.update(kwargs)

@@ -409,3 +409,14 @@ def test_point_mass_bad_offset(robot):
 def test_point_mass_on_base_frame_refused(robot):
     with pytest.raises(InputError, match="fixed to the base"):
         robot.with_point_mass("base_link", 1.0)
+
+
+def test_locking_a_mimic_leader_locks_its_follower():
+    arm = robots.load("panda", locked_joints=["panda_finger_joint1"])
+    assert arm.n == 7
+    assert arm.locked_joints == ("panda_finger_joint1", "panda_finger_joint2")
+
+
+def test_bad_source_type():
+    with pytest.raises(InputError, match="source must be a URDF path"):
+        RobotModel(3)
