@@ -17,6 +17,11 @@ chattering         Σ_i Σ_k |τ_i(t_k+1) − τ_i(t_k)| / T: total variation pe
 energy             Σ_i ∫ |τ_i q̇_i| dt: mechanical work of the actuators          [J]
 =================  ===================================================================
 
+Actuator and joint limits (:func:`limit_report`, per joint, from ``result.limits``): peak |τ|
+applied and commanded [N m], the effort limit, the fraction of samples in which the command
+exceeded it (the time saturated when the plant saturates), and the fractions of samples outside
+the position limits and above the velocity limit.
+
 Thesis Table 5.2 reports ITAE under Disturbance I: SMC 10.02, FSMC 8.25, AFSMC 5.12 (its gains
 are not published, so a reproduction compares orderings and ratios, not values).
 """
@@ -108,6 +113,30 @@ def energy(result: SimulationResult, per_joint: bool = False) -> np.ndarray:
     return _joints(_integrate(np.abs(result.tau * result.v), result.t), per_joint)
 
 
+def limit_report(result: SimulationResult) -> dict[str, np.ndarray]:
+    """Per-joint limit bookkeeping ``([B,] n)`` each.
+
+    Keys: ``peak_tau`` (applied torque) and ``peak_tau_command`` [N m], ``effort_limit`` [N m]
+    (``inf`` where none), ``saturation_fraction`` (samples with |commanded τ| above the effort
+    limit), ``position_violation`` and ``velocity_violation`` (fractions of samples outside the
+    position limits / above the velocity limit). A result without limits raises InputError.
+    """
+    _check(result)
+    lim = result.limits
+    if lim is None:
+        raise InputError("the result carries no joint limits (made by hand, not by simulate?)")
+    lead = result.q.shape[1:-1]
+    command = result.tau_command
+    return {
+        "peak_tau": np.abs(result.tau).max(axis=0),
+        "peak_tau_command": np.abs(command).max(axis=0),
+        "effort_limit": np.broadcast_to(lim.effort, (*lead, lim.effort.size)).copy(),
+        "saturation_fraction": np.mean(np.abs(command) > lim.effort, axis=0),
+        "position_violation": np.mean((result.q < lim.lower) | (result.q > lim.upper), axis=0),
+        "velocity_violation": np.mean(np.abs(result.v) > lim.velocity, axis=0),
+    }
+
+
 INDICES = {
     "itae": itae,
     "iae": iae,
@@ -122,7 +151,8 @@ INDICES = {
 
 
 def compute_indices(result: SimulationResult) -> dict[str, object]:
-    """All indices: totals as floats (lists for a batch) and ITAE per joint.
+    """All indices: totals as floats (lists for a batch), ITAE per joint and, for a result of
+    :func:`~armfuzzy.simulate.simulate`, the per-joint :func:`limit_report`.
 
     A settling time that never comes is ``inf`` here; JSON writers turn it into ``null``.
     """
@@ -132,4 +162,7 @@ def compute_indices(result: SimulationResult) -> dict[str, object]:
         value = fn(result)
         out[name] = value.tolist() if np.ndim(value) else float(value)
     out["itae_per_joint"] = itae(result, per_joint=True).tolist()
+    if result.limits is not None:
+        for key, value in limit_report(result).items():
+            out[key] = value.tolist()
     return out

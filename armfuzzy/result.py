@@ -9,6 +9,31 @@ import numpy as np
 
 
 @dataclass(frozen=True)
+class JointLimits:
+    """The plant's joint limits a run was checked against, per joint ``(n,)``.
+
+    Attributes
+    ----------
+    effort : (n,) N m (N for prismatic joints); ``inf`` where the robot declares none
+    velocity : (n,) rad/s (m/s); ``inf`` where none
+    lower, upper : (n,) rad (m); ``-inf`` / ``inf`` where none
+    saturating : bool
+        Whether the plant clipped the controller's torque at ``effort`` (then the result's
+        ``tau`` is the applied torque and ``signals["tau_command"]`` the controller's).
+    placeholder : bool
+        The limits are placeholders, not ratings (the thesis arm: the URDF format needs limits,
+        the thesis has none), so leaving them is not warned about (still reported).
+    """
+
+    effort: np.ndarray
+    velocity: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    saturating: bool
+    placeholder: bool = False
+
+
+@dataclass(frozen=True)
 class SimulationResult:
     """Time series of one run, or of a batch of runs advanced together.
 
@@ -21,7 +46,9 @@ class SimulationResult:
     q, v : (T, [B,] n) rad, rad/s
         Plant joint positions and velocities at the sample times.
     tau : (T, [B,] n) N m
-        Controller torque held over ``[t_k, t_k + dt)`` (zero-order hold).
+        Torque applied at the joints by the actuators, held over ``[t_k, t_k + dt)``
+        (zero-order hold): the controller's torque, clipped at the effort limits when the plant
+        saturates (``limits.saturating``; the unclipped torque is ``signals["tau_command"]``).
     tau_d : (T, [B,] n) N m
         Disturbance torque added at the plant's joints, at the sample times.
     signals : dict of str to ndarray
@@ -33,7 +60,11 @@ class SimulationResult:
         Members stopped because their state became non-finite or ran away (batched runs with
         ``on_diverge="freeze"`` only; a single run raises instead).
     meta : dict
-        Controller, scenario and simulation settings, for provenance.
+        Controller, scenario and simulation settings, for provenance; ``meta["divergence"]``
+        maps each frozen member to its ``time``, ``cause`` and ``detail``.
+    limits : JointLimits, optional
+        The plant's joint limits and whether it saturated (see :mod:`armfuzzy.metrics`'
+        ``limit_report``).
     """
 
     t: np.ndarray
@@ -46,6 +77,7 @@ class SimulationResult:
     substeps: int
     diverged: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
+    limits: JointLimits | None = None
 
     @property
     def batched(self) -> bool:
@@ -68,6 +100,11 @@ class SimulationResult:
             raise KeyError(
                 f"signal {name!r} not recorded; available: {sorted(self.signals)}"
             ) from None
+
+    @property
+    def tau_command(self) -> np.ndarray:
+        """The controller's torque before actuator saturation [N m] (``tau`` if none)."""
+        return self.signals.get("tau_command", self.tau)
 
     @property
     def e(self) -> np.ndarray:

@@ -41,7 +41,8 @@ from ._rk4_kernel import stage as rk4_stage
 from ._validation import as_float_array, as_vector_batch, choice, positive_float, positive_int
 from .errors import ArmfuzzyWarning, InputError, SimulationDiverged
 from .model import RobotModel
-from .result import SimulationResult
+from .payload import Payload
+from .result import JointLimits, SimulationResult
 
 #: Disturbance torque ``tau_d(t) -> (n,) or (B, n)`` N m, or a mass-scale schedule ``(t) -> scale``.
 TimeFunction = Callable[[float], np.ndarray]
@@ -351,6 +352,10 @@ class _MemberPlants:
         for member, row in zip(self.members, scale):
             member.set_mass_scale(row)
 
+    def set_payload_active(self, active: bool) -> None:
+        for member in self.members:
+            member.set_payload_active(active)
+
     def _aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         out = np.empty_like(q)
         for i, member in enumerate(self.members):
@@ -374,6 +379,7 @@ class _Recorder:
         signals: dict[str, np.ndarray],
         state: State,
         keep: set[str] | None,
+        command: bool = False,
     ):
         B = run.q0.shape[0]
         self.B = B
@@ -396,7 +402,8 @@ class _Recorder:
                     f"record names {unknown} are not recorded by the controller; "
                     f"available: q, v, tau, {', '.join(available)}"
                 )
-        per_sample = (3 + has_disturbance) * B * n + sum(
+        self.command = command
+        per_sample = (3 + has_disturbance + command) * B * n + sum(
             math.prod(shape) for shape in shapes.values()
         )
         self.nbytes = 8 * self.n_rec * (per_sample + 1)
@@ -419,6 +426,8 @@ class _Recorder:
             else np.broadcast_to(0.0, (self.n_rec, B, n))
         )
         self.signals = {name: np.empty((self.n_rec, *shape)) for name, shape in shapes.items()}
+        if command:
+            self.signals["tau_command"] = np.empty((self.n_rec, B, n))
         self._items = [
             (prefix, key, prefix + key)
             for prefix, values in (("", signals), ("state.", state))
@@ -426,13 +435,15 @@ class _Recorder:
             if prefix + key in self.signals
         ]
 
-    def record(self, k_rec: int, t: float, q, v, tau, tau_d, signals, state) -> None:
+    def record(self, k_rec: int, t: float, q, v, tau, tau_d, signals, state, tau_cmd) -> None:
         self.t[k_rec] = t
         self.q[k_rec] = q
         self.v[k_rec] = v
         self.tau[k_rec] = tau
         if self.has_disturbance:
             self.tau_d[k_rec] = tau_d
+        if self.command:
+            self.signals["tau_command"][k_rec] = tau_cmd
         for prefix, key, name in self._items:
             self.signals[name][k_rec] = (signals if not prefix else state)[key]
 
@@ -577,6 +588,8 @@ def simulate(
     substeps: int = 1,
     disturbance: TimeFunction | None = None,
     mass_scale: TimeFunction | None = None,
+    payload: Payload | None = None,
+    saturate: bool | None = None,
     record_every: int = 1,
     record: Sequence[str] | None = None,
     position_bound: float = POSITION_BOUND,
@@ -610,6 +623,15 @@ def simulate(
         ``scale(t) -> scalar, (n,) or (B, n)``: the plant's body inertias relative to the URDF at
         time t (the payload scenario); ``(B, n)`` gives each arm of a batch its own masses
         (Monte-Carlo studies). Sampled at each tick, constant within it; finite and > 0.
+    payload : Payload, optional
+        A point mass on a frame of the plant for a time window (switched at ticks); the
+        controller's model does not know it. Every arm of a batch carries it.
+    saturate : bool, optional
+        Clip the controller's torque at the plant's effort limits (actuator saturation).
+        Default (None): wherever the robot declares an effort limit, except on the thesis arm,
+        whose ``effort="10000"`` is a placeholder (its reproduction runs unsaturated, as the
+        thesis models no actuator). ``result.tau`` is then the applied torque and
+        ``result.signals["tau_command"]`` the controller's.
     record_every : int
         Record every k-th tick (the controller still runs every tick); at least 2 samples.
     record : sequence of str, optional
@@ -637,6 +659,10 @@ def simulate(
     -------
     SimulationResult
         Every array is finite: a diverged member's non-finite values are set to 0.
+        ``result.limits`` holds the plant's limits; a run that leaves a position or velocity
+        limit (or exceeds an effort limit without saturation) warns once, except on the thesis
+        arm, whose URDF limits are placeholders
+        (:class:`~armfuzzy.errors.ArmfuzzyWarning`), see ``metrics.limit_report``.
     """
     run = _validate(
         plant,
@@ -653,28 +679,57 @@ def simulate(
         memory_budget,
     )
     B, n = run.q0.shape
-    plant = plant.copy()
+    if payload is not None:
+        if not isinstance(payload, Payload):
+            raise InputError(f"payload must be an armfuzzy.Payload, got {type(payload).__name__}")
+        plant = payload.attach(plant)  # a copy; an unknown frame is an InputError naming frames
+    else:
+        plant = plant.copy()
+    if saturate not in (None, True, False):
+        raise InputError(f"saturate must be True, False or None (auto), got {saturate!r}")
+    effort = plant.effort_limit
+    saturating = bool(
+        np.isfinite(effort).any()
+        and (saturate is True or (saturate is None and not plant.is_thesis_arm))
+    )
+    limits = JointLimits(
+        effort=effort,
+        velocity=plant.velocity_limit,
+        lower=plant.position_lower,
+        upper=plant.position_upper,
+        saturating=saturating,
+        placeholder=plant.is_thesis_arm,
+    )
     dist = _Disturbance(disturbance, (B, n))
     schedule = _MassSchedule(mass_scale, plant, B)
-    aba = schedule.target._aba
+    target = schedule.target
+    aba = target._aba
     guard = _DivergenceGuard(run)
     q, v = run.q0, run.v0
     h = run.dt / run.substeps
     q_bound, v_bound = run.position_bound, run.velocity_bound
     keep = None if record is None else {str(name) for name in record}
 
+    if payload is not None:
+        target.set_payload_active(payload.active(0.0))
     state = controller.initial_state(0.0, q.copy(), v.copy())
     tau, next_state, signals = controller.step(0.0, q, v, state)
-    recorder = _Recorder(run, n, not dist.is_zero, signals, state, keep)
+    recorder = _Recorder(run, n, not dist.is_zero, signals, state, keep, command=saturating)
     every = run.record_every
+    tau_cmd = tau
 
     for k in range(run.n_ticks + 1):
         t = k * run.dt
         if k > 0:
             schedule.apply(t)
+            if payload is not None:
+                target.set_payload_active(payload.active(t))
             tau, next_state, signals = controller.step(t, q, v, state)
         if guard.any_frozen:
             tau = np.where(guard.active[:, None], tau, 0.0)
+        if saturating:
+            tau_cmd = tau
+            tau = np.clip(tau, -effort, effort)  # NaN stays NaN: the guard still sees it
         dist.tick_values.clear()
         d0 = dist(t)
         if k == run.n_ticks:
@@ -683,7 +738,7 @@ def simulate(
                 bad = ~np.isfinite(tau).all(axis=1)
                 guard.handle(t, bad, tau, dist, q, v, q, v)
             if k % every == 0:
-                recorder.record(k // every, t, q, v, tau, d0, signals, state)
+                recorder.record(k // every, t, q, v, tau, d0, signals, state, tau_cmd)
             break
         q_new, v_new, ok = _integrate_tick(
             aba, dist, q, v, tau, d0, t, h, run.substeps, q_bound, v_bound
@@ -700,7 +755,7 @@ def simulate(
                 for key, val in next_state.items()
             }
         if k % every == 0:
-            recorder.record(k // every, t, q, v, tau, d0, signals, state)
+            recorder.record(k // every, t, q, v, tau, d0, signals, state, tau_cmd)
         q, v, state = q_new, v_new, next_state
 
     guard.final_scan(recorder.arrays(), recorder.t)
@@ -711,6 +766,9 @@ def simulate(
     }
     if guard.events:
         info["divergence"] = guard.events
+    if payload is not None:
+        info["payload"] = payload.describe()
+    _warn_limits(plant, limits, recorder, guard.active)
     return SimulationResult(
         t=recorder.t,
         q=recorder.q[:, sl],
@@ -722,4 +780,38 @@ def simulate(
         substeps=run.substeps,
         diverged=guard.diverged if run.batched else np.asarray(guard.diverged[0]),
         meta=info,
+        limits=limits,
     )
+
+
+def _warn_limits(plant: RobotModel, limits: JointLimits, rec: _Recorder, active) -> None:
+    """One warning naming every joint that left a limit (members that did not diverge)."""
+    if limits.placeholder:
+        return
+    q, v = rec.q[:, active], rec.v[:, active]
+    tau = rec.signals.get("tau_command", rec.tau)[:, active]
+    problems = []
+    for j, name in enumerate(plant.joint_names):
+        pos = float(np.mean((q[..., j] < limits.lower[j]) | (q[..., j] > limits.upper[j])))
+        vel = float(np.mean(np.abs(v[..., j]) > limits.velocity[j]))
+        if pos > 0:
+            problems.append(
+                f"{name} position outside [{limits.lower[j]:.4g}, {limits.upper[j]:.4g}] rad "
+                f"{100 * pos:.3g} % of the time"
+            )
+        if vel > 0:
+            problems.append(
+                f"{name} |velocity| above {limits.velocity[j]:.4g} rad/s "
+                f"{100 * vel:.3g} % of the time"
+            )
+        if not limits.saturating:
+            eff = float(np.mean(np.abs(tau[..., j]) > limits.effort[j]))
+            if eff > 0:
+                problems.append(
+                    f"{name} |torque| above its effort limit {limits.effort[j]:.4g} N m "
+                    f"{100 * eff:.3g} % of the time (saturation off)"
+                )
+    if problems:
+        warnings.warn(
+            "the run left the robot's limits: " + "; ".join(problems), ArmfuzzyWarning, stacklevel=3
+        )
