@@ -1,81 +1,149 @@
-"""The ``armfuzzy`` command line."""
+"""The ``armfuzzy`` command line.
+
+Exit status: 0 on success; 2 for bad input or a run that cannot complete (a diverged simulation,
+an unwritable file), with exactly one line ``armfuzzy: error: ...`` on stderr; 130 on Ctrl-C;
+1 for an unexpected exception, which is a bug in armfuzzy: one line saying so (set
+``ARMFUZZY_DEBUG=1`` to get the traceback instead). Every input, gains file and output path is
+checked before any simulation starts.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
+import os
 import sys
 from pathlib import Path
 
-from .errors import ArmfuzzyError
+from ._io import check_output_dir, check_output_file, dumps
+from .errors import ArmfuzzyError, InputError
+
+_INDEX_COLUMNS = (
+    "itae",
+    "iae",
+    "rmse",
+    "peak_error",
+    "settling_time",
+    "chattering",
+    "control_effort",
+    "energy",
+)
+
+_JSON_HELP = (
+    "print the indices as strict JSON (a value that is not finite, e.g. a settling time never "
+    "reached, is null)"
+)
+
+
+def _one_line(text: object) -> str:
+    return " ".join(str(text).split())
+
+
+def _cell(value: object) -> str:
+    if isinstance(value, int | float):
+        return f"{value:>15.5g}"
+    return f"{'-' if value is None else str(value):>15}"
 
 
 def _indices_table(rows: dict[str, dict]) -> str:
-    cols = (
-        "itae",
-        "iae",
-        "rmse",
-        "peak_error",
-        "settling_time",
-        "chattering",
-        "control_effort",
-        "energy",
-    )
-    head = f"{'controller':<10}" + "".join(f"{c:>15}" for c in cols)
+    head = f"{'controller':<10}" + "".join(f"{c:>15}" for c in _INDEX_COLUMNS)
     lines = [head, "-" * len(head)]
     for name, idx in rows.items():
-        lines.append(f"{name:<10}" + "".join(f"{idx[c]:>15.5g}" for c in cols))
+        lines.append(f"{name:<10}" + "".join(_cell(idx.get(c)) for c in _INDEX_COLUMNS))
     return "\n".join(lines)
 
 
-def _check_output_path(path: str | None) -> None:
-    if path is not None and not Path(path).parent.is_dir():
-        raise ArmfuzzyError(f"output folder {Path(path).parent} does not exist")
+def _figure_path(arg: str | None, default_name: str, option: str) -> Path | None:
+    """The figure file of ``--plot``: an existing folder gets ``default_name`` inside it; the
+    format comes from the extension, which must be one matplotlib writes."""
+    if arg is None:
+        return None
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    path = Path(arg)
+    if path.is_dir():
+        path = path / default_name
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if path.suffix.lower().lstrip(".") not in formats:
+        raise InputError(
+            f"{option} {arg}: the extension {path.suffix or '(none)'} is not a figure format; "
+            f"use one of {', '.join('.' + f for f in sorted(formats))}"
+        )
+    return check_output_file(path, option)
+
+
+def _gains_per_controller(files: list[str] | None, names: tuple[str, ...]) -> dict[str, dict]:
+    """Each ``--gains`` file applied to the controller it names, which must be one of ``names``."""
+    from .gains import read_gains
+
+    gains: dict[str, dict] = {}
+    source: dict[str, str] = {}
+    for file in files or []:
+        name, values = read_gains(file)
+        if name not in names:
+            raise InputError(
+                f"--gains {file} is for {name}, which is not among the controllers run "
+                f"({', '.join(names)})"
+            )
+        if name in gains:
+            raise InputError(f"two --gains files for {name}: {source[name]} and {file}")
+        gains[name], source[name] = values, file
+    return gains
+
+
+def _single_gains(files: list[str] | None, controller: str) -> dict | None:
+    from .gains import load_gains
+
+    if not files:
+        return None
+    if len(files) > 1:
+        raise InputError(f"one --gains file for --controller {controller}, got {len(files)}")
+    return load_gains(files[0], controller)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .experiment import run_scenario
-    from .gains import load_gains
     from .metrics import compute_indices
 
-    _check_output_path(args.plot)
-    gains = load_gains(args.gains, args.controller) if args.gains else None
+    plot = _figure_path(args.plot, f"{args.controller}_{args.scenario}.png", "--plot")
+    gains = _single_gains(args.gains, args.controller)
     res = run_scenario(
         args.controller, args.scenario, gains=gains, dt=args.dt, substeps=args.substeps
     )
     indices = compute_indices(res)
-    if args.plot:
+    if plot is not None:
         from .plotting import plot_comparison
 
-        plot_comparison(
-            {args.controller: res}, args.plot, f"{args.controller.upper()}, {args.scenario}"
-        )
+        plot_comparison({args.controller: res}, plot, f"{args.controller.upper()}, {args.scenario}")
     if args.json:
-        print(
-            json.dumps(
-                {"controller": args.controller, "scenario": args.scenario, "indices": indices},
-                indent=2,
-            )
-        )
+        doc = {"controller": args.controller, "scenario": args.scenario, "indices": indices}
+        if plot is not None:
+            doc["plot"] = str(plot)
+        print(dumps(doc))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s, {args.substeps} RK4 substep(s)")
         print(_indices_table({args.controller: indices}))
+        if plot is not None:
+            print(f"figure: {plot}")
     return 0
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .controllers import CONTROLLERS
+
+    plot = _figure_path(
+        args.plot or f"compare_{args.scenario}.png", f"compare_{args.scenario}.png", "--plot"
+    )
+    gains = _gains_per_controller(args.gains, CONTROLLERS)
+
     from .experiment import compare
     from .metrics import compute_indices
     from .plotting import plot_comparison
 
-    plot = args.plot or f"compare_{args.scenario}.png"
-    _check_output_path(plot)
-    results = compare(args.scenario, CONTROLLERS, dt=args.dt, substeps=args.substeps)
+    results = compare(args.scenario, CONTROLLERS, gains=gains, dt=args.dt, substeps=args.substeps)
     indices = {name: compute_indices(res) for name, res in results.items()}
     plot_comparison(results, plot, f"all controllers, {args.scenario}")
     if args.json:
-        print(json.dumps({"scenario": args.scenario, "indices": indices, "plot": plot}, indent=2))
+        print(dumps({"scenario": args.scenario, "indices": indices, "plot": str(plot)}))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s")
         print(_indices_table(indices))
@@ -84,57 +152,93 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from .tuning import tune
+    out = check_output_file(args.out, "--out")
+    plot = _figure_path(args.plot, f"pso_{args.controller}_{args.scenario}.png", "--plot")
+    if plot is not None and plot.resolve() == out.resolve():
+        raise InputError(f"--out and --plot are the same file: {out}")
 
-    _check_output_path(args.out)
-    _check_output_path(args.plot)
-    result = tune(
-        args.controller,
-        args.scenario,
-        n_particles=args.particles,
-        iters=args.iters,
-        seed=args.seed,
-        warm_start=args.warm_start,
-        progress=not args.quiet,
-    )
-    result.save(args.out)
-    if args.plot:
+    from .tuning import TuningInterrupted, tune
+
+    try:
+        result = tune(
+            args.controller,
+            args.scenario,
+            n_particles=args.particles,
+            iters=args.iters,
+            seed=args.seed,
+            warm_start=args.warm_start,
+            progress=not args.quiet,
+            checkpoint=out,
+        )
+    except TuningInterrupted as exc:
+        r = exc.result
+        print(
+            f"armfuzzy: interrupted after {r.iterations_completed} of {args.iters} PSO "
+            f"iterations; best-so-far gains (ITAE {r.best_cost:.6g}, marked "
+            f'"interrupted": true) saved to {out}',
+            file=sys.stderr,
+        )
+        return 130
+    except KeyboardInterrupt:
+        print(
+            "armfuzzy: interrupted before the first PSO iteration completed; nothing saved",
+            file=sys.stderr,
+        )
+        return 130
+    if plot is not None:
         from .plotting import plot_tuning_history
 
         plot_tuning_history(
             {args.controller: result},
-            args.plot,
+            plot,
             f"PSO, {args.controller.upper()} on {args.scenario}",
         )
     n_div = sum(result.diverged_per_iteration)
     print(
         f"best ITAE {result.best_cost:.6g} after {len(result.cost_history)} iterations "
-        f"({n_div} diverged particle evaluations); gains written to {args.out}"
+        f"({n_div} diverged particle evaluations); gains written to {out}"
     )
     for key in ("kp", "ki", "kd"):
         print(f"  {key} = {[round(x, 6) for x in result.best_gains[key]]}")
+    if plot is not None:
+        print(f"figure: {plot}")
     return 0
 
 
-def _cmd_animate(args: argparse.Namespace) -> int:
-    from .animation import export_html
+def _comparison_names(arg: str | None) -> tuple[str, ...]:
     from .controllers import CONTROLLERS
-    from .experiment import compare, run_scenario
-    from .gains import load_gains
 
-    _check_output_path(args.out)
+    if arg is None:
+        return ("smc", "fsmc", "afsmc")
+    names = tuple(name.strip() for name in arg.split(","))
+    for name in names:
+        if name not in CONTROLLERS:
+            raise InputError(
+                f"--controllers: unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}"
+            )
+    if len(set(names)) != len(names):
+        raise InputError(f"--controllers names a controller twice: {arg}")
+    return names
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
     if args.compare == bool(args.controller):
-        raise ArmfuzzyError("give either --controller NAME or --compare")
+        raise InputError("give either --controller NAME or --compare")
+    if args.controllers is not None and not args.compare:
+        raise InputError("--controllers goes with --compare")
+    out = check_output_file(args.out, "--out")
     if args.compare:
-        names = tuple(args.controllers.split(",")) if args.controllers else ("smc", "fsmc", "afsmc")
-        for name in names:
-            if name not in CONTROLLERS:
-                raise ArmfuzzyError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
-        runs = compare(args.scenario, names)
+        names = _comparison_names(args.controllers)
+        gains = _gains_per_controller(args.gains, names)
     else:
-        gains = load_gains(args.gains, args.controller) if args.gains else None
-        runs = {args.controller: run_scenario(args.controller, args.scenario, gains=gains)}
-    path = export_html(runs, args.out, fps=args.fps)
+        names = (args.controller,)
+        gains = {args.controller: _single_gains(args.gains, args.controller)}
+
+    from .animation import export_html
+    from .experiment import compare
+
+    runs = compare(args.scenario, names, gains=gains)
+    path = export_html(runs, out, fps=args.fps)
     print(
         f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, {', '.join(runs)} on {args.scenario})"
     )
@@ -142,17 +246,19 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
+    out = check_output_dir(args.out, "--out")
+
+    from ._io import write_text_atomic
     from .plotting import plot_open_loop
     from .verification import run_open_loop_verification
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     runs = run_open_loop_verification(duration=args.duration)
+    out.mkdir(parents=True, exist_ok=True)
     figure = plot_open_loop(
         {k: r.result for k, r in runs.items()}, out / "open_loop_verification.png"
     )
     summary = {k: r.summary() for k, r in runs.items()}
-    (out / "open_loop_verification.json").write_text(json.dumps(summary, indent=2))
+    write_text_atomic(out / "open_loop_verification.json", dumps(summary) + "\n")
     for name, s in summary.items():
         energy = s["energy_drift_J"]
         what = (
@@ -169,10 +275,49 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    check_output_dir(args.out, "--out")
+
     from .reproduce import reproduce
 
     reproduce(args.out, quick=args.quick, quiet=args.quiet)
     return 0
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``armfuzzy: error: ...`` (no usage block), exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"armfuzzy: error: {_one_line(message)} (see '{self.prog} --help')\n")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**32), got {text!r}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -180,31 +325,60 @@ def build_parser() -> argparse.ArgumentParser:
     from .controllers import CONTROLLERS
     from .scenarios import SCENARIOS
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="armfuzzy",
         description="Adaptive fuzzy sliding mode control of robot arms (thesis reproduction).",
+        epilog="Exit status: 0 success; 2 bad input or a run that cannot complete (one line "
+        "'armfuzzy: error: ...' on stderr); 130 interrupted; 1 an internal error (a bug). "
+        "Output paths are checked before any work starts. JSON output is strict: a value that "
+        "is not finite, such as a settling time never reached, is null.",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
+    def controller_option(p, required=True):
+        p.add_argument(
+            "--controller",
+            required=required,
+            choices=CONTROLLERS,
+            metavar="NAME",
+            help=f"one of: {', '.join(CONTROLLERS)}",
+        )
+
     def sim_options(p):
         p.add_argument(
-            "--scenario", required=True, metavar="NAME", help=f"one of: {', '.join(SCENARIOS)}"
+            "--scenario",
+            required=True,
+            choices=SCENARIOS,
+            metavar="NAME",
+            help=f"one of: {', '.join(SCENARIOS)}",
         )
-        p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (default 1e-3)")
-        p.add_argument("--substeps", type=int, default=1, help="RK4 steps per control period")
-        p.add_argument("--json", action="store_true", help="print machine-readable indices")
+        p.add_argument(
+            "--dt", type=_positive_float, default=1e-3, help="control period [s] (default 1e-3)"
+        )
+        p.add_argument(
+            "--substeps", type=_positive_int, default=1, help="RK4 steps per control period"
+        )
+        p.add_argument("--json", action="store_true", help=_JSON_HELP)
 
     p = sub.add_parser(
         "simulate",
         help="run one controller on one scenario, print its indices",
         description="Run one controller on one scenario and print its indices.",
     )
-    p.add_argument(
-        "--controller", required=True, metavar="NAME", help=f"one of: {', '.join(CONTROLLERS)}"
-    )
+    controller_option(p)
     sim_options(p)
-    p.add_argument("--gains", metavar="FILE", help="JSON gains file (from 'armfuzzy tune')")
-    p.add_argument("--plot", metavar="FILE", help="write an error/torque figure (PNG)")
+    p.add_argument(
+        "--gains",
+        action="append",
+        metavar="FILE",
+        help="JSON gains file (from 'armfuzzy tune') for this controller",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="write an error/torque figure (format from the extension: .png, .pdf, .svg ...); "
+        "an existing folder DIR gets DIR/CONTROLLER_SCENARIO.png",
+    )
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser(
@@ -213,7 +387,18 @@ def build_parser() -> argparse.ArgumentParser:
         description=f"Run every controller ({', '.join(CONTROLLERS)}) on one scenario.",
     )
     sim_options(p)
-    p.add_argument("--plot", metavar="FILE", help="figure path (default compare_SCENARIO.png)")
+    p.add_argument(
+        "--gains",
+        action="append",
+        metavar="FILE",
+        help="gains file, applied to the controller it names (repeat for several)",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="figure path (default compare_SCENARIO.png); an existing folder DIR gets "
+        "DIR/compare_SCENARIO.png",
+    )
     p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser(
@@ -221,27 +406,34 @@ def build_parser() -> argparse.ArgumentParser:
         help="PSO-tune kp, ki, kd (thesis preset) and write a gains file",
         description="Tune a controller's kp, ki, kd per joint with pyswarms' "
         "GlobalBestPSO (default: the thesis preset, 10 particles x 10 iterations, "
-        "w = 0.9, c1 = c2 = 1.8, the thesis's bounds; fitness = ITAE).",
+        "w = 0.9, c1 = c2 = 1.8, the thesis's bounds; fitness = ITAE). --out is written after "
+        'every iteration (the best so far, "iterations_completed": k) and at the end; on '
+        'Ctrl-C it keeps the best so far, marked "interrupted": true (exit status 130).',
     )
-    p.add_argument(
-        "--controller", required=True, metavar="NAME", help=f"one of: {', '.join(CONTROLLERS)}"
-    )
+    controller_option(p)
     p.add_argument(
         "--scenario",
         default="disturbance-1",
+        choices=SCENARIOS,
         metavar="NAME",
         help=f"objective scenario (default %(default)s), one of: {', '.join(SCENARIOS)}",
     )
-    p.add_argument("--particles", type=int, default=10, help="swarm size (default 10)")
-    p.add_argument("--iters", type=int, default=10, help="iterations (default 10)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--particles", type=_positive_int, default=10, help="swarm size (default 10)")
+    p.add_argument("--iters", type=_positive_int, default=10, help="iterations (default 10)")
+    p.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     p.add_argument(
         "--warm-start",
         action="store_true",
         help="put the default gains (clipped to the bounds) in the initial swarm",
     )
-    p.add_argument("--out", required=True, metavar="FILE", help="gains file to write (JSON)")
-    p.add_argument("--plot", metavar="FILE", help="convergence figure (PNG)")
+    p.add_argument(
+        "--out", required=True, metavar="FILE", help="gains file to write (JSON, not a folder)"
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="convergence figure; an existing folder DIR gets DIR/pso_CONTROLLER_SCENARIO.png",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_tune)
 
@@ -251,7 +443,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulate and write a self-contained HTML animation (meshcat "
         "viewer embedded: plays offline, no server).",
     )
-    p.add_argument("--controller", metavar="NAME", help=f"one of: {', '.join(CONTROLLERS)}")
+    controller_option(p, required=False)
     p.add_argument(
         "--compare",
         action="store_true",
@@ -259,10 +451,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--controllers", metavar="LIST", help="with --compare: comma-separated names")
     p.add_argument(
-        "--scenario", required=True, metavar="NAME", help=f"one of: {', '.join(SCENARIOS)}"
+        "--scenario",
+        required=True,
+        choices=SCENARIOS,
+        metavar="NAME",
+        help=f"one of: {', '.join(SCENARIOS)}",
     )
-    p.add_argument("--gains", metavar="FILE", help="JSON gains file (single controller)")
-    p.add_argument("--fps", type=float, default=30.0, help="animation frames per second")
+    p.add_argument(
+        "--gains",
+        action="append",
+        metavar="FILE",
+        help="gains file; with --compare repeat it, each applied to the controller it names "
+        "(which must be in the comparison)",
+    )
+    p.add_argument("--fps", type=_positive_float, default=30.0, help="animation frames per second")
     p.add_argument("--out", required=True, metavar="FILE.html", help="HTML file to write")
     p.set_defaults(func=_cmd_animate)
 
@@ -270,18 +472,25 @@ def build_parser() -> argparse.ArgumentParser:
         "verify",
         help="open-loop model verification (thesis Fig. 3.3-3.5)",
         description="Run the thesis's three open-loop runs from (30, 40, 20) deg "
-        "under tau = 0, +20, -20 N m on joint 1; write a figure and a JSON summary.",
+        "under tau = 0, +20, -20 N m on joint 1; write a figure and a JSON summary "
+        "(strict JSON).",
     )
-    p.add_argument("--out", default="armfuzzy-output", help="output folder (default: %(default)s)")
-    p.add_argument("--duration", type=float, default=10.0, help="seconds (default 10)")
+    p.add_argument(
+        "--out", default="armfuzzy-output", help="output folder, created (default: %(default)s)"
+    )
+    p.add_argument("--duration", type=_positive_float, default=10.0, help="seconds (default 10)")
     p.set_defaults(func=_cmd_verify)
 
     p = sub.add_parser(
         "reproduce",
         help="run the thesis reproduction, write figures and a summary",
-        description="Run every reproduced thesis figure/table into --out.",
+        description="Run every reproduced thesis figure/table into --out: PNG figures, gains "
+        "files, HTML animations and summary.json (strict JSON: a settling time never "
+        "reached is null).",
     )
-    p.add_argument("--out", default="armfuzzy-output", help="output folder (default: %(default)s)")
+    p.add_argument(
+        "--out", default="armfuzzy-output", help="output folder, created (default: %(default)s)"
+    )
     p.add_argument("--quick", action="store_true", help="shortened runs, for smoke tests")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_reproduce)
@@ -289,17 +498,40 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the console script; returns the exit code."""
+    """Entry point of the console script.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status: 0 success, 2 bad input or a failed run, 130 interrupted, 1 internal error
+        (see the module docstring). Errors are one line on stderr, never a traceback.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
     except (ArmfuzzyError, OSError) as exc:
-        print(f"armfuzzy: error: {exc}", file=sys.stderr)
+        print(f"armfuzzy: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("armfuzzy: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        # The last line of defence: armfuzzy raises its own errors for bad input, so anything
+        # else is a bug; say so, in one line, and keep the traceback for whoever debugs it.
+        if os.environ.get("ARMFUZZY_DEBUG"):
+            raise
+        print(
+            f"armfuzzy: error: internal error (a bug in armfuzzy, please report it; "
+            f"ARMFUZZY_DEBUG=1 shows the traceback): {type(exc).__name__}: {_one_line(exc)}",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from ._validation import choice
 from .controllers import CONTROLLERS, make_controller
+from .errors import InputError
 from .model import RobotModel
 from .result import SimulationResult
 from .scenarios import Scenario, get_scenario
@@ -54,7 +56,38 @@ def compare(
     gains: Mapping[str, Mapping[str, object]] | None = None,
     **kwargs,
 ) -> dict[str, SimulationResult]:
-    """Run several controllers on the same scenario; ``gains`` maps controller -> gains."""
+    """Run several controllers on the same scenario; ``gains`` maps controller -> gains.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        The scenario every controller runs.
+    controllers : tuple of str
+        Names from :data:`~armfuzzy.controllers.CONTROLLERS`, each at most once.
+    robot : RobotModel, optional
+        The controllers' model and the plant (default: the thesis arm).
+    gains : mapping of controller name to gains, optional
+        Gains for some of ``controllers`` (a name not among them is refused, not ignored).
+    **kwargs
+        Passed to :func:`run_scenario` (``dt``, ``substeps``, simulator options).
+
+    Returns
+    -------
+    dict of str to SimulationResult
+        One result per controller, in the order given.
+    """
+    if isinstance(controllers, str):
+        controllers = (controllers,)
+    for name in controllers:
+        choice(name, CONTROLLERS, "controller")
+    if len(set(controllers)) != len(controllers):
+        raise InputError(f"controllers named twice: {list(controllers)}")
+    stray = sorted(set(gains or {}) - set(controllers))
+    if stray:
+        raise InputError(
+            f"gains given for {stray}, which are not among the controllers run "
+            f"({', '.join(controllers)})"
+        )
     robot = robot if robot is not None else RobotModel()
     return {
         name: run_scenario(name, scenario, robot, (gains or {}).get(name), **kwargs)

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import replace
 from pathlib import Path
 
+from ._io import check_output_dir, dumps, write_text_atomic
 from .animation import export_html
 from .controllers import CONTROLLERS, default_gains
 from .experiment import run_scenario
@@ -37,10 +37,30 @@ def _log(msg: str, quiet: bool) -> None:
 def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) -> dict:
     """Run the reproduction and write figures (PNG) and ``summary.json`` to ``out_dir``.
 
-    ``quick`` shortens long runs (for CI smoke tests); figures are still all written.
-    Returns the summary dictionary.
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder, created with its parents; checked writable before any run.
+    quick : bool
+        Shorten long runs (for CI smoke tests); figures are still all written.
+    quiet : bool
+        No progress lines on stdout.
+
+    Returns
+    -------
+    dict
+        The summary, as written to ``summary.json``. That file is strict JSON: every value that
+        is not finite is ``null``; in particular a settling time that is never reached (the
+        error still outside the band at the end, ``inf`` in :func:`~armfuzzy.metrics.settling_time`)
+        is ``null`` under ``closed_loop.indices.SCENARIO.CONTROLLER.settling_time``. The returned
+        dictionary keeps the floats (``inf``) as computed.
+
+    Raises
+    ------
+    InputError
+        If ``out_dir`` cannot be created or written, before any simulation.
     """
-    out = Path(out_dir)
+    out = check_output_dir(out_dir, "output folder")
     out.mkdir(parents=True, exist_ok=True)
     robot = RobotModel()
     summary: dict = {"robot": {"urdf": str(robot.urdf_path), "n_joints": robot.n}}
@@ -87,7 +107,7 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) 
     summary["pso"] = _pso(robot, out, quick, quiet)
 
     summary["wall_time_s"] = round(time.perf_counter() - t0, 3)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    write_text_atomic(out / "summary.json", dumps(summary) + "\n")
     _log(f"wrote {out / 'summary.json'} and figures in {summary['wall_time_s']} s", quiet)
     return summary
 

@@ -16,6 +16,11 @@ are counted per iteration in :attr:`TuningResult.diverged_per_iteration`.
 
 pyswarms draws its random numbers from numpy's global generator; :func:`tune` seeds it from
 ``seed`` for the run and restores the caller's global state afterwards.
+
+Long runs can be kept: with ``checkpoint=PATH`` the best-so-far result is written (atomically) to
+PATH after every iteration, and Ctrl-C (:class:`KeyboardInterrupt`) during the search raises
+:class:`TuningInterrupted`, a ``KeyboardInterrupt`` that carries the best-so-far
+:class:`TuningResult` (``interrupted=True``) and has saved it to PATH first.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._io import check_output_file
 from ._validation import choice
 from .controllers import CONTROLLERS, default_gains, make_controller
 from .errors import InputError
@@ -86,6 +92,15 @@ class TuningResult:
     iteration_costs : list of (P,) lists
         Every particle's cost, per iteration (penalised where it diverged).
     diverged_per_iteration : list of int
+    seed : int
+        The seed of the run.
+    settings : dict
+        Swarm size, iterations, PSO options, bounds, K_d floor, penalty, dt.
+    interrupted : bool
+        True if the search was stopped (Ctrl-C) before its last iteration: the result is the best
+        of the ``iterations_completed`` iterations evaluated.
+    iterations_completed : int
+        Swarm evaluations done (``settings["iters"]`` for a complete run).
     """
 
     controller: str
@@ -98,9 +113,22 @@ class TuningResult:
     diverged_per_iteration: list[int]
     seed: int
     settings: dict[str, object] = field(default_factory=dict)
+    interrupted: bool = False
+    iterations_completed: int = 0
 
     def save(self, path: str | Path) -> Path:
-        """Write a gains file usable by ``armfuzzy simulate --gains``, with the history."""
+        """Write a gains file usable by ``armfuzzy simulate --gains``, with the history.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file (strict JSON, written atomically); its folder must exist.
+
+        Returns
+        -------
+        Path
+            ``path``.
+        """
         return save_gains(
             path,
             self.controller,
@@ -113,6 +141,30 @@ class TuningResult:
             seed=self.seed,
             variables=variable_names(len(self.best_position) // 3),
             settings=self.settings,
+            interrupted=self.interrupted,
+            iterations_completed=self.iterations_completed,
+        )
+
+
+class TuningInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`tune` after at least one iteration: still a ``KeyboardInterrupt`` (a
+    script stops as usual), carrying the best-so-far result.
+
+    Attributes
+    ----------
+    result : TuningResult
+        Best of the iterations evaluated, ``interrupted=True``.
+    checkpoint : Path or None
+        Where that result was saved (the ``checkpoint`` of :func:`tune`), if anywhere.
+    """
+
+    def __init__(self, result: TuningResult, checkpoint: Path | None):
+        self.result = result
+        self.checkpoint = checkpoint
+        where = f"; saved to {checkpoint}" if checkpoint is not None else ""
+        super().__init__(
+            f"PSO interrupted after {result.iterations_completed} of "
+            f"{result.settings.get('iters')} iterations, best ITAE {result.best_cost:.6g}{where}"
         )
 
 
@@ -189,6 +241,16 @@ def _check_bounds(lower: Sequence[float], upper: Sequence[float], dims: int):
     return lo, hi
 
 
+def _is_real(x: object) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool)
+
+
+def _check_seed(seed: object) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < 2**32:
+        raise InputError(f"seed must be an integer in [0, 2**32), got {seed!r}")
+    return int(seed)
+
+
 def tune(
     controller: str = "afsmc",
     scenario: str | Scenario = "disturbance-1",
@@ -204,26 +266,74 @@ def tune(
     penalty: float = 1e6,
     dt: float = 1e-3,
     warm_start: bool = False,
-    progress: bool | Callable[[int, float, int], None] = False,
+    progress: bool | Callable[[int, float, int], None] | None = False,
+    checkpoint: str | Path | None = None,
 ) -> TuningResult:
     """Tune ``kp, ki, kd`` of ``controller`` on ``scenario`` by global-best PSO (pyswarms).
 
     Defaults are the thesis preset: 10 particles, 10 iterations, w = 0.9, c1 = c2 = 1.8, the
-    thesis's 9 bounds (sliding controllers), fitness = ITAE. ``warm_start`` puts the current
-    gains (defaults updated by ``base_gains``, clipped into the bounds) in the initial swarm, so
-    the result is never worse than they are. ``progress``: True for a tqdm bar on stderr, or a
-    callable ``(iteration, best_cost, n_diverged)``.
+    thesis's 9 bounds (sliding controllers), fitness = ITAE.
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`~armfuzzy.controllers.CONTROLLERS`.
+    scenario : str or Scenario
+        The objective scenario.
+    robot : RobotModel, optional
+        Default: the thesis arm. Another arm needs explicit ``lower`` and ``upper``.
+    n_particles, iters : int
+        Swarm size and iterations, >= 1.
+    options : mapping, optional
+        pyswarms options ``w, c1, c2`` (default the thesis's).
+    lower, upper : sequence of float, optional
+        Bounds of the ``3 n`` variables ``kp1, ki1, kd1, kp2, ...`` (default
+        :data:`DEFAULT_BOUNDS`).
+    seed : int
+        Seed of numpy's global generator for the run, in [0, 2**32); restored afterwards.
+    base_gains : mapping, optional
+        Values of the untuned gains (default: the controller's defaults).
+    penalty : float
+        Finite cost [rad s²] of a particle whose run diverges.
+    dt : float
+        Control period [s].
+    warm_start : bool
+        Put the current gains (defaults updated by ``base_gains``, clipped into the bounds) in
+        the initial swarm, so the result is never worse than they are.
+    progress : bool or callable
+        True for a tqdm bar on stderr, or a callable ``(iteration, best_cost, n_diverged)``
+        called after each iteration (after the checkpoint is written).
+    checkpoint : str or Path, optional
+        Gains file to (over)write atomically with the best-so-far result after every iteration
+        (``"interrupted": false``, ``"iterations_completed": k``), with the final result at the
+        end, and with the best-so-far result marked ``"interrupted": true`` on Ctrl-C. Checked
+        before the search starts.
+
+    Returns
+    -------
+    TuningResult
+
+    Raises
+    ------
+    InputError
+        On a bad argument or an unwritable ``checkpoint``, before any simulation.
+    TuningInterrupted
+        On Ctrl-C after at least one iteration (a plain ``KeyboardInterrupt`` before that).
     """
     with _quiet_pyswarms():
         import pyswarms as ps  # some pyswarms modules build a Reporter at import time
 
     choice(controller, CONTROLLERS, "controller")
+    ckpt = None if checkpoint is None else check_output_file(checkpoint, "checkpoint file")
     robot = robot if robot is not None else RobotModel()
     sc = get_scenario(scenario, robot.n) if isinstance(scenario, str) else scenario
-    if int(n_particles) != n_particles or n_particles < 1:
+    if isinstance(n_particles, bool) or int(n_particles) != n_particles or n_particles < 1:
         raise InputError(f"n_particles must be an integer >= 1, got {n_particles!r}")
-    if int(iters) != iters or iters < 1:
+    if isinstance(iters, bool) or int(iters) != iters or iters < 1:
         raise InputError(f"iters must be an integer >= 1, got {iters!r}")
+    seed = _check_seed(seed)
+    if not (_is_real(penalty) and np.isfinite(penalty)):
+        raise InputError(f"penalty must be a finite cost, got {penalty!r}")
     dims = 3 * robot.n
     default_lo, default_hi = DEFAULT_BOUNDS[controller]
     if robot.n != 3 and (lower is None or upper is None):
@@ -239,9 +349,48 @@ def tune(
     base.update(base_gains or {})
     if robot.n != 3:
         base = {k: v for k, v in base.items() if k not in VARIABLES}
+    settings = {
+        "n_particles": int(n_particles),
+        "iters": int(iters),
+        "options": opts,
+        "lower": lo.tolist(),
+        "upper": hi.tolist(),
+        "kd_floor": KD_FLOOR,
+        "penalty": penalty,
+        "dt": dt,
+    }
 
+    positions_seen: list[np.ndarray] = []
     iteration_costs: list[list[float]] = []
     diverged_counts: list[int] = []
+
+    def result(best_cost, best_pos, history, *, interrupted: bool, done: int) -> TuningResult:
+        tuned = decode(best_pos, robot.n)
+        return TuningResult(
+            controller=controller,
+            scenario=sc.name,
+            best_gains={**base, **{k: v.tolist() for k, v in tuned.items()}},
+            best_cost=float(best_cost),
+            best_position=np.asarray(best_pos, dtype=float).tolist(),
+            cost_history=[float(c) for c in history],
+            iteration_costs=iteration_costs[:done],
+            diverged_per_iteration=diverged_counts[:done],
+            seed=seed,
+            settings=settings,
+            interrupted=interrupted,
+            iterations_completed=done,
+        )
+
+    def best_so_far(*, interrupted: bool) -> TuningResult:
+        # From the evaluations themselves, not pyswarms' state: that lags one update behind an
+        # interrupt. The global best of a star-topology PSO is the least cost evaluated so far.
+        done = min(len(positions_seen), len(iteration_costs), len(diverged_counts))
+        costs = np.concatenate([np.asarray(c) for c in iteration_costs[:done]])
+        k = int(np.argmin(costs))
+        best_pos = np.concatenate(positions_seen[:done])[k]
+        history = np.minimum.accumulate([min(c) for c in iteration_costs[:done]])
+        return result(costs[k], best_pos, history, interrupted=interrupted, done=done)
+
     bar = None
     if progress is True:
         from tqdm.auto import tqdm
@@ -249,11 +398,14 @@ def tune(
         bar = tqdm(total=iters, desc=f"PSO {controller} on {sc.name}", unit="iter")
 
     def objective(positions: np.ndarray) -> np.ndarray:
+        positions_seen.append(np.array(positions, dtype=float))
         cost, diverged = evaluate_swarm(
             controller, sc, robot, positions, base_gains=base, dt=dt, penalty=penalty
         )
         iteration_costs.append(cost.tolist())
         diverged_counts.append(int(diverged.sum()))
+        if ckpt is not None:
+            best_so_far(interrupted=False).save(ckpt)
         best = float(min(min(c) for c in iteration_costs))
         if bar is not None:
             bar.set_postfix(best_itae=f"{best:.5g}", diverged=int(diverged.sum()))
@@ -287,31 +439,21 @@ def tune(
                 init_pos=init_pos,
             )
         best_cost, best_pos = optimizer.optimize(objective, iters=int(iters), verbose=False)
+    except KeyboardInterrupt:
+        if not iteration_costs:
+            raise
+        partial = best_so_far(interrupted=True)
+        if ckpt is not None:
+            partial.save(ckpt)
+        raise TuningInterrupted(partial, ckpt) from None
     finally:
         np.random.set_state(saved)  # noqa: NPY002
         if bar is not None:
             bar.close()
 
-    tuned = decode(best_pos, robot.n)
-    gains = {**base, **{k: v.tolist() for k, v in tuned.items()}}
-    return TuningResult(
-        controller=controller,
-        scenario=sc.name,
-        best_gains=gains,
-        best_cost=float(best_cost),
-        best_position=np.asarray(best_pos, dtype=float).tolist(),
-        cost_history=[float(c) for c in optimizer.cost_history],
-        iteration_costs=iteration_costs,
-        diverged_per_iteration=diverged_counts,
-        seed=int(seed),
-        settings={
-            "n_particles": int(n_particles),
-            "iters": int(iters),
-            "options": opts,
-            "lower": lo.tolist(),
-            "upper": hi.tolist(),
-            "kd_floor": KD_FLOOR,
-            "penalty": penalty,
-            "dt": dt,
-        },
+    final = result(
+        best_cost, best_pos, optimizer.cost_history, interrupted=False, done=len(iteration_costs)
     )
+    if ckpt is not None:
+        final.save(ckpt)
+    return final
