@@ -3,18 +3,20 @@
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from armfuzzy import InputError
+from armfuzzy import InputError, tuning
 from armfuzzy import metrics as mx
 from armfuzzy.controllers import make_controller
 from armfuzzy.experiment import run_scenario
 from armfuzzy.gains import load_gains
 from armfuzzy.scenarios import get_scenario
 from armfuzzy.simulate import simulate
-from armfuzzy.tuning import THESIS_LOWER, THESIS_UPPER, decode, evaluate_swarm, tune
+from armfuzzy.tuning import TuningInterrupted, decode, evaluate_swarm, tune
 
 SHORT = get_scenario("disturbance-1").with_(duration=1.0)
 
@@ -80,9 +82,84 @@ def test_same_seed_same_result_and_global_state_untouched(robot):
     np.random.set_state(original)  # noqa: NPY002
 
 
-def test_thesis_preset_defaults():
-    assert THESIS_LOWER == (0, 0.01, 0, 0, 0.1, 0, 0, 0.01, 0)
-    assert THESIS_UPPER == (2, 1, 3) * 3
+# Thesis Appendix A, Listing A.1 ("Modified PSO implementation"), lines 4-13, copied verbatim.
+LISTING_A1 = """
+4  lowerBound = [0 0.01 0 0 0.1 0 0 0.01 0];
+5  upperBound = [2 1 3 2 1 3 2 1 3];
+9  swarmSize = 10;
+10 maxIter = 10;
+11 inertia = 0.9;
+12 cognitiveCoeff = 1.8;
+13 socialCoeff = 1.8;
+"""
+THESIS_TEXT = Path("/work/shared/thesis/000_2077778d8efca250.txt")
+
+
+def _matlab_assignments(text: str) -> dict[str, object]:
+    """``name = value;`` lines of MATLAB code: numbers and row vectors ``[a b c]``."""
+    out: dict[str, object] = {}
+    for name, value in re.findall(r"^\s*\d+\s+(\w+)\s*=\s*([^;]+);", text, re.MULTILINE):
+        value = value.strip()
+        if value.startswith("["):
+            out[name] = [float(x) for x in value.strip("[]").split()]
+        else:
+            try:
+                out[name] = float(value)
+            except ValueError:
+                out[name] = value
+    return out
+
+
+def test_listing_excerpt_is_the_thesis_text():
+    if not THESIS_TEXT.is_file():
+        pytest.skip(f"thesis text not available at {THESIS_TEXT}")
+    text = THESIS_TEXT.read_text()
+    listing = text[text.index("Listing A.1") :]
+    found = _matlab_assignments(listing)
+    for name, value in _matlab_assignments(LISTING_A1).items():
+        assert found[name] == value, name
+
+
+def test_thesis_preset_is_what_pyswarms_receives(robot, monkeypatch):
+    """Spy on pyswarms: the default tune() hands it the swarm, iterations, coefficients and
+    bounds of the thesis's listing (parsed from its MATLAB text, not from armfuzzy's constants)."""
+    import pyswarms
+
+    thesis = _matlab_assignments(LISTING_A1)
+    received = {}
+
+    class Spy(pyswarms.single.GlobalBestPSO):
+        def __init__(self, **kwargs):
+            received["init"] = kwargs
+            super().__init__(**kwargs)
+
+        def optimize(self, objective, iters, **kwargs):
+            received["iters"] = iters
+            return super().optimize(objective, iters, **kwargs)
+
+    def cheap(controller, scenario, robot, positions, **kwargs):
+        received.setdefault("controller", controller)
+        received.setdefault("scenario", scenario.name)
+        return positions.sum(axis=1), np.zeros(len(positions), dtype=bool)
+
+    monkeypatch.setattr(pyswarms.single, "GlobalBestPSO", Spy)
+    monkeypatch.setattr(tuning, "evaluate_swarm", cheap)
+    res = tune(robot=robot)
+    init = received["init"]
+    assert init["n_particles"] == thesis["swarmSize"] == 10
+    assert received["iters"] == thesis["maxIter"] == 10
+    assert init["options"] == {
+        "w": thesis["inertia"],
+        "c1": thesis["cognitiveCoeff"],
+        "c2": thesis["socialCoeff"],
+    }
+    lo, hi = init["bounds"]
+    np.testing.assert_array_equal(lo, thesis["lowerBound"])
+    np.testing.assert_array_equal(hi, thesis["upperBound"])
+    assert init["dimensions"] == len(thesis["lowerBound"]) == 9 and init["init_pos"] is None
+    # the thesis tunes its AFSMC (fitnessFunc = @afsmc) on the disturbance scenario by ITAE
+    assert received["controller"] == "afsmc" and received["scenario"] == "disturbance-1"
+    assert res.iterations_completed == 10 and not res.interrupted
 
 
 def test_tuned_itae_not_worse_than_defaults_on_small_budget(robot):
@@ -178,3 +255,115 @@ def test_tune_leaves_no_pyswarms_log_file(robot, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     tune("smc", SHORT, robot, n_particles=2, iters=1)
     assert list(tmp_path.iterdir()) == []
+
+
+def _strict(text: str):
+    def refuse(name):
+        raise AssertionError(f"non-strict JSON constant {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_checkpoint_after_every_iteration(robot, tmp_path):
+    path = tmp_path / "ckpt.json"
+    seen = []
+
+    def progress(k, best, n_diverged):
+        doc = _strict(path.read_text())  # written before the callback, atomically
+        seen.append((k, doc["iterations_completed"], doc["interrupted"], doc["best_cost"], best))
+
+    res = tune(
+        "smc", SHORT, robot, n_particles=3, iters=3, seed=0, progress=progress, checkpoint=path
+    )
+    assert [s[:3] for s in seen] == [(1, 1, False), (2, 2, False), (3, 3, False)]
+    assert all(s[3] == s[4] for s in seen)  # the file's best is the best so far
+    assert [s[3] for s in seen] == res.cost_history
+    final = _strict(path.read_text())
+    assert final["iterations_completed"] == 3 and final["interrupted"] is False
+    assert final["best_cost"] == res.best_cost and final["best_position"] == res.best_position
+    assert load_gains(path, "smc") == res.best_gains
+    assert [p.name for p in tmp_path.iterdir()] == ["ckpt.json"]
+
+
+def test_ctrl_c_at_iteration_2_keeps_the_best_so_far(robot, tmp_path):
+    path = tmp_path / "ckpt.json"
+    bests = []
+
+    def progress(k, best, n_diverged):
+        bests.append(best)
+        if k == 2:
+            raise KeyboardInterrupt
+
+    state = np.random.get_state()  # noqa: NPY002 - tune must restore it, interrupted too
+    with pytest.raises(TuningInterrupted) as info:
+        tune(
+            "smc", SHORT, robot, n_particles=3, iters=5, seed=0, progress=progress, checkpoint=path
+        )
+    assert isinstance(info.value, KeyboardInterrupt)  # a script still stops on Ctrl-C
+    assert np.array_equal(np.random.get_state()[1], state[1])  # noqa: NPY002
+    res = info.value.result
+    assert res.interrupted and res.iterations_completed == 2
+    assert info.value.checkpoint == path
+    assert len(res.iteration_costs) == 2 and res.best_cost == min(map(min, res.iteration_costs))
+    assert res.cost_history == bests
+    # the best-so-far gains are those of the particle that scored it: re-run them alone
+    single = float(mx.itae(run_scenario("smc", SHORT, robot, res.best_gains)))
+    assert single == pytest.approx(res.best_cost, rel=1e-9)
+    doc = _strict(path.read_text())
+    assert doc["interrupted"] is True and doc["iterations_completed"] == 2
+    assert doc["best_cost"] == res.best_cost and doc["gains"] == res.best_gains
+    assert [p.name for p in tmp_path.iterdir()] == ["ckpt.json"]  # no .tmp
+
+
+def test_ctrl_c_same_as_an_uninterrupted_shorter_run(robot):
+    """Interrupted after k iterations = the first k iterations of the same seeded run."""
+
+    def stop_at_2(k, best, n):
+        if k == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(TuningInterrupted) as info:
+        tune("fsmc", SHORT, robot, n_particles=3, iters=4, seed=5, progress=stop_at_2)
+    short = tune("fsmc", SHORT, robot, n_particles=3, iters=2, seed=5)
+    part = info.value.result
+    assert part.best_cost == short.best_cost and part.best_position == short.best_position
+    assert part.iteration_costs == short.iteration_costs and part.cost_history == short.cost_history
+
+
+@pytest.mark.parametrize("kind", ["folder", "missing-folder"])
+def test_bad_checkpoint_fails_before_any_simulation(robot, tmp_path, monkeypatch, kind):
+    calls = []
+    monkeypatch.setattr(tuning, "evaluate_swarm", lambda *a, **k: calls.append(1))
+    path = tmp_path if kind == "folder" else tmp_path / "no" / "ckpt.json"
+    with pytest.raises(InputError, match="folder"):
+        tune("smc", SHORT, robot, checkpoint=path)
+    assert calls == [] and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"seed": -1}, "seed must be an integer"),
+        ({"seed": 1.5}, "seed must be an integer"),
+        ({"seed": 2**32}, "seed must be an integer"),
+        ({"penalty": float("inf")}, "penalty must be a finite cost"),
+        ({"penalty": "big"}, "penalty must be a finite cost"),
+        ({"n_particles": True}, "n_particles must be an integer"),
+    ],
+)
+def test_bad_seed_and_penalty(robot, kwargs, match):
+    with pytest.raises(InputError, match=match):
+        tune("smc", SHORT, robot, **kwargs)
+
+
+def test_gains_file_is_strict_json_and_refuses_non_finite_gains(tmp_path):
+    from armfuzzy.gains import save_gains
+
+    path = save_gains(tmp_path / "g.json", "smc", {"kp": np.array([1.0, 2.0, 3.0])}, cost=np.inf)
+    doc = _strict(path.read_text())
+    assert doc["cost"] is None and doc["gains"]["kp"] == [1.0, 2.0, 3.0]
+    with pytest.raises(InputError, match="gain 'kp'"):
+        save_gains(tmp_path / "h.json", "smc", {"kp": [1.0, np.nan, 3.0]})
+    with pytest.raises(InputError, match="existing folder"):
+        save_gains(tmp_path, "smc", {"kp": 1.0})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.json"]
