@@ -14,6 +14,8 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from ._io import check_output_dir, check_output_file, dumps
 from .errors import ArmfuzzyError, InputError
 
@@ -130,9 +132,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .controllers import CONTROLLERS
 
-    plot = _figure_path(
-        args.plot or f"compare_{args.scenario}.png", f"compare_{args.scenario}.png", "--plot"
-    )
+    default = f"compare_{args.scenario}.png"
+    plot = _figure_path(args.plot or default, default, "--plot") or Path(default)
     gains = _gains_per_controller(args.gains, CONTROLLERS)
 
     from .experiment import compare
@@ -199,7 +200,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         f"({n_div} diverged particle evaluations); gains written to {out}"
     )
     for key in ("kp", "ki", "kd"):
-        print(f"  {key} = {[round(x, 6) for x in result.best_gains[key]]}")
+        values = np.asarray(result.best_gains[key], dtype=float).round(6).tolist()
+        print(f"  {key} = {values}")
     if plot is not None:
         print(f"figure: {plot}")
     return 0
@@ -232,7 +234,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         gains = _gains_per_controller(args.gains, names)
     else:
         names = (args.controller,)
-        gains = {args.controller: _single_gains(args.gains, args.controller)}
+        single = _single_gains(args.gains, args.controller)
+        gains = {} if single is None else {args.controller: single}
 
     from .animation import export_html
     from .experiment import compare

@@ -6,6 +6,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from ._io import check_output_dir, dumps, write_text_atomic
 from .animation import export_html
 from .controllers import CONTROLLERS, default_gains
@@ -184,7 +186,7 @@ def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict
     smc_pp = results["pick-and-place"]["smc"]
     plot_phase_portrait(
         smc_pp,
-        float(default_gains("smc")["kp"]),
+        float(np.asarray(default_gains("smc")["kp"], dtype=float).max()),
         out / "fig2_2_smc_phase_portrait.png",
         "SMC, pick-and-place: reaching then sliding (thesis Fig. 2.2)",
     )
@@ -263,6 +265,11 @@ def _pso(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:
     }
     for name in ("afsmc", "fsmc", "smc"):
         t0 = time.perf_counter()
+
+        def report(k: int, best: float, n_diverged: int, _n: str = name) -> None:
+            diverged = f", {n_diverged} diverged" if n_diverged else ""
+            _log(f"      {_n} iteration {k}/{iters}: best ITAE {best:.5g}{diverged}", quiet)
+
         res = tune(
             name,
             scenario,
@@ -270,15 +277,7 @@ def _pso(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:
             n_particles=particles,
             iters=iters,
             seed=0,
-            progress=None
-            if quiet
-            else (
-                lambda k, best, nd, _n=name: _log(
-                    f"      {_n} iteration {k}/{iters}: best ITAE {best:.5g}"
-                    f"{f', {nd} diverged' if nd else ''}",
-                    quiet,
-                )
-            ),
+            progress=None if quiet else report,
         )
         results[name] = res
         res.save(out / f"pso_gains_{name}.json")

@@ -321,7 +321,7 @@ def tune(
         On Ctrl-C after at least one iteration (a plain ``KeyboardInterrupt`` before that).
     """
     with _quiet_pyswarms():
-        import pyswarms as ps  # some pyswarms modules build a Reporter at import time
+        import pyswarms as ps  # type: ignore[import-untyped]  # builds a Reporter at import
 
     choice(controller, CONTROLLERS, "controller")
     ckpt = None if checkpoint is None else check_output_file(checkpoint, "checkpoint file")
@@ -393,7 +393,7 @@ def tune(
 
     bar = None
     if progress is True:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # type: ignore[import-untyped]
 
         bar = tqdm(total=iters, desc=f"PSO {controller} on {sc.name}", unit="iter")
 
