@@ -123,7 +123,8 @@ def test_listing_excerpt_is_the_thesis_text():
 def test_thesis_preset_is_what_pyswarms_receives(robot, monkeypatch):
     """Spy on pyswarms: the default tune() hands it the swarm, iterations, coefficients and
     bounds of the thesis's listing (parsed from its MATLAB text, not from armfuzzy's constants)."""
-    import pyswarms
+    with tuning._quiet_pyswarms():  # noqa: SLF001 - importing pyswarms writes report.log
+        import pyswarms
 
     thesis = _matlab_assignments(LISTING_A1)
     received = {}
