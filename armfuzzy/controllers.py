@@ -27,6 +27,15 @@ default 0: the raw difference, like a discrete Simulink Derivative block). At th
 
 ∫e is the causal rectangle sum Σ_{j<k} e_j dt, so τ_k uses only measurements up to tick k.
 
+Every controller is described once, in :data:`REGISTRY` (a :class:`ControllerSpec`: class,
+documented law, gains with units, plot colour, tuning variables); :func:`make_controller`, gains
+files, PSO tuning, the CLI's choices, plots and the HTML colours all derive from it, and
+:func:`register` adds a user's controller to all of them.
+
+Default gains come in two presets: ``thesis`` (the values below, derived for the thesis arm,
+chosen automatically for it) and ``robot`` (sized per joint from any other arm's model and
+limits: :mod:`armfuzzy.sizing`). A caller's gains are never changed.
+
 Gains are per joint: a scalar, an ``(n,)`` vector, or ``(B, n)`` for a batch of B arms with one
 parameter set each (PSO evaluates a swarm that way). Controllers are frozen: every quantity that
 changes during a run (∫e, the previous s, the filtered ṡ) is in the explicit ``state`` dict that
@@ -35,20 +44,23 @@ the simulator carries and records.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from ._validation import as_float_array, choice, nonnegative_float, positive_float
+from ._validation import as_float_array, choice, positive_float
 from .errors import InputError
 from .fuzzy import MamdaniSystem
 from .model import RobotModel
-from .rules import afsmc_supervisor, fsmc_system
+from .rules import AFSMC_RULE_PRESETS, afsmc_supervisor, fsmc_system
+from .simulate import TorqueSource
 from .trajectories import as_reference
 
 State = dict[str, np.ndarray]
 
-CONTROLLERS = ("smc", "fsmc", "afsmc", "asmc", "pid", "ctc")
+PRESETS = ("thesis", "robot")
 
 
 def _gain(value: object, n: int, name: str, *, positive: bool = False) -> np.ndarray:
@@ -102,7 +114,15 @@ DEFAULT_SCALE_SDOT = 0.001
 DEFAULT_GAINS: dict[str, dict[str, object]] = {
     "smc": {"kp": 10.0, "ki": 25.0, "kd": 1.0, "k": 5750.0, "boundary_layer": 0.0},
     "fsmc": {"kp": 10.0, "ki": 25.0, "kd": 1.0, "kf": 5750.0, "scale_s": 5.0, "scale_sdot": 0.001},
-    "afsmc": {"kp": 10.0, "ki": 25.0, "kd": 1.0, "scale_s": 5.0, "scale_sdot": 0.001},
+    "afsmc": {
+        "kp": 10.0,
+        "ki": 25.0,
+        "kd": 1.0,
+        "scale_s": 5.0,
+        "scale_sdot": 0.001,
+        "kf_min": 4000.0,
+        "kf_max": 7500.0,
+    },
     "asmc": {
         "kp": 10.0,
         "ki": 25.0,
@@ -124,10 +144,7 @@ DEFAULT_GAINS: dict[str, dict[str, object]] = {
 }
 
 
-def default_gains(controller: str) -> dict[str, object]:
-    """A copy of the default gains of ``controller``."""
-    choice(controller, CONTROLLERS, "controller")
-    return dict(DEFAULT_GAINS[controller])
+THESIS_GAINS = DEFAULT_GAINS  # the ``thesis`` preset
 
 
 class SlidingModeController:
@@ -166,7 +183,7 @@ class SlidingModeController:
         self.kp = _gain(kp, n, "kp")
         self.ki = _gain(ki, n, "ki")
         self.kd = _gain(kd, n, "kd", positive=True)
-        self.sdot_filter = nonnegative_float(sdot_filter, "sdot_filter", "s")
+        self.sdot_filter = _gain(sdot_filter, n, "sdot_filter")
         self._alpha = self.dt / (self.sdot_filter + self.dt)
         self._kp_over_kd = self.kp / self.kd
         self._ki_over_kd = self.ki / self.kd
@@ -180,7 +197,7 @@ class SlidingModeController:
         return sizes.pop() if sizes else None
 
     def _gain_arrays(self) -> list[np.ndarray]:
-        return [self.kp, self.ki, self.kd]
+        return [self.kp, self.ki, self.kd, self.sdot_filter]
 
     def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
         """``{"int_e": 0, "s_prev": s(t0), "sdot": 0}``, each ``(B, n)``, for ``q0, v0: (B, n)``."""
@@ -238,8 +255,9 @@ class SlidingModeController:
 class SMC(SlidingModeController):
     """Sliding mode control, τ = τ_eq + K sign(s) (thesis 4.12).
 
-    ``k``: switching gain [N m] per joint. ``boundary_layer`` φ [rad/s] > 0 replaces sign(s) by
-    the saturation sat(s/φ) (the classical chattering remedy); 0 keeps the discontinuous sign.
+    ``k``: switching gain [N m] per joint. ``boundary_layer`` φ [rad/s] per joint: > 0 replaces
+    sign(s) by the saturation sat(s/φ) (the classical chattering remedy); 0 keeps the
+    discontinuous sign.
     """
 
     name = "smc"
@@ -247,25 +265,33 @@ class SMC(SlidingModeController):
     def __init__(self, model, reference, *, k=5750.0, boundary_layer: float = 0.0, **kw):
         super().__init__(model, reference, **kw)
         self.k = _gain(k, model.n, "k")
-        self.boundary_layer = nonnegative_float(boundary_layer, "boundary_layer", "rad/s")
+        self.boundary_layer = _gain(boundary_layer, model.n, "boundary_layer")
+        layered = self.boundary_layer > 0
+        self._layer = "none" if not layered.any() else ("all" if layered.all() else "some")
+        self._phi = np.where(layered, self.boundary_layer, 1.0)
 
     def _gain_arrays(self):
-        return [*super()._gain_arrays(), self.k]
+        return [*super()._gain_arrays(), self.k, self.boundary_layer]
 
     def switching(
         self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray, state: State
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """K sign(s), or K sat(s/φ) with a boundary layer."""
-        if self.boundary_layer > 0:
-            return self.k * np.clip(s / self.boundary_layer, -1.0, 1.0), {}
-        return self.k * np.sign(s), {}
+        """K sign(s), or K sat(s/φ) on the joints with a boundary layer."""
+        if self._layer == "none":
+            return self.k * np.sign(s), {}
+        sat = np.clip(s / self._phi, -1.0, 1.0)
+        if self._layer == "all":
+            return self.k * sat, {}
+        return self.k * np.where(self.boundary_layer > 0, sat, np.sign(s)), {}
 
 
 class FSMC(SlidingModeController):
     """Fuzzy sliding mode control, τ = τ_eq + K_f u_f(s, ṡ) (thesis 4.37-4.40).
 
-    ``kf``: output gain [N m] per joint. ``scale_s`` [s/rad], ``scale_sdot`` [s²/rad] map s and ṡ
-    into the fuzzy universe [−1, 1] (then clipped). ``fuzzy``: replace the Table 4.1 system.
+    ``kf``: output gain [N m] per joint. ``scale_s`` [s/rad], ``scale_sdot`` [s²/rad], scalars
+    or per joint, map s and ṡ into the fuzzy universe [−1, 1] (then clipped). ``fuzzy``: replace
+    the Table 4.1 system; it keeps its own input scales unless ``scale_s``/``scale_sdot`` are
+    given.
     """
 
     name = "fsmc"
@@ -287,20 +313,35 @@ class FSMC(SlidingModeController):
             raise InputError(f"fuzzy must be a MamdaniSystem, got {type(fuzzy).__name__}")
         # A user's own system keeps its own input scales unless scales are given explicitly.
         system = fuzzy if fuzzy is not None else fsmc_system(DEFAULT_SCALE_S, DEFAULT_SCALE_SDOT)
+        n = model.n
         sx, sy = system.input_scales
-        self.fuzzy = system.with_scales(
-            sx if scale_s is None else positive_float(scale_s, "scale_s", "s/rad"),
-            sy if scale_sdot is None else positive_float(scale_sdot, "scale_sdot", "s^2/rad"),
-        )
+        sx = sx if scale_s is None else _gain(scale_s, n, "scale_s", positive=True)
+        sy = sy if scale_sdot is None else _gain(scale_sdot, n, "scale_sdot", positive=True)
+        if np.ndim(sx) == 2 or np.ndim(sy) == 2:
+            raise InputError("scale_s and scale_sdot are per joint (n,), not per batch member")
+        self.scale_s = np.broadcast_to(np.asarray(sx, dtype=float), (n,)).copy()
+        self.scale_sdot = np.broadcast_to(np.asarray(sy, dtype=float), (n,)).copy()
+        # One scale for every joint stays inside the fuzzy system (the thesis path, one kernel
+        # call); per-joint scales are applied here and the system sees scaled inputs.
+        self._uniform_scales = bool(np.ptp(self.scale_s) == 0 and np.ptp(self.scale_sdot) == 0)
+        if self._uniform_scales:
+            self.fuzzy = system.with_scales(float(self.scale_s[0]), float(self.scale_sdot[0]))
+        else:
+            self.fuzzy = system.with_scales(1.0, 1.0)
 
     def _gain_arrays(self):
         return [*super()._gain_arrays(), self.kf]
+
+    def _u(self, s: np.ndarray, sdot: np.ndarray) -> np.ndarray:
+        if self._uniform_scales:
+            return self.fuzzy(s, sdot)
+        return self.fuzzy(s * self.scale_s, sdot * self.scale_sdot)
 
     def switching(
         self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray, state: State
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """K_f u_f(s, ṡ); records ``u_f``."""
-        u = self.fuzzy(s, sdot)
+        u = self._u(s, sdot)
         return self.kf * u, {"u_f": u}
 
 
@@ -309,7 +350,10 @@ class AFSMC(FSMC):
 
     The gain K_f [N m] is set every tick by the supervisory system ``supervisor`` (default: the
     amer2011 rule base on e, ė ∈ [−0.01, 0.01], K_f ∈ [4000, 7500]; see :mod:`armfuzzy.rules`).
-    It is a function of the measured state, not an adapted state, and is recorded as ``K_f``.
+    ``kf_min``, ``kf_max`` [N m] (scalars or per joint) set the output range of a preset
+    supervisor: the centroid is affine in the output universe, so a per-joint range is the
+    unit-range system mapped per joint, exactly. K_f is a function of the measured state, not an
+    adapted state, and is recorded as ``K_f``.
     """
 
     name = "afsmc"
@@ -320,6 +364,8 @@ class AFSMC(FSMC):
         reference,
         *,
         supervisor: MamdaniSystem | str = "amer2011",
+        kf_min=4000.0,
+        kf_max=7500.0,
         scale_s: float | None = None,
         scale_sdot: float | None = None,
         fuzzy: MamdaniSystem | None = None,
@@ -328,10 +374,23 @@ class AFSMC(FSMC):
         super().__init__(
             model, reference, kf=1.0, scale_s=scale_s, scale_sdot=scale_sdot, fuzzy=fuzzy, **kw
         )
+        n = model.n
+        self.kf_min = _gain(kf_min, n, "kf_min")
+        self.kf_max = _gain(kf_max, n, "kf_max", positive=True)
+        if np.any(self.kf_min >= self.kf_max):
+            raise InputError(
+                f"need kf_min < kf_max, got {self.kf_min.tolist()} and {self.kf_max.tolist()}"
+            )
+        self._kf_span: np.ndarray | None = None
         if isinstance(supervisor, MamdaniSystem):
             self.supervisor = supervisor
         elif isinstance(supervisor, str):
-            self.supervisor = afsmc_supervisor(supervisor)
+            lo, hi = np.unique(self.kf_min), np.unique(self.kf_max)
+            if lo.size == 1 and hi.size == 1:
+                self.supervisor = afsmc_supervisor(supervisor, gain_range=(lo[0], hi[0]))
+            else:
+                self.supervisor = afsmc_supervisor(supervisor, gain_range=(0.0, 1.0))
+                self._kf_span = self.kf_max - self.kf_min
         else:
             raise InputError(
                 "supervisor must be a preset name ('amer2011', 'symmetric') or a MamdaniSystem, "
@@ -342,8 +401,10 @@ class AFSMC(FSMC):
         self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray, state: State
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """K_f(e, ė) u_f(s, ṡ); records ``u_f`` and ``K_f``."""
-        u = self.fuzzy(s, sdot)
+        u = self._u(s, sdot)
         kf = self.supervisor(e, ed)
+        if self._kf_span is not None:
+            kf = self.kf_min + self._kf_span * kf
         return kf * u, {"u_f": u, "K_f": kf}
 
 
@@ -366,9 +427,9 @@ class AdaptiveSMC(SlidingModeController):
     model, reference, kp, ki, kd, dt, sdot_filter : as :class:`SlidingModeController`
     k0 : initial gain K̂(0) [N m]
     gamma : adaptation rate γ [N m s / rad per s], > 0
-    boundary_layer : φ [rad/s], > 0 (width of the saturation)
-    dead_zone : δ [rad/s], >= 0 (no adaptation while |s| <= δ)
-    leak : λ [1/s], >= 0
+    boundary_layer : φ [rad/s] per joint, > 0 (width of the saturation)
+    dead_zone : δ [rad/s] per joint, >= 0 (no adaptation while |s| <= δ)
+    leak : λ [1/s] per joint, >= 0
     k_min, k_max : bounds of K̂ [N m]
     """
 
@@ -396,12 +457,21 @@ class AdaptiveSMC(SlidingModeController):
         self.k_max = _gain(k_max, n, "k_max", positive=True)
         if np.any(self.k_min > self.k_max) or np.any(self.k0 > self.k_max):
             raise InputError("need k_min <= k0 <= k_max and k_min <= k_max")
-        self.boundary_layer = positive_float(boundary_layer, "boundary_layer", "rad/s")
-        self.dead_zone = nonnegative_float(dead_zone, "dead_zone", "rad/s")
-        self.leak = nonnegative_float(leak, "leak", "1/s")
+        self.boundary_layer = _gain(boundary_layer, n, "boundary_layer", positive=True)
+        self.dead_zone = _gain(dead_zone, n, "dead_zone")
+        self.leak = _gain(leak, n, "leak")
 
     def _gain_arrays(self):
-        return [*super()._gain_arrays(), self.k0, self.gamma, self.k_min, self.k_max]
+        return [
+            *super()._gain_arrays(),
+            self.k0,
+            self.gamma,
+            self.k_min,
+            self.k_max,
+            self.boundary_layer,
+            self.dead_zone,
+            self.leak,
+        ]
 
     def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
         """The surface states plus ``k_hat`` = K̂(0), each ``(B, n)``."""
@@ -474,36 +544,261 @@ class ComputedTorque(PID):
         return self.model._rnea(q, v, acc)  # = M̂ acc + Ĉ q̇ + ĝ in one pass
 
 
-_CLASSES = {
-    "smc": SMC,
-    "fsmc": FSMC,
-    "afsmc": AFSMC,
-    "asmc": AdaptiveSMC,
-    "pid": PID,
-    "ctc": ComputedTorque,
-}
+@dataclass(frozen=True)
+class GainSpec:
+    """One parameter of a controller.
 
-#: Gain names each controller accepts (what a gains file may contain).
-GAIN_NAMES: dict[str, tuple[str, ...]] = {
-    "smc": ("kp", "ki", "kd", "k", "boundary_layer", "sdot_filter"),
-    "fsmc": ("kp", "ki", "kd", "kf", "scale_s", "scale_sdot", "sdot_filter"),
-    "afsmc": ("kp", "ki", "kd", "scale_s", "scale_sdot", "sdot_filter", "supervisor"),
-    "asmc": (
-        "kp",
-        "ki",
-        "kd",
-        "k0",
-        "gamma",
-        "boundary_layer",
-        "dead_zone",
-        "leak",
-        "k_min",
-        "k_max",
-        "sdot_filter",
+    Attributes
+    ----------
+    name : str
+    unit : str
+    description : str
+    per_joint : bool
+        A number, or one per joint ``(n,)`` / per arm of a batch ``(B, n)``; False: a single
+        value for every joint.
+    choices : tuple of str, optional
+        For a parameter given by name (the AFSMC supervisor preset).
+    """
+
+    name: str
+    unit: str
+    description: str
+    per_joint: bool = True
+    choices: tuple[str, ...] = ()
+
+
+_SURFACE = (
+    GainSpec("kp", "1/s", "sliding-surface gain K_p"),
+    GainSpec("ki", "1/s^2", "sliding-surface integral gain K_i"),
+    GainSpec("kd", "1", "equivalent-control scaling K_d (> 0)"),
+    GainSpec("sdot_filter", "s", "time constant of the low-pass filter on the estimated sdot"),
+)
+_FUZZY_SCALES = (
+    GainSpec("scale_s", "s/rad", "input scale of s into the fuzzy universe"),
+    GainSpec("scale_sdot", "s^2/rad", "input scale of sdot into the fuzzy universe"),
+)
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """Everything the package knows about one controller: one entry of :data:`REGISTRY`.
+
+    Attributes
+    ----------
+    name : str
+        Registry key (``"afsmc"``), used by the CLI, gains files and results.
+    label : str
+        Display name (``"AFSMC"``).
+    cls : type
+        The controller class, built as ``cls(model, reference, dt=dt, **gains)``.
+    law : str
+        The control law, as documented.
+    colour : str
+        Plot and animation colour (``"#rrggbb"``).
+    gains : tuple of GainSpec
+        Every parameter a gains file may set.
+    thesis_defaults : dict
+        The ``thesis`` preset (the thesis arm).
+    robot_defaults : callable, optional
+        ``(robot, reference, dt) -> dict``: the ``robot`` preset; default: the thesis values
+        broadcast to every joint.
+    tuned : tuple of str
+        The per-joint gains PSO tunes (3 variables per joint by default).
+    """
+
+    name: str
+    label: str
+    cls: type
+    law: str
+    colour: str
+    gains: tuple[GainSpec, ...]
+    thesis_defaults: Mapping[str, object]
+    robot_defaults: Callable[[RobotModel, Any, float], Mapping[str, object]] | None = None
+    tuned: tuple[str, ...] = ("kp", "ki", "kd")
+    _names: tuple[str, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "_names", tuple(g.name for g in self.gains))
+
+    @property
+    def gain_names(self) -> tuple[str, ...]:
+        """Names of every parameter a gains file may set."""
+        return self._names
+
+    def defaults(
+        self, robot: RobotModel, reference=None, dt: float = 1e-3, preset: str | None = None
+    ) -> dict[str, object]:
+        """Default gains for ``robot``: the ``thesis`` preset on the thesis arm (or when asked),
+        else the ``robot`` preset sized from its model and limits (:mod:`armfuzzy.sizing`)."""
+        preset = default_preset(robot) if preset is None else choice(preset, PRESETS, "preset")
+        if preset == "thesis":
+            values = dict(self.thesis_defaults)
+            if robot.n != 3:
+                for key, val in values.items():
+                    if np.ndim(val) == 1:
+                        raise InputError(
+                            f"the thesis preset's {self.name} gain {key} is for the 3-joint "
+                            f"thesis arm; this robot has {robot.n} joints (use preset='robot')"
+                        )
+            return values
+        if self.robot_defaults is not None:
+            return dict(self.robot_defaults(robot, reference, dt))
+        return dict(self.thesis_defaults)
+
+
+def default_preset(robot: RobotModel) -> str:
+    """``"thesis"`` for the thesis arm, ``"robot"`` for any other."""
+    return "thesis" if robot.is_thesis_arm else "robot"
+
+
+def _sized(name: str):
+    def defaults(robot: RobotModel, reference, dt: float) -> Mapping[str, object]:
+        from .sizing import robot_defaults
+
+        return robot_defaults(robot, reference, dt)[name]
+
+    return defaults
+
+
+#: Every controller, by name. :func:`register` adds one.
+REGISTRY: dict[str, ControllerSpec] = {}
+
+
+def register(spec: ControllerSpec, *, replace: bool = False) -> ControllerSpec:
+    """Add ``spec`` to :data:`REGISTRY` (so :func:`make_controller`, gains files, tuning, the
+    CLI and plots know it). An existing name raises unless ``replace``."""
+    if not isinstance(spec, ControllerSpec):
+        raise InputError(f"register() needs a ControllerSpec, got {type(spec).__name__}")
+    if spec.name in REGISTRY and not replace:
+        raise InputError(f"controller {spec.name!r} is already registered")
+    REGISTRY[spec.name] = spec
+    global CONTROLLERS
+    CONTROLLERS = tuple(REGISTRY)
+    GAIN_NAMES[spec.name] = spec.gain_names
+    return spec
+
+
+GAIN_NAMES: dict[str, tuple[str, ...]] = {}
+CONTROLLERS: tuple[str, ...] = ()
+
+for _spec in (
+    ControllerSpec(
+        "smc",
+        "SMC",
+        SMC,
+        "tau = tau_eq + K sign(s)  (K sat(s/phi) with a boundary layer)",
+        "#d62728",
+        (
+            *_SURFACE,
+            GainSpec("k", "N m", "switching gain K"),
+            GainSpec("boundary_layer", "rad/s", "boundary layer phi (0: sign)"),
+        ),
+        DEFAULT_GAINS["smc"],
+        _sized("smc"),
     ),
-    "pid": ("kp", "ki", "kd"),
-    "ctc": ("kp", "ki", "kd"),
-}
+    ControllerSpec(
+        "fsmc",
+        "FSMC",
+        FSMC,
+        "tau = tau_eq + K_f u_f(s, sdot)  (Mamdani, thesis Table 4.1)",
+        "#1f77b4",
+        (*_SURFACE, GainSpec("kf", "N m", "fuzzy output gain K_f"), *_FUZZY_SCALES),
+        DEFAULT_GAINS["fsmc"],
+        _sized("fsmc"),
+    ),
+    ControllerSpec(
+        "afsmc",
+        "AFSMC",
+        AFSMC,
+        "tau = tau_eq + K_f(e, edot) u_f(s, sdot)  (supervisory Mamdani gain, thesis 4.41)",
+        "#2ca02c",
+        (
+            *_SURFACE,
+            *_FUZZY_SCALES,
+            GainSpec(
+                "supervisor", "", "supervisor rule preset", False, tuple(AFSMC_RULE_PRESETS)
+            ),
+            GainSpec("kf_min", "N m", "lower end of the supervisor's K_f range"),
+            GainSpec("kf_max", "N m", "upper end of the supervisor's K_f range"),
+        ),
+        DEFAULT_GAINS["afsmc"],
+        _sized("afsmc"),
+    ),
+    ControllerSpec(
+        "asmc",
+        "ASMC",
+        AdaptiveSMC,
+        "tau = tau_eq + K_hat sat(s/phi), dK_hat/dt = gamma (|s| - delta)+ - leak (K_hat - K_min)",
+        "#ff7f0e",
+        (
+            *_SURFACE,
+            GainSpec("k0", "N m", "initial adapted gain"),
+            GainSpec("gamma", "N m s/rad per s", "adaptation rate"),
+            GainSpec("boundary_layer", "rad/s", "saturation width phi"),
+            GainSpec("dead_zone", "rad/s", "no adaptation while |s| <= dead_zone"),
+            GainSpec("leak", "1/s", "sigma-modification leakage"),
+            GainSpec("k_min", "N m", "lower bound of the adapted gain"),
+            GainSpec("k_max", "N m", "upper bound of the adapted gain"),
+        ),
+        DEFAULT_GAINS["asmc"],
+        _sized("asmc"),
+    ),
+    ControllerSpec(
+        "pid",
+        "PID",
+        PID,
+        "tau = K_p e + K_i int(e) + K_d edot  (independent joints, no model)",
+        "#9467bd",
+        (
+            GainSpec("kp", "N m/rad", "proportional gain"),
+            GainSpec("ki", "N m/(rad s)", "integral gain"),
+            GainSpec("kd", "N m s/rad", "derivative gain"),
+        ),
+        DEFAULT_GAINS["pid"],
+        _sized("pid"),
+    ),
+    ControllerSpec(
+        "ctc",
+        "CTC",
+        ComputedTorque,
+        "tau = M(q)(qdd_d + K_d edot + K_p e + K_i int(e)) + C qdot + g  (computed torque)",
+        "#7f7f7f",
+        (
+            GainSpec("kp", "1/s^2", "proportional gain"),
+            GainSpec("ki", "1/s^3", "integral gain"),
+            GainSpec("kd", "1/s", "derivative gain"),
+        ),
+        DEFAULT_GAINS["ctc"],
+        _sized("ctc"),
+    ),
+):
+    register(_spec)
+
+
+def controller_spec(name: str) -> ControllerSpec:
+    """The registry entry of ``name``; an unknown name raises an error listing the valid ones."""
+    choice(name, tuple(REGISTRY), "controller")
+    return REGISTRY[name]
+
+
+def default_gains(
+    controller: str,
+    robot: RobotModel | None = None,
+    reference=None,
+    *,
+    dt: float = 1e-3,
+    preset: str | None = None,
+) -> dict[str, object]:
+    """A copy of the default gains of ``controller`` for ``robot`` (default: the thesis arm's
+    ``thesis`` preset); ``preset`` forces ``"thesis"`` or ``"robot"``."""
+    spec = controller_spec(controller)
+    if robot is None:
+        return dict(spec.thesis_defaults) if preset in (None, "thesis") else _no_robot(preset)
+    return spec.defaults(robot, reference, dt, preset)
+
+
+def _no_robot(preset: str) -> dict[str, object]:
+    raise InputError(f"the {preset!r} preset needs a robot to size the gains from")
 
 
 def make_controller(
@@ -513,22 +808,37 @@ def make_controller(
     gains: Mapping[str, object] | None = None,
     *,
     dt: float = 1e-3,
-):
-    """Build controller ``name`` (one of :data:`CONTROLLERS`) with its default gains updated by
-    ``gains``. Unknown gain names raise :class:`InputError` listing the valid ones."""
-    choice(name, CONTROLLERS, "controller")
-    params = default_gains(name)
+    preset: str | None = None,
+) -> TorqueSource:
+    """Build controller ``name`` (one of :data:`CONTROLLERS`) for ``model``.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`REGISTRY`.
+    model : RobotModel
+        The controller's nominal model.
+    reference : Reference or callable ``t -> (q_d, v_d, a_d)``
+    gains : mapping, optional
+        Values that replace the defaults, unchanged (scalars, ``(n,)`` or ``(B, n)``); an
+        unknown name raises :class:`InputError` listing the valid ones.
+    dt : float s
+        Control period.
+    preset : {"thesis", "robot"}, optional
+        Where the defaults come from; default: ``thesis`` on the thesis arm, else ``robot``.
+    """
+    spec = controller_spec(name)
+    if not isinstance(model, RobotModel):
+        raise InputError(f"model must be a RobotModel, got {type(model).__name__}")
+    if gains is not None and not isinstance(gains, Mapping):
+        raise InputError(f"gains must be a mapping of gain names to values, got {gains!r}")
     for key in gains or {}:
-        if key not in GAIN_NAMES[name]:
+        if key not in spec.gain_names:
             raise InputError(
-                f"unknown gain {key!r} for {name}; valid: {', '.join(GAIN_NAMES[name])}"
+                f"unknown gain {key!r} for {name}; valid: {', '.join(spec.gain_names)}"
             )
-    if model.n != 3:
-        # The thesis-arm defaults are per joint of a 3-joint arm; on another arm a per-joint
-        # default becomes its mean on every joint. A caller's own gains are never changed.
-        params = {
-            k: (np.full(model.n, float(np.mean(v))) if np.ndim(v) else v)
-            for k, v in params.items()
-        }
+    ref = as_reference(reference, model.n)
+    params = spec.defaults(model, ref, dt, preset)
     params.update(gains or {})
-    return _CLASSES[name](model, reference, dt=dt, **params)
+    return spec.cls(model, ref, dt=dt, **params)
+

@@ -13,17 +13,18 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from ._io import check_output_file, dumps, finite_or_none, loads_strict, write_text_atomic
-from .controllers import CONTROLLERS, GAIN_NAMES
+from .controllers import CONTROLLERS, GAIN_NAMES, REGISTRY
 from .errors import InputError
-from .rules import AFSMC_RULE_PRESETS
 
-#: Gains that are one number for every joint (a list there is refused).
+#: Gains that are one number for every joint (a list there is refused), from the registry.
 SCALAR_GAINS = frozenset(
-    {"boundary_layer", "sdot_filter", "scale_s", "scale_sdot", "dead_zone", "leak"}
+    g.name for spec in REGISTRY.values() for g in spec.gains if not g.per_joint and not g.choices
 )
 
-#: Gains given by name, with their valid names.
-STRING_GAINS: dict[str, tuple[str, ...]] = {"supervisor": AFSMC_RULE_PRESETS}
+#: Gains given by name, with their valid names, from the registry.
+STRING_GAINS: dict[str, tuple[str, ...]] = {
+    g.name: g.choices for spec in REGISTRY.values() for g in spec.gains if g.choices
+}
 
 _PER_JOINT = (
     "a number, a list of numbers (one per joint) or a list of equal-length lists of numbers "

@@ -87,9 +87,13 @@ BAD_GAINS = {
     "dict-value": ('{"controller": "smc", "gains": {"kp": {"a": 1}}}', ["'kp'", '{"a": 1}']),
     "null-value": ('{"controller": "smc", "gains": {"k": null}}', ["'k'", "null"]),
     "bool-value": ('{"controller": "smc", "gains": {"kd": true}}', ["'kd'", "true"]),
-    "list-for-scalar": (
-        '{"controller": "smc", "gains": {"boundary_layer": [0.1, 0.2, 0.3]}}',
-        ["'boundary_layer'", "a single number"],
+    "list-for-name": (
+        '{"controller": "afsmc", "gains": {"supervisor": ["amer2011"]}}',
+        ["'supervisor'", "preset names"],
+    ),
+    "nested-too-deep": (
+        '{"controller": "smc", "gains": {"boundary_layer": [[[0.1, 0.2, 0.3]]]}}',
+        ["'boundary_layer'", "a number, a list of numbers"],
     ),
     "list-of-strings": ('{"controller": "smc", "gains": {"kp": ["a", 1, 2]}}', ["'kp'"]),
     "ragged-batch": ('{"controller": "smc", "gains": {"kp": [[1, 2, 3], [1, 2]]}}', ["'kp'"]),

@@ -279,8 +279,8 @@ def test_adaptive_smc_update_law_recomputed(robot):
     [
         ({"gamma": 0.0}, "gain gamma must be > 0"),
         ({"k_min": 8000.0}, "need k_min <= k0 <= k_max"),
-        ({"dead_zone": -1.0}, "dead_zone must be a finite number >= 0"),
-        ({"boundary_layer": 0.0}, "boundary_layer must be a finite number > 0"),
+        ({"dead_zone": -1.0}, "gain dead_zone must be >= 0"),
+        ({"boundary_layer": 0.0}, "gain boundary_layer must be > 0"),
     ],
 )
 def test_adaptive_smc_bad_parameters(robot, gains, match):

@@ -1,0 +1,123 @@
+"""Controller defaults sized from the robot in hand (the ``robot`` preset).
+
+The thesis arm keeps the thesis-derived values (the ``thesis`` preset, chosen automatically for
+it: see :mod:`armfuzzy.controllers`). On any other arm every default is computed per joint from
+its model and limits, sampled along the reference the controller will track:
+
+==================  ================================================================================
+quantity            rule (per joint i; dt the control period)
+==================  ================================================================================
+inertia m_i         smallest diagonal entry M_ii(q_d(t)) over the reference samples [kg m²]
+effort scale τ_i    the URDF's effort limit; where none is declared,
+                    2 max_t (|g_i(q_d)| + |(M(q_d) q̈_d)_i|), at least m_i · 1 rad/s²
+design disturbance  d_i = 10 % of τ_i (the robot-sized scenarios' Disturbance I peak)
+switching gain K_i  30 % of τ_i: above the design disturbance plus a payload model error of about
+                    half the gravity torque (SMC's K, FSMC's K_f, the centre of AFSMC's range)
+boundary layer φ_i  K_i dt / (0.25 m_i): the width over which a smooth switching term of slope
+                    K_i/φ_i stays a stable discrete loop at this dt (thesis arm: 0.18 vs its 0.2)
+fuzzy scales        scale_s = 1/φ_i; scale_sdot = 0.045 m_i / K_i (the derivative gain
+                    K_f scale_sdot at 4.5 % of the inertia, as on the thesis arm)
+AFSMC range         [0.7, 1.3] K_i (the thesis's [4000, 7500] about 5750)
+ASMC                K̂(0) = 0.174 K_i, K_max = 1.304 K_i, γ = 34.8 K_i, φ_i, dead zone 0.01 φ_i,
+                    leak 0.2 1/s (the thesis arm's ratios)
+surface             K_p = 10 1/s, K_i = 25 1/s² (double pole at −5, as on the thesis arm), K_d = 1
+bandwidth ω_i       sqrt(d_i / (m_i · 0.01 rad)), clipped to [10, 0.1/dt] rad/s: the stiffness that
+                    holds the design disturbance to 0.01 rad
+PID                 K_p = m_i ω_i², K_d = 2 m_i ω_i, K_i = K_p ω_i / 10 (critically damped, slow
+                    integral)
+CTC                 K_p = ω_i², K_d = 2 ω_i, K_i = ω_i³ / 10
+==================  ================================================================================
+
+The reference is sampled at 49 points over 0..12 s (the longest thesis scenario); with no
+reference the arm's home configuration (:func:`home_configuration`) is used.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from .model import RobotModel
+
+DISTURBANCE_FRACTION = 0.1
+SWITCHING_FRACTION = 0.3
+LAYER_FACTOR = 0.25
+SDOT_FACTOR = 0.045
+ERROR_TOLERANCE = 0.01  # rad
+SAMPLE_TIMES = np.linspace(0.0, 12.0, 49)
+
+
+def home_configuration(robot: RobotModel) -> np.ndarray:
+    """A valid rest configuration ``(n,)`` rad: the middle of each joint's range where the range
+    is finite and shorter than a turn, else 0 (clipped into the range)."""
+    lo, hi = robot.position_lower, robot.position_upper
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    span = np.where(finite, hi - lo, np.inf)
+    mid = np.where(finite, 0.5 * (lo + hi), 0.0)
+    home = np.where(span <= 2 * np.pi + 1e-9, mid, 0.0)
+    return np.clip(home, lo, hi)
+
+
+def _samples(robot: RobotModel, reference: Callable | None):
+    if reference is None:
+        q = home_configuration(robot)[None]
+        return q, np.zeros_like(q)
+    qs, accs = [], []
+    for t in SAMPLE_TIMES:
+        qd, _, ad = reference(float(t))
+        qs.append(np.broadcast_to(np.asarray(qd, dtype=float), (robot.n,)))
+        accs.append(np.broadcast_to(np.asarray(ad, dtype=float), (robot.n,)))
+    return np.array(qs), np.array(accs)
+
+
+def joint_scales(
+    robot: RobotModel, reference: Callable | None = None
+) -> dict[str, np.ndarray]:
+    """Per-joint inertia ``m`` [kg m²] and effort scale ``tau`` [N m] along the reference."""
+    q, acc = _samples(robot, reference)
+    diag = np.array([np.diag(robot.mass(qk)) for qk in q])
+    m = diag.min(axis=0)
+    effort = robot.effort_limit
+    need = np.array(
+        [np.abs(robot.gravity(qk)) + np.abs(robot.mass(qk) @ ak) for qk, ak in zip(q, acc)]
+    ).max(axis=0)
+    proxy = np.maximum(2.0 * need, m * 1.0)
+    tau = np.where(np.isfinite(effort), effort, proxy)
+    return {"m": m, "tau": tau}
+
+
+def robot_defaults(
+    robot: RobotModel, reference: Callable | None = None, dt: float = 1e-3
+) -> dict[str, dict[str, object]]:
+    """The ``robot`` preset: every controller's defaults for this arm, per joint ``(n,)``."""
+    sc = joint_scales(robot, reference)
+    m, tau = sc["m"], sc["tau"]
+    k = SWITCHING_FRACTION * tau
+    phi = k * dt / (LAYER_FACTOR * m)
+    omega = np.clip(
+        np.sqrt(DISTURBANCE_FRACTION * tau / (m * ERROR_TOLERANCE)), 10.0, 0.1 / dt
+    )
+    surface = {"kp": 10.0, "ki": 25.0, "kd": 1.0}
+    fuzzy = {"scale_s": 1.0 / phi, "scale_sdot": SDOT_FACTOR * m / k}
+    out: dict[str, dict[str, object]] = {
+        "smc": {**surface, "k": k, "boundary_layer": 0.0},
+        "fsmc": {**surface, "kf": k, **fuzzy},
+        "afsmc": {**surface, **fuzzy, "kf_min": 0.7 * k, "kf_max": 1.3 * k},
+        "asmc": {
+            **surface,
+            "k0": 0.174 * k,
+            "gamma": 34.8 * k,
+            "boundary_layer": phi,
+            "dead_zone": 0.01 * phi,
+            "leak": 0.2,
+            "k_min": 0.0,
+            "k_max": 1.304 * k,
+        },
+        "pid": {"kp": m * omega**2, "ki": m * omega**3 / 10.0, "kd": 2.0 * m * omega},
+        "ctc": {"kp": omega**2, "ki": omega**3 / 10.0, "kd": 2.0 * omega},
+    }
+    return {
+        name: {key: (np.asarray(v).tolist() if np.ndim(v) else float(v)) for key, v in g.items()}
+        for name, g in out.items()
+    }
