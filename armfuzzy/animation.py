@@ -47,21 +47,25 @@ from .result import SimulationResult
 
 #: Colours of the copies in a multi-run page, by controller name (other names take the first
 #: colour of ``_CYCLE`` no run of the page uses yet).
-RUN_COLOURS = {
-    "smc": 0xD62728,
-    "fsmc": 0x1F77B4,
-    "afsmc": 0x2CA02C,
-    "asmc": 0xFF7F0E,
-    "pid": 0x9467BD,
-    "ctc": 0x7F7F7F,
-}
+
+
+def _registry_colours() -> dict[str, int]:
+    from .controllers import REGISTRY
+
+    return {name: int(spec.colour.lstrip("#"), 16) for name, spec in REGISTRY.items()}
+
+
+#: Colours of the copies in a multi-run page, by controller (from the controller registry; other
+#: names take the first colour of ``_CYCLE`` no run of the page uses yet).
+RUN_COLOURS = _registry_colours()
 _CYCLE = (0x8C564B, 0xE377C2, 0x17BECF, 0xBCBD22, *RUN_COLOURS.values())
 
 
 def _run_colours(names) -> dict[str, int]:
     """A colour per run: its controller's, else the first one free in the page (distinct for up
     to ten runs, then repeating)."""
-    colours = {name: RUN_COLOURS[name] for name in names if name in RUN_COLOURS}
+    known = _registry_colours()
+    colours = {name: known[name] for name in names if name in known}
     free = [c for c in _CYCLE if c not in colours.values()]
     others = [name for name in names if name not in colours]
     for k, name in enumerate(others):

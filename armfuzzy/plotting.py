@@ -103,14 +103,12 @@ def plot_control_surface(system, path: str | Path, title: str | None = None, n: 
     return _save(fig, path)
 
 
-CONTROLLER_COLOURS = {
-    "smc": "tab:red",
-    "fsmc": "tab:blue",
-    "afsmc": "tab:green",
-    "asmc": "tab:orange",
-    "pid": "tab:purple",
-    "ctc": "tab:gray",
-}
+def controller_colour(name: str, default: str | None = None) -> str | None:
+    """The plot colour of a registered controller (:data:`armfuzzy.controllers.REGISTRY`)."""
+    from .controllers import REGISTRY
+
+    spec = REGISTRY.get(name)
+    return spec.colour if spec is not None else default
 
 
 def plot_tool_path(result: SimulationResult, robot, path: str | Path, title: str) -> Path:
@@ -137,7 +135,7 @@ def plot_comparison(results: Mapping[str, SimulationResult], path: str | Path, t
     n = first.n_joints
     fig, axes = plt.subplots(n, 2, figsize=(12, 2.1 * n + 0.8), sharex=True, squeeze=False)
     for name, res in results.items():
-        colour = CONTROLLER_COLOURS.get(name)
+        colour = controller_colour(name)
         for j in range(n):
             axes[j, 0].plot(res.t, res.e[:, j], lw=1.0, color=colour, label=name.upper())
             axes[j, 1].plot(res.t, res.tau[:, j], lw=0.7, color=colour, label=name.upper())
@@ -182,7 +180,7 @@ def plot_itae_table(
     axes[0].bar(
         [k.upper() for k in names],
         [itae[k] for k in names],
-        color=[CONTROLLER_COLOURS.get(k, "tab:gray") for k in names],
+        color=[controller_colour(k, "tab:gray") for k in names],
     )
     axes[0].set_title("armfuzzy (measured)")
     axes[0].set_ylabel("ITAE [rad·s²]")
@@ -190,7 +188,7 @@ def plot_itae_table(
     axes[1].bar(
         [k.upper() for k in keys],
         [thesis[k] for k in keys],
-        color=[CONTROLLER_COLOURS.get(k, "tab:gray") for k in keys],
+        color=[controller_colour(k, "tab:gray") for k in keys],
     )
     axes[1].set_title("thesis Table 5.2 (MATLAB, unpublished gains)")
     for ax in axes:
@@ -204,7 +202,7 @@ def plot_tuning_history(histories: Mapping[str, object], path: str | Path, title
     cost as dots, for each tuned controller (``TuningResult`` values)."""
     fig, ax = plt.subplots(figsize=(7, 4))
     for name, result in histories.items():
-        colour = CONTROLLER_COLOURS.get(name)
+        colour = controller_colour(name)
         iters = np.arange(1, len(result.cost_history) + 1)
         ax.plot(iters, result.cost_history, "-o", color=colour, ms=4, label=f"{name.upper()} best")
         for k, costs in enumerate(result.iteration_costs, 1):

@@ -48,8 +48,8 @@ THESIS_OPTIONS = {"w": 0.9, "c1": 1.8, "c2": 1.8}
 KD_FLOOR = 0.01
 VARIABLES = ("kp", "ki", "kd")
 
-#: Default search boxes per controller. The sliding controllers use the thesis's; the baselines'
-#: gains live on other scales (N m/rad for PID, 1/s^2 for CTC) and get boxes around their defaults.
+#: Search boxes on the thesis arm. The sliding controllers use the thesis's; the baselines' gains
+#: live on other scales (N m/rad for PID, 1/s^2 for CTC) and get boxes around their defaults.
 DEFAULT_BOUNDS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
     "smc": (THESIS_LOWER, THESIS_UPPER),
     "fsmc": (THESIS_LOWER, THESIS_UPPER),
@@ -58,6 +58,31 @@ DEFAULT_BOUNDS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
     "ctc": ((0.0, 0.0, 1.0) * 3, (2000.0, 4000.0, 100.0) * 3),
     "pid": ((0.0, 0.0, 1.0) * 3, (1.5e6, 6e6, 8e4) * 3),
 }
+
+
+def default_bounds(
+    controller: str, robot: RobotModel, reference=None, dt: float = 1e-3
+) -> tuple[np.ndarray, np.ndarray]:
+    """The search box ``(lower, upper)``, each ``(3 n,)`` in the order of :func:`variable_names`.
+
+    On the thesis arm: :data:`DEFAULT_BOUNDS` (the thesis's box for the sliding controllers).
+    On any other arm, per joint around the robot-sized defaults: sliding controllers
+    K_p in [0, 4 K_p], K_i in [0, 4 K_i], K_d in [0.25, 4]; PID and CTC each gain in
+    [0, 4 x default] (K_d from 0.1 x default).
+    """
+    if robot.is_thesis_arm and controller in DEFAULT_BOUNDS:
+        lo, hi = DEFAULT_BOUNDS[controller]
+        return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    gains = default_gains(controller, robot, reference, dt=dt)
+    per = {g: np.broadcast_to(np.asarray(gains[g], dtype=float), (robot.n,)) for g in VARIABLES}
+    if controller in ("pid", "ctc"):
+        lower = np.stack([0 * per["kp"], 0 * per["ki"], 0.1 * per["kd"]], axis=1)
+        upper = np.stack([4 * per["kp"], 4 * per["ki"], 4 * per["kd"]], axis=1)
+    else:
+        lower = np.stack([0 * per["kp"], 0 * per["ki"], np.full(robot.n, 0.25)], axis=1)
+        upper = np.stack([4 * per["kp"], 4 * per["ki"], np.full(robot.n, 4.0)], axis=1)
+    upper = np.maximum(upper, lower + 1e-9)  # a zero default still gets a (tiny) box
+    return lower.ravel(), upper.ravel()
 
 
 def variable_names(n_joints: int) -> list[str]:
@@ -335,9 +360,7 @@ def tune(
     if not (_is_real(penalty) and np.isfinite(penalty)):
         raise InputError(f"penalty must be a finite cost, got {penalty!r}")
     dims = 3 * robot.n
-    default_lo, default_hi = DEFAULT_BOUNDS[controller]
-    if robot.n != 3 and (lower is None or upper is None):
-        raise InputError(f"give lower and upper bounds ({dims} entries) for a {robot.n}-joint arm")
+    default_lo, default_hi = default_bounds(controller, robot, sc.reference, dt)
     lo, hi = _check_bounds(
         default_lo if lower is None else lower, default_hi if upper is None else upper, dims
     )
@@ -345,10 +368,8 @@ def tune(
     missing = {"w", "c1", "c2"} - set(opts)
     if missing:
         raise InputError(f"PSO options need w, c1 and c2; missing {sorted(missing)}")
-    base = dict(default_gains(controller))
+    base = dict(default_gains(controller, robot, sc.reference, dt=dt))
     base.update(base_gains or {})
-    if robot.n != 3:
-        base = {k: v for k, v in base.items() if k not in VARIABLES}
     settings = {
         "n_particles": int(n_particles),
         "iters": int(iters),
