@@ -45,10 +45,6 @@ from .errors import InputError, URDFError
 from .model import RobotModel
 from .result import SimulationResult
 
-#: Colours of the copies in a multi-run page, by controller name (other names take the first
-#: colour of ``_CYCLE`` no run of the page uses yet).
-
-
 def _registry_colours() -> dict[str, int]:
     from .controllers import REGISTRY
 
