@@ -45,6 +45,7 @@ from .errors import InputError, URDFError
 from .model import RobotModel
 from .result import SimulationResult
 
+
 def _registry_colours() -> dict[str, int]:
     from .controllers import REGISTRY
 

@@ -102,14 +102,22 @@ def _single_gains(files: list[str] | None, controller: str) -> dict | None:
     return load_gains(files[0], controller)
 
 
+def _robot(args: argparse.Namespace):
+    """The robot of ``--robot NAME|PATH.urdf`` (default: the thesis arm)."""
+    from .robots import load
+
+    return load(args.robot)
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .experiment import run_scenario
     from .metrics import compute_indices
 
     plot = _figure_path(args.plot, f"{args.controller}_{args.scenario}.png", "--plot")
     gains = _single_gains(args.gains, args.controller)
+    robot = _robot(args)
     res = run_scenario(
-        args.controller, args.scenario, gains=gains, dt=args.dt, substeps=args.substeps
+        args.controller, args.scenario, robot, gains=gains, dt=args.dt, substeps=args.substeps
     )
     indices = compute_indices(res)
     if plot is not None:
@@ -117,7 +125,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
         plot_comparison({args.controller: res}, plot, f"{args.controller.upper()}, {args.scenario}")
     if args.json:
-        doc = {"controller": args.controller, "scenario": args.scenario, "indices": indices}
+        doc = {
+            "controller": args.controller,
+            "scenario": args.scenario,
+            "robot": args.robot,
+            "indices": indices,
+        }
         if plot is not None:
             doc["plot"] = str(plot)
         print(dumps(doc))
@@ -140,11 +153,15 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .metrics import compute_indices
     from .plotting import plot_comparison
 
-    results = compare(args.scenario, CONTROLLERS, gains=gains, dt=args.dt, substeps=args.substeps)
+    robot = _robot(args)
+    results = compare(
+        args.scenario, CONTROLLERS, robot, gains=gains, dt=args.dt, substeps=args.substeps
+    )
     indices = {name: compute_indices(res) for name, res in results.items()}
     plot_comparison(results, plot, f"all controllers, {args.scenario}")
     if args.json:
-        print(dumps({"scenario": args.scenario, "indices": indices, "plot": str(plot)}))
+        doc = {"scenario": args.scenario, "robot": args.robot, "indices": indices}
+        print(dumps({**doc, "plot": str(plot)}))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s")
         print(_indices_table(indices))
@@ -164,6 +181,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         result = tune(
             args.controller,
             args.scenario,
+            _robot(args),
             n_particles=args.particles,
             iters=args.iters,
             seed=args.seed,
@@ -240,8 +258,9 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     from .animation import export_html
     from .experiment import compare
 
-    runs = compare(args.scenario, names, gains=gains)
-    path = export_html(runs, out, fps=args.fps)
+    robot = _robot(args)
+    runs = compare(args.scenario, names, robot, gains=gains)
+    path = export_html(runs, out, robot, fps=args.fps)
     print(
         f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, {', '.join(runs)} on {args.scenario})"
     )
@@ -347,7 +366,18 @@ def build_parser() -> argparse.ArgumentParser:
             help=f"one of: {', '.join(CONTROLLERS)}",
         )
 
+    def robot_option(p):
+        from .robots import names
+
+        p.add_argument(
+            "--robot",
+            default="thesis",
+            metavar="NAME|PATH.urdf",
+            help=f"the arm (default: thesis); one of {', '.join(names())}, or a URDF file",
+        )
+
     def sim_options(p):
+        robot_option(p)
         p.add_argument(
             "--scenario",
             required=True,
@@ -411,9 +441,11 @@ def build_parser() -> argparse.ArgumentParser:
         "GlobalBestPSO (default: the thesis preset, 10 particles x 10 iterations, "
         "w = 0.9, c1 = c2 = 1.8, the thesis's bounds; fitness = ITAE). --out is written after "
         'every iteration (the best so far, "iterations_completed": k) and at the end; on '
-        'Ctrl-C it keeps the best so far, marked "interrupted": true (exit status 130).',
+        'Ctrl-C it keeps the best so far, marked "interrupted": true (exit status 130). '
+        "On another robot the box is sized around its defaults.",
     )
     controller_option(p)
+    robot_option(p)
     p.add_argument(
         "--scenario",
         default="disturbance-1",
@@ -447,6 +479,7 @@ def build_parser() -> argparse.ArgumentParser:
         "viewer embedded: plays offline, no server).",
     )
     controller_option(p, required=False)
+    robot_option(p)
     p.add_argument(
         "--compare",
         action="store_true",
