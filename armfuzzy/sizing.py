@@ -7,12 +7,16 @@ its model and limits, sampled along the reference the controller will track:
 ==================  ================================================================================
 quantity            rule (per joint i; dt the control period)
 ==================  ================================================================================
-inertia m_i         smallest diagonal entry M_ii(q_d(t)) over the reference samples [kg m²]
+inertia m_i         smallest effective inertia 1 / (M⁻¹(q_d(t)))_ii over the reference samples
+                    [kg m²]: what joint i sees while the others move freely (on a Panda far
+                    below M_ii: 0.037 against 1.46 on joint 1), which sets its discrete limit
 effort scale τ_i    the URDF's effort limit; where none is declared,
                     2 max_t (|g_i(q_d)| + |(M(q_d) q̈_d)_i|), at least m_i · 1 rad/s²
 design disturbance  d_i = 10 % of τ_i (the robot-sized scenarios' Disturbance I peak)
 switching gain K_i  30 % of τ_i: above the design disturbance plus a payload model error of about
-                    half the gravity torque (SMC's K, FSMC's K_f, the centre of AFSMC's range)
+                    half the gravity torque (SMC's K, FSMC's K_f, the centre of AFSMC's range);
+                    at most 0.5 m_i / dt, so that one tick of sign-based SMC changes the joint
+                    speed by at most 0.5 rad/s (the chattering of a light wrist)
 boundary layer φ_i  K_i dt / (0.25 m_i): the width over which a smooth switching term of slope
                     K_i/φ_i stays a stable discrete loop at this dt (thesis arm: 0.18 vs its 0.2)
 fuzzy scales        scale_s = 1/φ_i; scale_sdot = 0.045 m_i / K_i (the derivative gain
@@ -23,8 +27,10 @@ ASMC                K̂(0) = 0.174 K_i, K_max = 1.304 K_i, γ = 34.8 K_i, φ_i, 
 surface             K_p = 10 1/s, K_i = 25 1/s² (double pole at −5, as on the thesis arm), K_d = 1
 bandwidth ω_i       sqrt(d_i / (m_i · 0.01 rad)), clipped to [10, 0.1/dt] rad/s: the stiffness that
                     holds the design disturbance to 0.01 rad
-PID                 K_p = m_i ω_i², K_d = 2 m_i ω_i, K_i = K_p ω_i / 10 (critically damped, slow
-                    integral)
+PID                 K_p = m_i ω_i², K_d = 2 m_i ω_i (critically damped on the effective inertia),
+                    K_i = min(K_p ω_i / 10, 0.25 K_p K_d / M_ii,max): a slow integral that stays
+                    below the K_i < K_p K_d / M stability bound where the joint sees its largest
+                    inertia M_ii,max (the other joints held)
 CTC                 K_p = ω_i², K_d = 2 ω_i, K_i = ω_i³ / 10
 ==================  ================================================================================
 
@@ -45,6 +51,7 @@ SWITCHING_FRACTION = 0.3
 LAYER_FACTOR = 0.25
 SDOT_FACTOR = 0.045
 ERROR_TOLERANCE = 0.01  # rad
+CHATTER_SPEED = 0.5  # rad/s: the velocity step K dt / m of one tick of a sign law
 SAMPLE_TIMES = np.linspace(0.0, 12.0, 49)
 
 
@@ -74,17 +81,20 @@ def _samples(robot: RobotModel, reference: Callable | None):
 def joint_scales(
     robot: RobotModel, reference: Callable | None = None
 ) -> dict[str, np.ndarray]:
-    """Per-joint inertia ``m`` [kg m²] and effort scale ``tau`` [N m] along the reference."""
+    """Per-joint effective inertia ``m`` and largest diagonal inertia ``m_max`` [kg m²], and the
+    effort scale ``tau`` [N m], along the reference."""
     q, acc = _samples(robot, reference)
-    diag = np.array([np.diag(robot.mass(qk)) for qk in q])
-    m = diag.min(axis=0)
+    masses = [robot.mass(qk) for qk in q]
+    eff = np.array([1.0 / np.diag(np.linalg.inv(mk)) for mk in masses])
+    m = eff.min(axis=0)
+    m_max = np.array([np.diag(mk) for mk in masses]).max(axis=0)
     effort = robot.effort_limit
     need = np.array(
         [np.abs(robot.gravity(qk)) + np.abs(robot.mass(qk) @ ak) for qk, ak in zip(q, acc)]
     ).max(axis=0)
     proxy = np.maximum(2.0 * need, m * 1.0)
     tau = np.where(np.isfinite(effort), effort, proxy)
-    return {"m": m, "tau": tau}
+    return {"m": m, "m_max": m_max, "tau": tau}
 
 
 def robot_defaults(
@@ -92,8 +102,8 @@ def robot_defaults(
 ) -> dict[str, dict[str, object]]:
     """The ``robot`` preset: every controller's defaults for this arm, per joint ``(n,)``."""
     sc = joint_scales(robot, reference)
-    m, tau = sc["m"], sc["tau"]
-    k = SWITCHING_FRACTION * tau
+    m, m_max, tau = sc["m"], sc["m_max"], sc["tau"]
+    k = np.minimum(SWITCHING_FRACTION * tau, CHATTER_SPEED * m / dt)
     phi = k * dt / (LAYER_FACTOR * m)
     omega = np.clip(
         np.sqrt(DISTURBANCE_FRACTION * tau / (m * ERROR_TOLERANCE)), 10.0, 0.1 / dt
@@ -114,7 +124,11 @@ def robot_defaults(
             "k_min": 0.0,
             "k_max": 1.304 * k,
         },
-        "pid": {"kp": m * omega**2, "ki": m * omega**3 / 10.0, "kd": 2.0 * m * omega},
+        "pid": {
+            "kp": m * omega**2,
+            "ki": np.minimum(m * omega**3 / 10.0, 0.25 * (m * omega**2) * (2 * m * omega) / m_max),
+            "kd": 2.0 * m * omega,
+        },
         "ctc": {"kp": omega**2, "ki": omega**3 / 10.0, "kd": 2.0 * omega},
     }
     return {
