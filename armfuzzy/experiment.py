@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from ._validation import choice
-from .controllers import CONTROLLERS, make_controller
+from .controllers import REGISTRY, make_controller
 from .errors import InputError
 from .model import RobotModel
 from .result import SimulationResult
@@ -51,7 +51,7 @@ def run_scenario(
 
 def compare(
     scenario: str | Scenario,
-    controllers: tuple[str, ...] = CONTROLLERS,
+    controllers: tuple[str, ...] | None = None,
     robot: RobotModel | None = None,
     gains: Mapping[str, Mapping[str, object]] | None = None,
     **kwargs,
@@ -62,8 +62,8 @@ def compare(
     ----------
     scenario : str or Scenario
         The scenario every controller runs.
-    controllers : tuple of str
-        Names from :data:`~armfuzzy.controllers.CONTROLLERS`, each at most once.
+    controllers : tuple of str, optional
+        Names from :data:`~armfuzzy.controllers.REGISTRY`, each at most once (default: all).
     robot : RobotModel, optional
         The controllers' model and the plant (default: the thesis arm).
     gains : mapping of controller name to gains, optional
@@ -76,10 +76,12 @@ def compare(
     dict of str to SimulationResult
         One result per controller, in the order given.
     """
-    if isinstance(controllers, str):
+    if controllers is None:
+        controllers = tuple(REGISTRY)
+    elif isinstance(controllers, str):
         controllers = (controllers,)
     for name in controllers:
-        choice(name, CONTROLLERS, "controller")
+        choice(name, tuple(REGISTRY), "controller")
     if len(set(controllers)) != len(controllers):
         raise InputError(f"controllers named twice: {list(controllers)}")
     stray = sorted(set(gains or {}) - set(controllers))

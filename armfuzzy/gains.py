@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from ._io import check_output_file, dumps, finite_or_none, loads_strict, write_text_atomic
-from .controllers import CONTROLLERS, GAIN_NAMES, REGISTRY
+from .controllers import GAIN_NAMES, REGISTRY
 from .errors import InputError
 
 #: Gains that are one number for every joint (a list there is refused), from the registry.
@@ -44,8 +44,14 @@ def _shown(value: object) -> str:
 
 def _check_gain(where: str, name: str, value: object) -> None:
     """Raise :class:`InputError` unless ``value`` has the type gain ``name`` takes."""
-    if name in STRING_GAINS:
-        valid = STRING_GAINS[name]
+    string_gains = {
+        g.name: g.choices for spec in REGISTRY.values() for g in spec.gains if g.choices
+    }
+    scalar_gains = {
+        g.name for spec in REGISTRY.values() for g in spec.gains if not g.per_joint
+    } - set(string_gains)
+    if name in string_gains:
+        valid = string_gains[name]
         if not isinstance(value, str) or value not in valid:
             raise InputError(
                 f"{where}: gain {name!r} must be one of the preset names {', '.join(valid)}; "
@@ -54,7 +60,7 @@ def _check_gain(where: str, name: str, value: object) -> None:
         return
     if _is_number(value):
         return
-    if isinstance(value, list) and value and name not in SCALAR_GAINS:
+    if isinstance(value, list) and value and name not in scalar_gains:
         if all(_is_number(x) for x in value):
             return
         rows_ok = all(
@@ -62,7 +68,7 @@ def _check_gain(where: str, name: str, value: object) -> None:
         )
         if rows_ok and len({len(row) for row in value}) == 1:
             return
-    expected = "a single number" if name in SCALAR_GAINS else _PER_JOINT
+    expected = "a single number" if name in scalar_gains else _PER_JOINT
     raise InputError(f"{where}: gain {name!r} must be {expected}; got {_shown(value)}")
 
 
@@ -118,8 +124,8 @@ def save_gains(path: str | Path, controller: str, gains: Mapping[str, object], *
     InputError
         If ``path`` cannot be written or a gain has the wrong type or is not finite.
     """
-    if controller not in CONTROLLERS:
-        raise InputError(f"unknown controller {controller!r}; valid: {', '.join(CONTROLLERS)}")
+    if controller not in REGISTRY:
+        raise InputError(f"unknown controller {controller!r}; valid: {', '.join(REGISTRY)}")
     path = check_output_file(path, "gains file")
     plain = {k: finite_or_none(v) for k, v in gains.items()}
     check_gains(plain, controller, f"gains for {path}")
@@ -160,10 +166,10 @@ def read_gains(path: str | Path) -> tuple[str, dict[str, object]]:
     ):
         raise InputError(f"gains file {path} must be an object with 'controller' and 'gains'")
     name = doc["controller"]
-    if not isinstance(name, str) or name not in CONTROLLERS:
+    if not isinstance(name, str) or name not in REGISTRY:
         raise InputError(
             f"gains file {path} is for unknown controller {_shown(name)}; "
-            f"valid: {', '.join(CONTROLLERS)}"
+            f"valid: {', '.join(REGISTRY)}"
         )
     check_gains(doc["gains"], name, f"gains file {path}")
     return name, dict(doc["gains"])

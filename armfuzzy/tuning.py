@@ -34,7 +34,7 @@ import numpy as np
 
 from ._io import check_output_file
 from ._validation import choice
-from .controllers import CONTROLLERS, default_gains, make_controller
+from .controllers import REGISTRY, default_gains, make_controller
 from .errors import InputError
 from .gains import save_gains
 from .metrics import itae
@@ -348,7 +348,7 @@ def tune(
     with _quiet_pyswarms():
         import pyswarms as ps  # type: ignore[import-untyped]  # builds a Reporter at import
 
-    choice(controller, CONTROLLERS, "controller")
+    choice(controller, tuple(REGISTRY), "controller")
     ckpt = None if checkpoint is None else check_output_file(checkpoint, "checkpoint file")
     robot = robot if robot is not None else RobotModel()
     sc = get_scenario(scenario, robot.n) if isinstance(scenario, str) else scenario
