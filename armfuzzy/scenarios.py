@@ -1,4 +1,11 @@
-"""The thesis scenarios as data: reference, duration, initial state, disturbance, plant changes.
+"""Scenarios as data: reference, duration, initial state, disturbance, plant changes.
+
+Every scenario is defined for any robot: :func:`scenarios_for` (``robot`` → dict of all six) and
+:func:`get_scenario` (one by name). :data:`THESIS_SCENARIOS` are the five the thesis runs (what
+its reproduction iterates); :data:`SCENARIOS` adds ``rest-to-rest`` (what the CLI offers).
+
+On the thesis arm (``robot.is_thesis_arm``, or an ``int`` number of joints) the five thesis
+scenarios are exactly the thesis's:
 
 =================  =====================================================================
 high-speed         q_d = 1 − cos(πt), 6 s, q(0) = 0 (thesis §5.2)
@@ -7,10 +14,55 @@ disturbance-1      high-speed + τ_d = 20 + 20 sin(20(t−1)) + 30 sin(10(t−0.
                    + 20 u(t−0.5) + 20 u(t−1) N m on every joint (§5.4, Fig. 5.20)
 disturbance-2      high-speed + τ_d = 30 N m on every joint for 2 ≤ t < 4 s (Fig. 5.21)
 payload            high-speed; plant masses × 1.5 for 2 ≤ t < 4 s, controller nominal (Fig. 5.22)
+rest-to-rest       as on other arms (below): 0 → 1 → −1 → 0 rad, 1 s segments (the thesis
+                   URDF's 100 rad/s limit never sets the pace), + 1 s hold: 4 s
 =================  =====================================================================
 
 The thesis does not say which reference its robustness runs use; armfuzzy uses the high-speed
 one, and :func:`robustness` builds the same scenarios on any other reference.
+
+On any other arm the scenarios are sized from the robot's limits (per joint j; constants in
+capitals are module attributes):
+
+- **Home** ``q_home`` (:func:`home_configuration`): the middle of a joint's range where both
+  limits are finite; 0 for an unbounded joint; for a joint bounded on one side only, 0 if that
+  leaves ``MAX_AMPLITUDE + HALF_BOUNDED_MARGIN`` (1.2 rad) to the bound, else that far from it.
+- **Room** ``A_pos,j = min(MAX_AMPLITUDE, half-range − margin)`` with margin =
+  ``POSITION_MARGIN`` (10 %) of the range, so every reference stays in the middle 80 % of each
+  range (MAX_AMPLITUDE = 1 rad is the thesis's amplitude about its profiles' midpoint).
+- **Speed**: the thesis profiles keep their shape about ``q_home``; the amplitude is
+  ``A_j = min(A_pos,j, VELOCITY_FRACTION · v_max,j / r)``, where r is the profile's peak rate
+  per rad (π for high-speed, 2.5 for pick-and-place), so every joint peaks at no more than 50 %
+  of its velocity limit at the thesis's durations. Only if that would shrink a joint below
+  ``min(A_pos,j, MIN_AMPLITUDE)`` (0.25 rad) is time stretched instead, by the smallest factor
+  s >= 1 that lets it have that amplitude (duration × s; velocities / s).
+
+=================  =====================================================================
+high-speed         q_d = q_home − A cos(πt/s), 6 s·s; starts at rest on it:
+                   q(0) = q_home − A, v(0) = 0
+pick-and-place     q_d = q_home + A tanh(10 cos(0.25 t/s)), 12 s·s; q(0) = q_home, at rest:
+                   a reaching phase of A·tanh(10) ≈ A (the thesis's 2 rad offset is its full
+                   swing; here half the swing, so it stays inside the room)
+disturbance-1      high-speed + the thesis's Disturbance I waveform (in seconds, not
+                   stretched) scaled per joint so its peak, 97.996 N m in the thesis
+                   (:data:`DISTURBANCE_1_PEAK`), is DISTURBANCE_FRACTION = 10 % of the
+                   joint's effort limit
+disturbance-2      high-speed + a step of 10 % of each joint's effort limit for
+                   T/3 ≤ t < 2T/3 (the thesis's 2–4 s of 6 s)
+payload            high-speed; plant masses × 1.5 for T/3 ≤ t < 2T/3
+rest-to-rest       :class:`~armfuzzy.trajectories.MinimumJerkReference` through q_home →
+                   q_home + A_pos → q_home − A_pos → q_home, each segment timed so the
+                   slowest joint peaks at 50 % of its velocity limit (at least 1 s), then
+                   a 1 s hold; q(0) = q_home
+=================  =====================================================================
+
+Where a joint declares no effort limit the disturbances use a stand-in rating:
+``2 max |g_j(q)| + M_jj(q_home) · 10 rad/s²`` over q ∈ {q_home, q_home ± A_pos} (twice its
+largest gravity torque at the extremes of the motions plus what accelerates its own inertia at
+10 rad/s²).
+
+A payload as a body (a point mass on a frame) is not part of any built-in scenario; add one with
+:func:`with_tool_payload` or ``scenario.with_(payload=Payload(robot.tool_frame, 2.0))``.
 """
 
 from __future__ import annotations
@@ -21,8 +73,38 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ._validation import choice
-from .trajectories import Reference, high_speed, pick_and_place
+from ._validation import choice, positive_int
+from .errors import InputError
+from .payload import Payload
+from .trajectories import (
+    HIGH_SPEED_PEAK_RATE,
+    PICK_AND_PLACE_PEAK_RATE,
+    MinimumJerkReference,
+    Reference,
+    ShapedProfile,
+    _high_speed,
+    _pick_and_place,
+    high_speed,
+    pick_and_place,
+)
+
+#: The five thesis scenarios, in the thesis's order (what the thesis reproduction iterates).
+THESIS_SCENARIOS = ("high-speed", "pick-and-place", "disturbance-1", "disturbance-2", "payload")
+#: Every built-in scenario (what the CLI offers).
+SCENARIOS = (*THESIS_SCENARIOS, "rest-to-rest")
+
+#: Sizing rules for arms other than the thesis arm (see the module docstring).
+VELOCITY_FRACTION = 0.5  # peak reference speed / velocity limit
+POSITION_MARGIN = 0.10  # fraction of a joint's range kept clear at each end
+MAX_AMPLITUDE = 1.0  # rad: the thesis's swing about its profiles' midpoint
+MIN_AMPLITUDE = 0.25  # rad: below this, time is stretched rather than the swing shrunk
+HALF_BOUNDED_MARGIN = 0.2  # rad: margin to the one bound of a joint bounded on one side
+DISTURBANCE_FRACTION = 0.10  # disturbance peak / effort limit
+REST_TO_REST_MIN_SEGMENT = 1.0  # s
+REST_TO_REST_HOLD = 1.0  # s held at the last waypoint
+#: Peak of the thesis's Disturbance I [N m] (reached at t ≈ 1.993 s and every 0.2π s after).
+DISTURBANCE_1_PEAK = 97.99632892990131
+_STAND_IN_ACCELERATION = 10.0  # rad/s², for joints without an effort limit
 
 
 @dataclass(frozen=True)
@@ -39,6 +121,13 @@ class Scenario:
         every joint), or None
     mass_scale : callable ``t -> scalar or (n,)`` plant inertia scale, or None
     description : str
+    payload : Payload or None
+        A point mass carried by the plant (never by the controller's nominal model) on a frame
+        for a time window, or None (every built-in scenario). For example a 2 kg tool::
+
+            sc = get_scenario("disturbance-1", robot)
+            sc = sc.with_(payload=Payload(robot.tool_frame, 2.0))   # or:
+            sc = with_tool_payload(sc, robot, 2.0)
     """
 
     name: str
@@ -49,9 +138,23 @@ class Scenario:
     disturbance: Callable[[float], np.ndarray] | None = None
     mass_scale: Callable[[float], float] | None = None
     description: str = ""
+    payload: Payload | None = None
+
+    def __post_init__(self):
+        if self.payload is not None and not isinstance(self.payload, Payload):
+            raise InputError(
+                f"scenario payload must be an armfuzzy.payload.Payload or None, got "
+                f"{self.payload!r}"
+            )
 
     def initial_state(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(q0, v0)``, each ``(n,)`` (rad, rad/s); zeros where the scenario sets none."""
+        """``(q0, v0)``, each ``(n,)`` (rad, rad/s); zeros where the scenario sets none.
+
+        Parameters
+        ----------
+        n : int
+            Number of joints.
+        """
         q0 = np.zeros(n) if self.q0 is None else np.asarray(self.q0, dtype=float)
         v0 = np.zeros(n) if self.v0 is None else np.asarray(self.v0, dtype=float)
         return q0, v0
@@ -61,8 +164,40 @@ class Scenario:
         return replace(self, **changes)
 
 
+def with_tool_payload(
+    scenario: Scenario,
+    robot,
+    mass_kg: float,
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    start: float = 0.0,
+    stop: float = math.inf,
+) -> Scenario:
+    """``scenario`` with a point mass at the robot's tool frame (plant only).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    robot : RobotModel
+        Its :attr:`~armfuzzy.model.RobotModel.tool_frame` carries the mass.
+    mass_kg : float kg
+    offset : (3,) m
+        Position of the mass in the tool frame.
+    start, stop : float s
+        Window in which it is carried (default: the whole run).
+    """
+    payload = Payload(robot.tool_frame, mass_kg, offset, start, stop)
+    desc = f"{scenario.description}; payload {payload.describe()}".lstrip("; ")
+    return scenario.with_(payload=payload, description=desc)
+
+
+# ------------------------------------------------------------------ thesis time functions
 def disturbance_1(t: float) -> float:
-    """Thesis Fig. 5.20 disturbance [N m] (same on every joint)."""
+    """Thesis Fig. 5.20 disturbance [N m] (same on every joint).
+
+    Parameters
+    ----------
+    t : float s
+    """
     return (
         20.0
         + 20.0 * math.sin(20.0 * (t - 1.0))
@@ -73,17 +208,75 @@ def disturbance_1(t: float) -> float:
 
 
 def disturbance_2(t: float) -> float:
-    """Thesis Fig. 5.21 disturbance [N m]: 30 for 2 ≤ t < 4 s."""
+    """Thesis Fig. 5.21 disturbance [N m]: 30 for 2 ≤ t < 4 s.
+
+    Parameters
+    ----------
+    t : float s
+    """
     return 30.0 if 2.0 <= t < 4.0 else 0.0
 
 
 def payload_mass_scale(t: float) -> float:
-    """Thesis Table 5.1: plant link masses × 1.5 for 2 ≤ t < 4 s."""
+    """Thesis Table 5.1: plant link masses × 1.5 for 2 ≤ t < 4 s.
+
+    Parameters
+    ----------
+    t : float s
+    """
     return 1.5 if 2.0 <= t < 4.0 else 1.0
 
 
+@dataclass(frozen=True, eq=False)
+class ScaledDisturbance:
+    """``scale · shape(t)`` [N m]: a thesis waveform scaled per joint.
+
+    Parameters
+    ----------
+    shape : callable ``t -> float``
+        Scalar waveform (e.g. :func:`disturbance_1`).
+    scale : (n,)
+        Per-joint factor.
+    """
+
+    shape: Callable[[float], float]
+    scale: np.ndarray
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self.shape(t) * self.scale
+
+
+@dataclass(frozen=True, eq=False)
+class Window:
+    """``inside`` for ``start <= t < stop`` [s], else ``outside`` (a step disturbance, a mass
+    schedule).
+
+    Parameters
+    ----------
+    inside, outside : float or (n,)
+        Values in and out of the window.
+    start, stop : float s
+    """
+
+    inside: float | np.ndarray
+    outside: float | np.ndarray
+    start: float
+    stop: float
+
+    def __call__(self, t: float):
+        return self.inside if self.start <= t < self.stop else self.outside
+
+
 def robustness(reference: Reference, duration: float, prefix: str = "") -> dict[str, Scenario]:
-    """Disturbance I, Disturbance II and payload scenarios on ``reference``."""
+    """Disturbance I, Disturbance II and payload scenarios on ``reference`` (thesis values).
+
+    Parameters
+    ----------
+    reference : Reference
+    duration : float s
+    prefix : str
+        Prepended to each scenario's name.
+    """
     return {
         f"{prefix}disturbance-1": Scenario(
             f"{prefix}disturbance-1",
@@ -110,7 +303,12 @@ def robustness(reference: Reference, duration: float, prefix: str = "") -> dict[
 
 
 def thesis_scenarios(n_joints: int = 3) -> dict[str, Scenario]:
-    """All named scenarios for an arm of ``n_joints`` joints."""
+    """The five thesis scenarios (:data:`THESIS_SCENARIOS`) for an arm of ``n_joints`` joints.
+
+    Parameters
+    ----------
+    n_joints : int
+    """
     hs = high_speed(n_joints)
     scenarios = {
         "high-speed": Scenario(
@@ -127,10 +325,222 @@ def thesis_scenarios(n_joints: int = 3) -> dict[str, Scenario]:
     return scenarios
 
 
-SCENARIOS = tuple(thesis_scenarios())
+# ------------------------------------------------------------------ sizing from limits
+@dataclass(frozen=True)
+class _Limits:
+    """What the sizing needs of a robot (a RobotModel has all of these)."""
+
+    n: int
+    joint_names: list[str]
+    position_lower: np.ndarray
+    position_upper: np.ndarray
+    velocity_limit: np.ndarray
 
 
-def get_scenario(name: str, n_joints: int = 3) -> Scenario:
-    """The scenario called ``name``; an unknown name raises an error listing the valid ones."""
+def _thesis_limits(n: int) -> _Limits:
+    # The packaged thesis URDF's limits (tests check they match it), so that an int number of
+    # joints needs no model.
+    return _Limits(
+        n,
+        [f"joint{j + 1}" for j in range(n)],
+        np.full(n, -2 * math.pi),
+        np.full(n, 2 * math.pi),
+        np.full(n, 100.0),
+    )
+
+
+def home_configuration(robot) -> np.ndarray:
+    """A valid home configuration inside the position limits [rad], ``(n,)``.
+
+    The middle of each joint's range where both limits are finite, 0 where neither is; for a
+    joint bounded on one side only, 0 if that is at least 1.2 rad (``MAX_AMPLITUDE +
+    HALF_BOUNDED_MARGIN``) inside the bound, else 1.2 rad inside it.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        Or any object with ``position_lower`` and ``position_upper`` (``(n,)``, ±inf where
+        undeclared).
+    """
+    lo = np.asarray(robot.position_lower, dtype=float)
+    hi = np.asarray(robot.position_upper, dtype=float)
+    room = MAX_AMPLITUDE + HALF_BOUNDED_MARGIN
+    home = np.zeros(lo.shape)
+    both = np.isfinite(lo) & np.isfinite(hi)
+    home[both] = 0.5 * (lo[both] + hi[both])
+    only_lo = np.isfinite(lo) & ~np.isfinite(hi)
+    home[only_lo] = np.maximum(0.0, lo[only_lo] + room)
+    only_hi = ~np.isfinite(lo) & np.isfinite(hi)
+    home[only_hi] = np.minimum(0.0, hi[only_hi] - room)
+    return home
+
+
+def _room(robot) -> np.ndarray:
+    """Per-joint amplitude about home that keeps the margin to every limit [rad]."""
+    lo = np.asarray(robot.position_lower, dtype=float)
+    hi = np.asarray(robot.position_upper, dtype=float)
+    home = home_configuration(robot)
+    both = np.isfinite(lo) & np.isfinite(hi)
+    with np.errstate(invalid="ignore"):
+        span = hi - lo
+    room = np.full(lo.shape, np.inf)
+    room[both] = 0.5 * span[both] * (1.0 - 2.0 * POSITION_MARGIN)
+    one = np.isfinite(lo) ^ np.isfinite(hi)
+    gap = np.where(np.isfinite(lo), home - lo, hi - home)
+    room[one] = gap[one] - HALF_BOUNDED_MARGIN
+    return np.clip(np.minimum(room, MAX_AMPLITUDE), 0.0, None)
+
+
+def _swing(room: np.ndarray, vmax: np.ndarray, peak_rate: float) -> tuple[np.ndarray, float]:
+    """Amplitudes and time stretch of a thesis profile (module docstring, "Speed")."""
+    with np.errstate(divide="ignore"):
+        a_vel = VELOCITY_FRACTION * vmax / peak_rate  # rad at s = 1 (inf: no limit)
+        wanted = np.minimum(room, MIN_AMPLITUDE)
+        stretch = float(np.max(np.where(wanted > 0, wanted / a_vel, 0.0), initial=1.0))
+    stretch = max(1.0, stretch)
+    return np.minimum(room, stretch * a_vel), stretch
+
+
+def _effort_rating(robot, home: np.ndarray, room: np.ndarray) -> np.ndarray:
+    """Effort limit per joint [N m], with the documented stand-in where none is declared."""
+    effort = np.asarray(robot.effort_limit, dtype=float).copy()
+    missing = ~np.isfinite(effort)
+    if missing.any():
+        gravity = np.max([np.abs(robot.gravity(q)) for q in (home, home + room, home - room)], 0)
+        stand_in = 2.0 * gravity + np.diag(robot.mass(home)) * _STAND_IN_ACCELERATION
+        effort[missing] = stand_in[missing]
+    return effort
+
+
+def _sized_rest_to_rest(limits, home: np.ndarray, room: np.ndarray) -> Scenario:
+    waypoints = np.array([home, home + room, home - room, home])
+    ref = MinimumJerkReference.for_robot(
+        limits,
+        waypoints,
+        velocity_fraction=VELOCITY_FRACTION,
+        min_duration=REST_TO_REST_MIN_SEGMENT,
+    )
+    return Scenario(
+        "rest-to-rest",
+        ref,
+        ref.duration + REST_TO_REST_HOLD,
+        q0=home.copy(),
+        v0=np.zeros(home.size),
+        description=(
+            "minimum-jerk rest-to-rest home -> home + A -> home - A -> home, segments "
+            f"{', '.join(f'{d:.2f}' for d in ref.durations)} s at <= "
+            f"{VELOCITY_FRACTION:.0%} of the velocity limits, then a {REST_TO_REST_HOLD:g} s hold"
+        ),
+    )
+
+
+def _sized_scenarios(robot) -> dict[str, Scenario]:
+    n = robot.n
+    home = home_configuration(robot)
+    room = _room(robot)
+    vmax = np.asarray(robot.velocity_limit, dtype=float)
+    effort = _effort_rating(robot, home, room)
+
+    a_hs, s_hs = _swing(room, vmax, HIGH_SPEED_PEAK_RATE)
+    hs = ShapedProfile(_high_speed, home, a_hs, s_hs, name="high-speed q_home - A cos(pi t/s)")
+    t_hs = 6.0 * s_hs
+    a_pp, s_pp = _swing(room, vmax, PICK_AND_PLACE_PEAK_RATE)
+    pp = ShapedProfile(
+        _pick_and_place, home, a_pp, s_pp, name="pick-and-place q_home + A tanh(10 cos(t/4s))"
+    )
+    zeros = np.zeros(n)
+    third = (t_hs / 3.0, 2.0 * t_hs / 3.0)
+    stretched = f" (time x{s_hs:.3g}: velocity limits)" if s_hs > 1 else ""
+
+    def tracking(name: str, desc: str, **kw) -> Scenario:
+        return Scenario(name, hs, t_hs, hs(0.0)[0], zeros.copy(), description=desc, **kw)
+
+    step = DISTURBANCE_FRACTION * effort
+    return {
+        "high-speed": tracking(
+            "high-speed",
+            f"q_d = q_home - A cos(pi t/s), peak speed <= {VELOCITY_FRACTION:.0%} of the "
+            f"velocity limits, {t_hs:g} s{stretched}",
+        ),
+        "pick-and-place": Scenario(
+            "pick-and-place",
+            pp,
+            12.0 * s_pp,
+            home.copy(),
+            zeros.copy(),
+            description=(
+                "q_d = q_home + A tanh(10 cos(0.25 t/s)) from rest at q_home (reaching ~A), "
+                f"{12.0 * s_pp:g} s"
+            ),
+        ),
+        "disturbance-1": tracking(
+            "disturbance-1",
+            f"high-speed + Disturbance I scaled to a peak of {DISTURBANCE_FRACTION:.0%} of each "
+            "joint's effort limit",
+            disturbance=ScaledDisturbance(disturbance_1, step / DISTURBANCE_1_PEAK),
+        ),
+        "disturbance-2": tracking(
+            "disturbance-2",
+            f"high-speed + {DISTURBANCE_FRACTION:.0%} of each joint's effort limit for "
+            f"{third[0]:g}-{third[1]:g} s",
+            disturbance=Window(step, zeros, *third),
+        ),
+        "payload": tracking(
+            "payload",
+            f"high-speed; plant masses x1.5 for {third[0]:g}-{third[1]:g} s, nominal controller",
+            mass_scale=Window(1.5, 1.0, *third),
+        ),
+        "rest-to-rest": _sized_rest_to_rest(robot, home, room),
+    }
+
+
+# ------------------------------------------------------------------ public lookup
+def _is_int(x: object) -> bool:
+    return isinstance(x, int | np.integer) and not isinstance(x, bool)
+
+
+def scenarios_for(robot) -> dict[str, Scenario]:
+    """Every built-in scenario (:data:`SCENARIOS`) for ``robot``.
+
+    Parameters
+    ----------
+    robot : RobotModel or int
+        The arm (see the module docstring for how each scenario is sized from its limits); an
+        int is a thesis-like arm of that many joints (the thesis scenarios, as
+        :func:`thesis_scenarios`, and rest-to-rest sized from the thesis URDF's limits).
+    """
+    if _is_int(robot) or getattr(robot, "is_thesis_arm", False):
+        n = positive_int(robot if _is_int(robot) else robot.n, "n_joints")
+        limits = _thesis_limits(n) if _is_int(robot) else robot
+        scenarios = thesis_scenarios(n)
+        scenarios["rest-to-rest"] = _sized_rest_to_rest(
+            limits, home_configuration(limits), _room(limits)
+        )
+        return scenarios
+    for attr in ("n", "position_lower", "position_upper", "velocity_limit", "effort_limit"):
+        if not hasattr(robot, attr):
+            raise InputError(
+                f"scenarios need a RobotModel or a number of joints, got {type(robot).__name__} "
+                f"{robot!r:.60}"
+            )
+    return _sized_scenarios(robot)
+
+
+def get_scenario(name: str, robot_or_n_joints=3) -> Scenario:
+    """The scenario called ``name`` for a robot; an unknown name raises an error listing the
+    valid ones.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`SCENARIOS`.
+    robot_or_n_joints : RobotModel or int
+        The arm; an int (default 3) is a thesis-like arm of that many joints, as before robots
+        were supported (see :func:`scenarios_for`).
+    """
     choice(name, SCENARIOS, "scenario")
-    return thesis_scenarios(n_joints)[name]
+    if _is_int(robot_or_n_joints):
+        n = positive_int(robot_or_n_joints, "n_joints")
+        if name in THESIS_SCENARIOS:  # no rest-to-rest sizing needed
+            return thesis_scenarios(n)[name]
+    return scenarios_for(robot_or_n_joints)[name]
