@@ -35,7 +35,8 @@ capitals are module attributes):
   per rad (π for high-speed, 2.5 for pick-and-place), so every joint peaks at no more than 50 %
   of its velocity limit at the thesis's durations. Only if that would shrink a joint below
   ``min(A_pos,j, MIN_AMPLITUDE)`` (0.25 rad) is time stretched instead, by the smallest factor
-  s >= 1 that lets it have that amplitude (duration × s; velocities / s).
+  s >= 1 that lets it have that amplitude (duration × s, rounded up to a multiple of
+  ``DURATION_STEP`` = 0.1 s so a run is a whole number of control periods; velocities / s).
 
 =================  =====================================================================
 high-speed         q_d = q_home − A cos(πt/s), 6 s·s; starts at rest on it:
@@ -53,13 +54,25 @@ payload            high-speed; plant masses × 1.5 for T/3 ≤ t < 2T/3
 rest-to-rest       :class:`~armfuzzy.trajectories.MinimumJerkReference` through q_home →
                    q_home + A_pos → q_home − A_pos → q_home, each segment timed so the
                    slowest joint peaks at 50 % of its velocity limit (at least 1 s), then
-                   a 1 s hold; q(0) = q_home
+                   a hold of at least 1 s (the total rounded up to a multiple of 0.1 s);
+                   q(0) = q_home
 =================  =====================================================================
 
 Where a joint declares no effort limit the disturbances use a stand-in rating:
 ``2 max |g_j(q)| + M_jj(q_home) · 10 rad/s²`` over q ∈ {q_home, q_home ± A_pos} (twice its
 largest gravity torque at the extremes of the motions plus what accelerates its own inertia at
 10 rad/s²).
+
+For example, the UR5 (3.15 rad/s and 150 N m on joints 1–3, 3.2 rad/s and 28 N m on the
+wrists): q_home = 0; high-speed A = 0.501/0.509 rad and pick-and-place A = 0.63/0.64 rad, both at
+the thesis's durations and 50 % of the velocity limits; rest-to-rest ±1 rad in segments of
+1.19, 2.38, 1.19 s (5.8 s in all); disturbance peaks 15/2.8 N m. The Panda (2.175/2.61 rad/s,
+87/12 N m): q_home = (0, 0, 0, −1.571, 0, 1.868, 0) (q = 0 is outside joint 4's range);
+high-speed A = 0.346/0.415 rad, pick-and-place 0.435/0.522 rad; rest-to-rest ±1 rad in 1.72,
+3.45, 1.72 s (7.9 s); disturbance peaks 8.7/1.2 N m. An ideal controller (inverse dynamics)
+needs at most 75 % of either arm's effort limits in any of them (shoulder lift, payload
+window). 10 % of the effort limit is much more, for its inertia, on a light distal joint
+(UR5 wrist 3: 2.8 N m on 0.017 kg m², ~160 rad/s²) than on a shoulder (~4 rad/s²).
 
 A payload as a body (a point mass on a frame) is not part of any built-in scenario; add one with
 :func:`with_tool_payload` or ``scenario.with_(payload=Payload(robot.tool_frame, 2.0))``.
@@ -101,7 +114,8 @@ MIN_AMPLITUDE = 0.25  # rad: below this, time is stretched rather than the swing
 HALF_BOUNDED_MARGIN = 0.2  # rad: margin to the one bound of a joint bounded on one side
 DISTURBANCE_FRACTION = 0.10  # disturbance peak / effort limit
 REST_TO_REST_MIN_SEGMENT = 1.0  # s
-REST_TO_REST_HOLD = 1.0  # s held at the last waypoint
+REST_TO_REST_HOLD = 1.0  # s, at least, held at the last waypoint
+DURATION_STEP = 0.1  # s: sized durations are rounded up to a multiple of this
 #: Peak of the thesis's Disturbance I [N m] (reached at t ≈ 1.993 s and every 0.2π s after).
 DISTURBANCE_1_PEAK = 97.99632892990131
 _STAND_IN_ACCELERATION = 10.0  # rad/s², for joints without an effort limit
@@ -391,14 +405,26 @@ def _room(robot) -> np.ndarray:
     return np.clip(np.minimum(room, MAX_AMPLITUDE), 0.0, None)
 
 
-def _swing(room: np.ndarray, vmax: np.ndarray, peak_rate: float) -> tuple[np.ndarray, float]:
-    """Amplitudes and time stretch of a thesis profile (module docstring, "Speed")."""
+def _round_up(duration: float) -> float:
+    """``duration`` [s] rounded up to a multiple of ``DURATION_STEP`` (whole control periods
+    for dt = 1, 2, 5, 10, ... ms)."""
+    return round(math.ceil(duration / DURATION_STEP - 1e-9) * DURATION_STEP, 9)
+
+
+def _swing(
+    room: np.ndarray, vmax: np.ndarray, peak_rate: float, thesis_duration: float
+) -> tuple[np.ndarray, float, float]:
+    """Amplitudes, time stretch and duration of a thesis profile (module docstring, "Speed")."""
     with np.errstate(divide="ignore"):
         a_vel = VELOCITY_FRACTION * vmax / peak_rate  # rad at s = 1 (inf: no limit)
         wanted = np.minimum(room, MIN_AMPLITUDE)
         stretch = float(np.max(np.where(wanted > 0, wanted / a_vel, 0.0), initial=1.0))
-    stretch = max(1.0, stretch)
-    return np.minimum(room, stretch * a_vel), stretch
+    duration = thesis_duration
+    if stretch > 1.0:
+        # Slightly slower still, so the run is a whole number of control periods.
+        duration = _round_up(thesis_duration * stretch)
+        stretch = duration / thesis_duration
+    return np.minimum(room, stretch * a_vel), stretch, duration
 
 
 def _effort_rating(robot, home: np.ndarray, room: np.ndarray) -> np.ndarray:
@@ -423,13 +449,14 @@ def _sized_rest_to_rest(limits, home: np.ndarray, room: np.ndarray) -> Scenario:
     return Scenario(
         "rest-to-rest",
         ref,
-        ref.duration + REST_TO_REST_HOLD,
+        _round_up(ref.duration + REST_TO_REST_HOLD),
         q0=home.copy(),
         v0=np.zeros(home.size),
         description=(
             "minimum-jerk rest-to-rest home -> home + A -> home - A -> home, segments "
             f"{', '.join(f'{d:.2f}' for d in ref.durations)} s at <= "
-            f"{VELOCITY_FRACTION:.0%} of the velocity limits, then a {REST_TO_REST_HOLD:g} s hold"
+            f"{VELOCITY_FRACTION:.0%} of the velocity limits, then a hold of >= "
+            f"{REST_TO_REST_HOLD:g} s"
         ),
     )
 
@@ -441,10 +468,9 @@ def _sized_scenarios(robot) -> dict[str, Scenario]:
     vmax = np.asarray(robot.velocity_limit, dtype=float)
     effort = _effort_rating(robot, home, room)
 
-    a_hs, s_hs = _swing(room, vmax, HIGH_SPEED_PEAK_RATE)
+    a_hs, s_hs, t_hs = _swing(room, vmax, HIGH_SPEED_PEAK_RATE, 6.0)
     hs = ShapedProfile(_high_speed, home, a_hs, s_hs, name="high-speed q_home - A cos(pi t/s)")
-    t_hs = 6.0 * s_hs
-    a_pp, s_pp = _swing(room, vmax, PICK_AND_PLACE_PEAK_RATE)
+    a_pp, s_pp, t_pp = _swing(room, vmax, PICK_AND_PLACE_PEAK_RATE, 12.0)
     pp = ShapedProfile(
         _pick_and_place, home, a_pp, s_pp, name="pick-and-place q_home + A tanh(10 cos(t/4s))"
     )
@@ -465,12 +491,12 @@ def _sized_scenarios(robot) -> dict[str, Scenario]:
         "pick-and-place": Scenario(
             "pick-and-place",
             pp,
-            12.0 * s_pp,
+            t_pp,
             home.copy(),
             zeros.copy(),
             description=(
                 "q_d = q_home + A tanh(10 cos(0.25 t/s)) from rest at q_home (reaching ~A), "
-                f"{12.0 * s_pp:g} s"
+                f"{t_pp:g} s"
             ),
         ),
         "disturbance-1": tracking(

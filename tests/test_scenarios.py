@@ -168,6 +168,8 @@ def test_sized_scenarios_stay_inside_the_limits(arms, arm_name, name):
     assert np.all(q0 >= lo - tol) and np.all(q0 <= hi + tol)
     assert not v0.any()
     assert sc.duration >= (12.0 if name == "pick-and-place" else 4.0)
+    # A whole number of 1 ms control periods (and of 0.1 s).
+    assert abs(sc.duration * 10 - round(sc.duration * 10)) < 1e-9
 
 
 @pytest.mark.parametrize("arm_name", OTHER_ARMS)
@@ -269,15 +271,18 @@ def test_slow_joints_stretch_time_rather_than_shrink_below_a_quarter_radian():
     arm = _fake_arm(0.2)  # 0.5 * 0.2 / pi = 0.032 rad at the thesis's pace: too small
     sc = scenarios_for(arm)
     hs = sc["high-speed"]
-    stretch = 0.25 / (0.5 * 0.2 / math.pi)
+    # 0.25 rad needs s = 0.25 / 0.0318 = 7.85: 47.12 s, rounded up to 47.2 s.
+    stretch = math.ceil(10 * 6.0 * 0.25 / (0.5 * 0.2 / math.pi)) / 10 / 6.0
+    assert hs.duration == pytest.approx(47.2)
     assert hs.reference.time_scale == pytest.approx(stretch)
-    assert hs.duration == pytest.approx(6.0 * stretch)
-    np.testing.assert_allclose(hs.reference.amplitude, [0.25, 1.0])
+    np.testing.assert_allclose(hs.reference.amplitude, [stretch * 0.5 * 0.2 / math.pi, 1.0])
+    assert hs.reference.amplitude[0] == pytest.approx(0.25, abs=1e-3)
     t, q, v, _ = _dense(hs)
     np.testing.assert_allclose(np.abs(v).max(0)[0], 0.5 * 0.2, rtol=1e-6)
     assert np.all(np.abs(v).max(0) <= 0.5 * arm.velocity_limit * (1 + 1e-9))
-    np.testing.assert_allclose(q.min(0), [-0.25, 1.0], atol=1e-9)
-    np.testing.assert_allclose(q.max(0), [0.25, 3.0], atol=1e-9)  # 10 % margin of [0, 4]
+    a0 = hs.reference.amplitude[0]
+    np.testing.assert_allclose(q.min(0), [-a0, 1.0], atol=1e-9)
+    np.testing.assert_allclose(q.max(0), [a0, 3.0], atol=1e-9)  # 10 % margin of [0, 4]
     assert sc["payload"].mass_scale(hs.duration / 2) == 1.5
     assert sc["payload"].mass_scale(hs.duration / 3 - 1e-9) == 1.0
     fast = scenarios_for(_fake_arm(100.0))["high-speed"]
@@ -292,7 +297,8 @@ def test_rest_to_rest_is_a_min_jerk_reference_that_ends_at_rest(arms):
     home = home_configuration(arms["panda"])
     np.testing.assert_array_equal(ref.waypoints[0], home)
     np.testing.assert_array_equal(ref.waypoints[-1], home)
-    assert sc.duration == pytest.approx(ref.duration + 1.0)
+    assert sc.duration == pytest.approx(math.ceil(10 * (ref.duration + 1.0)) / 10)
+    assert sc.duration >= ref.duration + 1.0
     q, v, a = ref(sc.duration)
     np.testing.assert_array_equal(q, home)
     assert not v.any() and not a.any()
@@ -311,3 +317,23 @@ def test_scenario_payload_field_and_tool_helper(arms):
     assert same.payload.frame == "tool0" and same.payload.mass == 2.0
     with pytest.raises(InputError, match="scenario payload must be an armfuzzy.payload.Payload"):
         sc.with_(payload=2.0)
+
+
+@pytest.mark.parametrize("arm_name", OTHER_ARMS)
+def test_an_ideal_controller_has_effort_headroom(arms, arm_name):
+    """Inverse dynamics along each sized reference (with the disturbance added and, in the
+    payload window, masses x1.5) stays below 80 % of the effort limits: the scenarios leave
+    room for feedback."""
+    arm = arms[arm_name].copy()
+    for name in SCENARIOS:
+        sc = get_scenario(name, arm)
+        t, q, v, a = _dense(sc, 601)
+        tau = np.abs([arm.inverse_dynamics(*x) for x in zip(q, v, a, strict=True)])
+        if sc.mass_scale is not None:
+            arm.set_mass_scale(1.5)
+            heavy = np.abs([arm.inverse_dynamics(*x) for x in zip(q, v, a, strict=True)])
+            arm.set_mass_scale(1.0)
+            tau = np.maximum(tau, heavy)
+        if sc.disturbance is not None:
+            tau = tau + np.abs([sc.disturbance(x) for x in t])
+        assert np.all(tau.max(0) < 0.8 * arm.effort_limit), (name, tau.max(0) / arm.effort_limit)
