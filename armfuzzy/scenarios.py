@@ -149,8 +149,8 @@ class Scenario:
     duration: float
     q0: np.ndarray | None = None
     v0: np.ndarray | None = None
-    disturbance: Callable[[float], np.ndarray] | None = None
-    mass_scale: Callable[[float], float] | None = None
+    disturbance: Callable[[float], float | np.ndarray] | None = None
+    mass_scale: Callable[[float], float | np.ndarray] | None = None
     description: str = ""
     payload: Payload | None = None
 

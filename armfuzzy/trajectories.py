@@ -18,10 +18,10 @@ from __future__ import annotations
 import math
 from bisect import bisect_right
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline  # type: ignore[import-untyped]
 
 from ._validation import as_float_array, positive_float
 from .errors import InputError
@@ -48,6 +48,7 @@ class ScalarProfile(Reference):
     profile: Callable[[float], tuple[float, float, float]]
     n_joints: int = 3
     name: str = "profile"
+    _ones: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "_ones", np.ones(self.n_joints))
@@ -166,6 +167,8 @@ class FunctionReference(Reference):
 
     fn: Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
     n_joints: int
+    _shape: tuple[int] = field(init=False, repr=False, compare=False)
+    _checked: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "_shape", (self.n_joints,))
