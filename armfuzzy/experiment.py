@@ -31,7 +31,7 @@ def run_scenario(
     ``gains`` update the controller's defaults. Extra keyword arguments go to :func:`simulate`.
     """
     robot = robot if robot is not None else RobotModel()
-    sc = get_scenario(scenario, robot.n) if isinstance(scenario, str) else scenario
+    sc = get_scenario(scenario, robot) if isinstance(scenario, str) else scenario
     ctrl = make_controller(controller, robot, sc.reference, gains, dt=dt)
     q0, v0 = sc.initial_state(robot.n)
     return simulate(
@@ -44,6 +44,7 @@ def run_scenario(
         substeps=substeps,
         disturbance=sc.disturbance,
         mass_scale=sc.mass_scale,
+        payload=sc.payload,
         meta={"scenario": sc.name, "gains": dict(gains or {})},
         **simulate_kwargs,
     )

@@ -26,7 +26,8 @@ from .plotting import (
     plot_tuning_history,
 )
 from .rules import afsmc_supervisor, fsmc_system, print_tables
-from .scenarios import SCENARIOS, get_scenario
+from .scenarios import THESIS_SCENARIOS as SCENARIOS
+from .scenarios import get_scenario
 from .tuning import tune
 from .verification import run_open_loop_verification
 

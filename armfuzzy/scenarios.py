@@ -41,9 +41,10 @@ capitals are module attributes):
 =================  =====================================================================
 high-speed         q_d = q_home − A cos(πt/s), 6 s·s; starts at rest on it:
                    q(0) = q_home − A, v(0) = 0
-pick-and-place     q_d = q_home + A tanh(10 cos(0.25 t/s)), 12 s·s; q(0) = q_home, at rest:
-                   a reaching phase of A·tanh(10) ≈ A (the thesis's 2 rad offset is its full
-                   swing; here half the swing, so it stays inside the room)
+pick-and-place     q_d = q_home + A tanh(10 cos(0.25 t/s)), 12 s·s; q(0) = q_d(0) − 0.1 A, at
+                   rest: a reaching phase of a tenth of the swing (REACHING_FRACTION; the
+                   thesis's 2 rad step is more than a real arm's velocity and effort limits let
+                   any controller close without leaving them)
 disturbance-1      high-speed + the thesis's Disturbance I waveform (in seconds, not
                    stretched) scaled per joint so its peak, 97.996 N m in the thesis
                    (:data:`DISTURBANCE_1_PEAK`), is DISTURBANCE_FRACTION = 10 % of the
@@ -102,6 +103,9 @@ from .trajectories import (
 )
 
 #: The five thesis scenarios, in the thesis's order (what the thesis reproduction iterates).
+#: Initial offset of pick-and-place on other arms, as a fraction of its swing amplitude A.
+REACHING_FRACTION = 0.1
+
 THESIS_SCENARIOS = ("high-speed", "pick-and-place", "disturbance-1", "disturbance-2", "payload")
 #: Every built-in scenario (what the CLI offers).
 SCENARIOS = (*THESIS_SCENARIOS, "rest-to-rest")
@@ -492,11 +496,11 @@ def _sized_scenarios(robot) -> dict[str, Scenario]:
             "pick-and-place",
             pp,
             t_pp,
-            home.copy(),
+            pp(0.0)[0] - REACHING_FRACTION * a_pp,
             zeros.copy(),
             description=(
-                "q_d = q_home + A tanh(10 cos(0.25 t/s)) from rest at q_home (reaching ~A), "
-                f"{t_pp:g} s"
+                "q_d = q_home + A tanh(10 cos(0.25 t/s)) from rest a tenth of A off "
+                f"(reaching phase), {t_pp:g} s"
             ),
         ),
         "disturbance-1": tracking(

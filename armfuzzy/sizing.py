@@ -13,10 +13,11 @@ inertia m_i         smallest effective inertia 1 / (M⁻¹(q_d(t)))_ii over the 
 effort scale τ_i    the URDF's effort limit; where none is declared,
                     2 max_t (|g_i(q_d)| + |(M(q_d) q̈_d)_i|), at least m_i · 1 rad/s²
 design disturbance  d_i = 10 % of τ_i (the robot-sized scenarios' Disturbance I peak)
-switching gain K_i  30 % of τ_i: above the design disturbance plus a payload model error of about
-                    half the gravity torque (SMC's K, FSMC's K_f, the centre of AFSMC's range);
-                    at most 0.5 m_i / dt, so that one tick of sign-based SMC changes the joint
-                    speed by at most 0.5 rad/s (the chattering of a light wrist)
+switching gain K_i  50 % of τ_i: above the design disturbance plus the model error of a payload
+                    (a 2 kg tool on a Panda with its masses ×1.5 needs ~45 % on joints 2 and 6)
+                    (SMC's K, FSMC's K_f, the centre of AFSMC's range); at most 0.35 m_i / dt,
+                    so one tick of sign-based SMC changes the joint speed by at most 0.35 rad/s
+                    (the chattering of a light wrist stays inside its velocity limit)
 boundary layer φ_i  K_i dt / (0.25 m_i): the width over which a smooth switching term of slope
                     K_i/φ_i stays a stable discrete loop at this dt (thesis arm: 0.18 vs its 0.2)
 fuzzy scales        scale_s = 1/φ_i; scale_sdot = 0.045 m_i / K_i (the derivative gain
@@ -24,9 +25,10 @@ fuzzy scales        scale_s = 1/φ_i; scale_sdot = 0.045 m_i / K_i (the derivati
 AFSMC range         [0.7, 1.3] K_i (the thesis's [4000, 7500] about 5750)
 ASMC                K̂(0) = 0.174 K_i, K_max = 1.304 K_i, γ = 34.8 K_i, φ_i, dead zone 0.01 φ_i,
                     leak 0.2 1/s (the thesis arm's ratios)
-surface             K_p = 10 1/s, K_i = 25 1/s² (double pole at −5, as on the thesis arm), K_d = 1
-bandwidth ω_i       sqrt(d_i / (m_i · 0.01 rad)), clipped to [10, 0.1/dt] rad/s: the stiffness that
-                    holds the design disturbance to 0.01 rad
+surface             K_p = 20 1/s, K_i = 100 1/s² (double pole at −10; the thesis arm's −5 leaves
+                    a light joint's boundary-layer error twice as large), K_d = 1
+bandwidth ω_i       sqrt(d_i / (m_i · 0.01 rad)), clipped to [10, 100] rad/s (at dt = 1 ms; the cap
+                    scales with 1/dt): the stiffness that holds the design disturbance to 0.01 rad
 PID                 K_p = m_i ω_i², K_d = 2 m_i ω_i (critically damped on the effective inertia),
                     K_i = min(K_p ω_i / 10, 0.25 K_p K_d / M_ii,max): a slow integral that stays
                     below the K_i < K_p K_d / M stability bound where the joint sees its largest
@@ -35,7 +37,10 @@ CTC                 K_p = ω_i², K_d = 2 ω_i, K_i = ω_i³ / 10
 ==================  ================================================================================
 
 The reference is sampled at 49 points over 0..12 s (the longest thesis scenario); with no
-reference the arm's home configuration (:func:`home_configuration`) is used.
+reference the arm's home configuration (:func:`armfuzzy.scenarios.home_configuration`) is used. The constants are
+module attributes. Measured with these rules (``tests/test_any_arm.py``): on the UR5 and the
+Panda every controller completes disturbance-1, payload and rest-to-rest, with and without a
+2 kg tool payload, inside the effort, position and velocity limits.
 """
 
 from __future__ import annotations
@@ -45,25 +50,17 @@ from collections.abc import Callable
 import numpy as np
 
 from .model import RobotModel
+from .scenarios import home_configuration
 
 DISTURBANCE_FRACTION = 0.1
-SWITCHING_FRACTION = 0.3
+SWITCHING_FRACTION = 0.5
 LAYER_FACTOR = 0.25
 SDOT_FACTOR = 0.045
 ERROR_TOLERANCE = 0.01  # rad
-CHATTER_SPEED = 0.5  # rad/s: the velocity step K dt / m of one tick of a sign law
+CHATTER_SPEED = 0.35  # rad/s: the velocity step K dt / m of one tick of a sign law
+OMEGA_CAP = 100.0  # rad/s at dt = 1 ms (scales with 1/dt)
+SURFACE_POLE = 10.0  # 1/s: the sliding surface's double pole
 SAMPLE_TIMES = np.linspace(0.0, 12.0, 49)
-
-
-def home_configuration(robot: RobotModel) -> np.ndarray:
-    """A valid rest configuration ``(n,)`` rad: the middle of each joint's range where the range
-    is finite and shorter than a turn, else 0 (clipped into the range)."""
-    lo, hi = robot.position_lower, robot.position_upper
-    finite = np.isfinite(lo) & np.isfinite(hi)
-    span = np.where(finite, hi - lo, np.inf)
-    mid = np.where(finite, 0.5 * (lo + hi), 0.0)
-    home = np.where(span <= 2 * np.pi + 1e-9, mid, 0.0)
-    return np.clip(home, lo, hi)
 
 
 def _samples(robot: RobotModel, reference: Callable | None):
@@ -106,9 +103,9 @@ def robot_defaults(
     k = np.minimum(SWITCHING_FRACTION * tau, CHATTER_SPEED * m / dt)
     phi = k * dt / (LAYER_FACTOR * m)
     omega = np.clip(
-        np.sqrt(DISTURBANCE_FRACTION * tau / (m * ERROR_TOLERANCE)), 10.0, 0.1 / dt
+        np.sqrt(DISTURBANCE_FRACTION * tau / (m * ERROR_TOLERANCE)), 10.0, OMEGA_CAP * 1e-3 / dt
     )
-    surface = {"kp": 10.0, "ki": 25.0, "kd": 1.0}
+    surface = {"kp": 2.0 * SURFACE_POLE, "ki": SURFACE_POLE**2, "kd": 1.0}
     fuzzy = {"scale_s": 1.0 / phi, "scale_sdot": SDOT_FACTOR * m / k}
     out: dict[str, dict[str, object]] = {
         "smc": {**surface, "k": k, "boundary_layer": 0.0},

@@ -219,6 +219,7 @@ def evaluate_swarm(
         dt=dt,
         disturbance=scenario.disturbance,
         mass_scale=scenario.mass_scale,
+        payload=scenario.payload,
         record=("e",),
         on_diverge="freeze",
     )
@@ -351,7 +352,7 @@ def tune(
     choice(controller, tuple(REGISTRY), "controller")
     ckpt = None if checkpoint is None else check_output_file(checkpoint, "checkpoint file")
     robot = robot if robot is not None else RobotModel()
-    sc = get_scenario(scenario, robot.n) if isinstance(scenario, str) else scenario
+    sc = get_scenario(scenario, robot) if isinstance(scenario, str) else scenario
     if isinstance(n_particles, bool) or int(n_particles) != n_particles or n_particles < 1:
         raise InputError(f"n_particles must be an integer >= 1, got {n_particles!r}")
     if isinstance(iters, bool) or int(iters) != iters or iters < 1:

@@ -181,12 +181,14 @@ def test_tracking_scenarios_start_at_rest_on_their_reference(arms, arm_name):
         qd, vd, _ = sc.reference(0.0)
         np.testing.assert_allclose(sc.q0, qd, atol=1e-12)
         np.testing.assert_allclose(vd, 0.0, atol=1e-12)
-    # Pick-and-place keeps its reaching phase: it starts at home, the reference ~A away.
+    # Pick-and-place keeps a reaching phase: it starts at rest a tenth of its swing off.
     pp = get_scenario("pick-and-place", arm)
-    np.testing.assert_array_equal(pp.q0, home)
-    offset = pp.reference(0.0)[0] - home
-    np.testing.assert_allclose(offset, pp.reference.amplitude * math.tanh(10.0))
-    assert np.all(offset > 0.3)
+    offset = pp.reference(0.0)[0] - pp.q0
+    np.testing.assert_allclose(offset, 0.1 * pp.reference.amplitude)
+    np.testing.assert_allclose(
+        pp.reference(0.0)[0] - home, pp.reference.amplitude * math.tanh(10.0)
+    )
+    assert np.all(pp.q0 > arm.position_lower) and np.all(pp.q0 < arm.position_upper)
 
 
 def test_ur5_and_panda_sizing_numbers(arms):
