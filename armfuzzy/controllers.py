@@ -715,9 +715,7 @@ for _spec in (
         (
             *_SURFACE,
             *_FUZZY_SCALES,
-            GainSpec(
-                "supervisor", "", "supervisor rule preset", False, tuple(AFSMC_RULE_PRESETS)
-            ),
+            GainSpec("supervisor", "", "supervisor rule preset", False, tuple(AFSMC_RULE_PRESETS)),
             GainSpec("kf_min", "N m", "lower end of the supervisor's K_f range"),
             GainSpec("kf_max", "N m", "upper end of the supervisor's K_f range"),
         ),
@@ -841,4 +839,3 @@ def make_controller(
     params = spec.defaults(model, ref, dt, preset)
     params.update(gains or {})
     return spec.cls(model, ref, dt=dt, **params)
-

@@ -37,10 +37,11 @@ CTC                 K_p = ω_i², K_d = 2 ω_i, K_i = ω_i³ / 10
 ==================  ================================================================================
 
 The reference is sampled at 49 points over 0..12 s (the longest thesis scenario); with no
-reference the arm's home configuration (:func:`armfuzzy.scenarios.home_configuration`) is used. The constants are
-module attributes. Measured with these rules (``tests/test_any_arm.py``): on the UR5 and the
-Panda every controller completes disturbance-1, payload and rest-to-rest, with and without a
-2 kg tool payload, inside the effort, position and velocity limits.
+reference the arm's home configuration (:func:`armfuzzy.scenarios.home_configuration`) is
+used. The constants are module attributes. Measured with these rules
+(``tests/test_any_arm.py``): on the UR5 and the Panda every controller completes disturbance-1,
+payload and rest-to-rest, with and without a 2 kg tool payload, inside the effort, position and
+velocity limits.
 """
 
 from __future__ import annotations
@@ -75,9 +76,7 @@ def _samples(robot: RobotModel, reference: Callable | None):
     return np.array(qs), np.array(accs)
 
 
-def joint_scales(
-    robot: RobotModel, reference: Callable | None = None
-) -> dict[str, np.ndarray]:
+def joint_scales(robot: RobotModel, reference: Callable | None = None) -> dict[str, np.ndarray]:
     """Per-joint effective inertia ``m`` and largest diagonal inertia ``m_max`` [kg m²], and the
     effort scale ``tau`` [N m], along the reference."""
     q, acc = _samples(robot, reference)

@@ -91,7 +91,7 @@ BAD_GAINS = {
         '{"controller": "afsmc", "gains": {"supervisor": ["amer2011"]}}',
         ["'supervisor'", "preset names"],
     ),
-    "nested-too-deep": (
+    "nested-too-deep-layer": (
         '{"controller": "smc", "gains": {"boundary_layer": [[[0.1, 0.2, 0.3]]]}}',
         ["'boundary_layer'", "a number, a list of numbers"],
     ),
