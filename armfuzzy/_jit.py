@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 try:
-    from numba import njit
+    import numba
 
+    njit = numba.njit
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - numba is a dependency; keep the package importable
     HAVE_NUMBA = False
 
-    def njit(*args, **kwargs):
+    def _no_jit(*args, **kwargs):
         if args and callable(args[0]):
             return args[0]
 
@@ -17,6 +18,8 @@ except ImportError:  # pragma: no cover - numba is a dependency; keep the packag
             return fn
 
         return wrap
+
+    njit = _no_jit
 
 
 __all__ = ["HAVE_NUMBA", "njit"]

@@ -41,9 +41,10 @@ def real_float(x: object, name: str) -> float:
     if isinstance(x, bool | str | bytes | complex | np.complexfloating) or x is None:
         raise InputError(f"{name} must be a real number, got {x!r}")
     try:
-        if np.ndim(x) != 0:
+        arr = np.asarray(x)
+        if arr.ndim != 0:
             raise TypeError
-        return float(x)  # type: ignore[arg-type]
+        return float(arr)
     except (TypeError, ValueError):
         raise InputError(f"{name} must be a real number, got {x!r}") from None
 

@@ -289,7 +289,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors: ``armfuzzy: error: ...`` (no usage block), exit 2."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str):
         self.exit(2, f"armfuzzy: error: {_one_line(message)} (see '{self.prog} --help')\n")
 
 

@@ -33,8 +33,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _fuzzy_kernel
 from ._validation import choice
@@ -92,14 +94,14 @@ class FuzzyVariable:
     def n_sets(self) -> int:
         return len(self.centres)
 
-    def membership(self, x: np.ndarray) -> np.ndarray:
+    def membership(self, x: ArrayLike) -> np.ndarray:
         """Membership of each set at ``x`` (clipped into the universe): ``(..., n_sets)``."""
         c = np.asarray(self.centres)
-        x = np.clip(np.asarray(x, dtype=float), c[0], c[-1])
+        xc = np.clip(np.asarray(x, dtype=float), c[0], c[-1])
         # Triangle k: peak c[k], feet c[k-1] and c[k+1]; outer half-triangles end at the universe.
         left = np.concatenate(([c[0] - 1.0], c[:-1]))
         right = np.concatenate((c[1:], [c[-1] + 1.0]))
-        xe = x[..., None]
+        xe = xc[..., None]
         rise = (xe - left) / (c - left)
         fall = (right - xe) / (right - c)
         return np.clip(np.minimum(rise, fall), 0.0, 1.0)
@@ -146,6 +148,15 @@ class MamdaniSystem:
     name: str = "mamdani"
     backend: str = "auto"
     _table: np.ndarray = field(init=False, repr=False, compare=False)
+    # Geometry of the fast path, derived in __post_init__ (hence set with object.__setattr__).
+    _c: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
+    _h: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
+    _co: np.ndarray = field(init=False, repr=False, compare=False)
+    _ho: np.ndarray = field(init=False, repr=False, compare=False)
+    _out_ids: np.ndarray = field(init=False, repr=False, compare=False)
+    _flat_table: np.ndarray = field(init=False, repr=False, compare=False)
+    _compiled: bool = field(init=False, repr=False, compare=False)
+    _co_full: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if len(self.inputs) != 2:
@@ -217,9 +228,9 @@ class MamdaniSystem:
         """The same system with other input scaling factors."""
         return self.replace(input_scales=(scale_x, scale_y))
 
-    def replace(self, **changes) -> MamdaniSystem:
+    def replace(self, **changes: Any) -> MamdaniSystem:
         """A copy with some constructor arguments changed (``defuzzifier=``, ``backend=`` ...)."""
-        args = {
+        args: dict[str, Any] = {
             "inputs": self.inputs,
             "output": self.output,
             "rules": self._table,
@@ -231,13 +242,13 @@ class MamdaniSystem:
         }
         return MamdaniSystem(**(args | changes))
 
-    def firing(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def firing(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         """Aggregated firing strength of each output set, ``(..., n_out)``."""
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         return self._firing(x, y)
 
-    def __call__(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def __call__(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         """Crisp output for inputs ``x``, ``y`` (broadcast together; physical units, unscaled).
 
         Returns an array of the broadcast shape, in the dtype of the inputs (float64 for integers).
@@ -269,7 +280,7 @@ class MamdaniSystem:
             self._raise_nan(xa, ya)
         return out.astype(dtype, copy=False)
 
-    def evaluate_numpy(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def evaluate_numpy(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         """The numpy reference path of :meth:`__call__` (float64, NaN propagates, no checks)."""
         w = self._firing(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         if self.defuzzifier == "exact":

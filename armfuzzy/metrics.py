@@ -28,6 +28,8 @@ are not published, so a reproduction compares orderings and ratios, not values).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from .errors import InputError
@@ -137,7 +139,8 @@ def limit_report(result: SimulationResult) -> dict[str, np.ndarray]:
     }
 
 
-INDICES = {
+#: Every index called on a result with its defaults: a float per run, ``(B,)`` for a batch.
+INDICES: dict[str, Callable[[SimulationResult], np.ndarray]] = {
     "itae": itae,
     "iae": iae,
     "ise": ise,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -12,6 +13,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .result import SimulationResult  # noqa: E402
+
+if TYPE_CHECKING:
+    from .tuning import TuningResult
 
 JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
@@ -199,7 +203,9 @@ def plot_itae_table(
     return _save(fig, path)
 
 
-def plot_tuning_history(histories: Mapping[str, object], path: str | Path, title: str) -> Path:
+def plot_tuning_history(
+    histories: Mapping[str, TuningResult], path: str | Path, title: str
+) -> Path:
     """PSO convergence (thesis Appendix A): global best ITAE per iteration, and every particle's
     cost as dots, for each tuned controller (``TuningResult`` values)."""
     fig, ax = plt.subplots(figsize=(7, 4))

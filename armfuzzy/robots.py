@@ -144,7 +144,7 @@ def spec(name: str) -> RobotSpec:
 def _candidates() -> list[Path]:
     roots: list[Path] = []
     try:  # the separate loaders package, when installed, knows where the data is
-        from example_robot_data.path import EXAMPLE_ROBOT_DATA_MODEL_DIR  # type: ignore
+        from example_robot_data.path import EXAMPLE_ROBOT_DATA_MODEL_DIR
 
         roots.append(Path(EXAMPLE_ROBOT_DATA_MODEL_DIR))
     except ImportError:

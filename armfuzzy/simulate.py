@@ -35,6 +35,7 @@ from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ._rk4_kernel import combine as rk4_combine
 from ._rk4_kernel import stage as rk4_stage
@@ -44,8 +45,9 @@ from .model import RobotModel
 from .payload import Payload
 from .result import JointLimits, SimulationResult
 
-#: Disturbance torque ``tau_d(t) -> (n,) or (B, n)`` N m, or a mass-scale schedule ``(t) -> scale``.
-TimeFunction = Callable[[float], np.ndarray]
+#: Disturbance torque ``tau_d(t) -> scalar, (n,) or (B, n)`` N m, or a mass-scale schedule
+#: ``(t) -> scale`` (a float, or an array of those shapes).
+TimeFunction = Callable[[float], ArrayLike]
 
 State = dict[str, np.ndarray]
 
@@ -236,7 +238,7 @@ class _Disturbance:
         self.fn = fn
         self.shape = shape
         self.is_zero = fn is None
-        self.tick_values: list[tuple[float, np.ndarray]] = []
+        self.tick_values: list[tuple[float, float | np.ndarray]] = []
         if fn is None:
             self._zero = np.zeros(shape)
             return
@@ -252,13 +254,13 @@ class _Disturbance:
             ) from None
         self.value_shape = np.shape(first)
 
-    def _call(self, t: float) -> np.ndarray:
+    def _call(self, t: float) -> float | np.ndarray:
         assert self.fn is not None
         try:
             raw = self.fn(t)
             # The common returns skip the full conversion (it costs ~2 us a call, 3 calls a tick).
             if type(raw) is float or (type(raw) is np.ndarray and raw.dtype == np.float64):
-                return raw  # type: ignore[return-value]
+                return raw
         except InputError:
             raise
         except Exception as exc:
@@ -267,11 +269,11 @@ class _Disturbance:
             ) from exc
         return as_float_array(raw, f"disturbance(t = {t:.6g} s)")
 
-    def __call__(self, t: float) -> np.ndarray:
+    def __call__(self, t: float) -> float | np.ndarray:
         if self.fn is None:
             return self._zero
         d = self._call(t)
-        if (() if type(d) is float else d.shape) != self.value_shape:
+        if (d.shape if isinstance(d, np.ndarray) else ()) != self.value_shape:
             raise InputError(
                 f"disturbance(t = {t:.6g} s) returned shape {np.shape(d)}; it returned "
                 f"{self.value_shape} at t = 0 and must keep one shape"

@@ -29,6 +29,7 @@ from collections.abc import Callable, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -112,7 +113,7 @@ class TuningResult:
     iteration_costs: list[list[float]]
     diverged_per_iteration: list[int]
     seed: int
-    settings: dict[str, object] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
     interrupted: bool = False
     iterations_completed: int = 0
 
@@ -321,7 +322,7 @@ def tune(
         On Ctrl-C after at least one iteration (a plain ``KeyboardInterrupt`` before that).
     """
     with _quiet_pyswarms():
-        import pyswarms as ps  # type: ignore[import-untyped]  # builds a Reporter at import
+        import pyswarms as ps  # builds a Reporter at import
 
     choice(controller, CONTROLLERS, "controller")
     ckpt = None if checkpoint is None else check_output_file(checkpoint, "checkpoint file")
@@ -393,7 +394,7 @@ def tune(
 
     bar = None
     if progress is True:
-        from tqdm.auto import tqdm  # type: ignore[import-untyped]
+        from tqdm.auto import tqdm
 
         bar = tqdm(total=iters, desc=f"PSO {controller} on {sc.name}", unit="iter")
 
