@@ -9,20 +9,29 @@ import numpy as np
 from .errors import InputError
 
 
+def _short(x: object, limit: int = 80) -> str:
+    """``repr(x)`` cut to ``limit`` characters: an error message must stay one readable line."""
+    text = repr(x)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def as_float_array(x: object, name: str) -> np.ndarray:
-    """``x`` as a float64 array; complex, text, ``None`` or ragged input raise :class:`InputError`
-    (numpy would truncate a complex value with only a warning)."""
+    """``x`` as a float64 array; complex, text, dates, ``None``, ragged input or integers beyond
+    float64 raise :class:`InputError` (numpy would truncate a complex value with only a warning,
+    and parse ``"1.5"`` or a date as a number)."""
     if x is None:
         raise InputError(f"{name} must be numbers, got None")
     try:
         arr = np.asarray(x)
         if np.iscomplexobj(arr):
-            raise InputError(f"{name} must be real, got a complex value: {x!r}")
+            raise InputError(f"{name} must be real, got a complex value: {_short(x)}")
+        if arr.dtype.kind in "USMm":
+            raise InputError(f"{name} must be numbers, got {arr.dtype} values: {_short(x)}")
         return arr.astype(float, copy=False)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         if isinstance(exc, InputError):
             raise
-        raise InputError(f"{name} must be numbers, got {x!r} ({exc})") from None
+        raise InputError(f"{name} must be numbers, got {_short(x)} ({exc})") from None
 
 
 def as_vector_batch(x: object, n: int, name: str, unit: str = "") -> np.ndarray:
@@ -38,15 +47,15 @@ def as_vector_batch(x: object, n: int, name: str, unit: str = "") -> np.ndarray:
 
 def real_float(x: object, name: str) -> float:
     """``x`` as a Python float: a real number (bools, text, complex and arrays are refused)."""
-    if isinstance(x, bool | str | bytes | complex | np.complexfloating) or x is None:
-        raise InputError(f"{name} must be a real number, got {x!r}")
+    if isinstance(x, bool | np.bool_ | str | bytes | complex | np.complexfloating) or x is None:
+        raise InputError(f"{name} must be a real number, got {_short(x)}")
     try:
         arr = np.asarray(x)
-        if arr.ndim != 0:
+        if arr.ndim != 0 or arr.dtype.kind in "USMm":
             raise TypeError
         return float(arr)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a real number, got {x!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name} must be a real number, got {_short(x)}") from None
 
 
 def positive_float(x: object, name: str, unit: str = "") -> float:

@@ -2,8 +2,11 @@
 
 :class:`RobotModel` wraps one ``pinocchio.Model`` and its ``Data``. Every public method accepts
 one state, shape ``(n,)``, or a batch, shape ``(..., n)``, and returns arrays with the same leading
-axes. Public methods validate their arguments; the underscore methods used by the simulator take
-2-D ``(batch, n)`` float arrays and skip checks.
+axes (the arguments broadcast together, so one ``q`` serves a batch of ``tau``; an empty batch
+gives empty arrays). Public methods validate their arguments and their results: finite input
+whose result overflows float64 (``v²`` at ``|v|`` ~ 1e155, a prismatic lever arm ~ 1e160 m)
+raises :class:`~armfuzzy.errors.InputError` naming the input, never returns NaN or inf. The
+underscore methods used by the simulator take 2-D ``(batch, n)`` float arrays and skip checks.
 
 Dynamics convention (Pinocchio's): ``M(q) a + C(q, v) v + g(q) = tau``.
 
@@ -51,6 +54,36 @@ def _cols(x: np.ndarray) -> np.ndarray:
 def _flatten(x: np.ndarray, n: int) -> tuple[np.ndarray, tuple[int, ...]]:
     lead = x.shape[:-1]
     return np.ascontiguousarray(x.reshape(-1, n)), lead
+
+
+def _finite_result(
+    out: np.ndarray,
+    lead: tuple[int, ...],
+    method: str,
+    inputs: Mapping[str, np.ndarray],
+    model_note: str = "",
+) -> np.ndarray:
+    """``out`` (one row per flattened batch member) if it is finite everywhere; else an
+    :class:`InputError` naming the first member whose result overflowed and the input that is
+    largest there (finite inputs can still overflow float64 inside the dynamics, e.g. v²), and
+    ``model_note`` (what changed the model's inertias: mass scale, point masses) if any."""
+    if np.isfinite(out).all():
+        return out
+    rows = np.isfinite(out.reshape(out.shape[0], -1)).all(axis=1)
+    member = int(np.argmin(rows))
+    sizes = {name: float(np.abs(arr[member]).max()) for name, arr in inputs.items()}
+    largest = max(sizes, key=lambda name: sizes[name])
+    at = ""
+    if lead:
+        at = f" at batch index {tuple(int(i) for i in np.unravel_index(member, lead))}"
+    listing = ", ".join(f"max |{name}| = {size:.3g}" for name, size in sizes.items())
+    culprit = f"{largest} is too large"
+    if model_note:
+        culprit = f"{largest} or the model's inertia is too large"
+        listing += f"; {model_note}"
+    raise InputError(
+        f"{method}: the result overflowed float64 to a non-finite value{at}: {culprit} ({listing})"
+    )
 
 
 def _is_mimic(joint: pin.JointModel) -> bool:
@@ -599,34 +632,44 @@ class RobotModel:
         """Joint-space inertia matrix M(q) [kg m^2] (CRBA, full symmetric): ``(..., n, n)``."""
         if self._plain(q) and _isfinite(sum(q.tolist())):
             # Pinocchio's Python crba already mirrors the upper triangle and returns a copy.
-            return pin.crba(self.model, self.data, q)
+            out = pin.crba(self.model, self.data, q)
+            # A sum is finite only if every term is; else the checked path says what overflowed.
+            if _isfinite(sum(out.ravel().tolist())):
+                return out
         qb, lead = _flatten(as_vector_batch(q, self.n, "q"), self.n)
-        return self._mass(qb).reshape(*lead, self.n, self.n)
+        out = self._finite(self._mass(qb), lead, "mass(q)", {"q": qb})
+        return out.reshape(*lead, self.n, self.n)
 
     def coriolis(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Coriolis matrix C(q, v) with Ṁ = C + Cᵀ: ``(..., n, n)``."""
-        qb, vb, lead = self._two(q, v, "v")
+        (qb, vb), lead = self._batch("coriolis(q, v)", (q, "q"), (v, "v"))
         out = np.empty((qb.shape[0], self.n, self.n))
         for i in range(qb.shape[0]):
             out[i] = pin.computeCoriolisMatrix(self.model, self.data, qb[i], vb[i])
+        out = self._finite(out, lead, "coriolis(q, v)", {"q": qb, "v": vb})
         return out.reshape(*lead, self.n, self.n)
 
     def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Nonlinear effects C(q, v) v + g(q) [N m] (RNEA with a = 0): ``(..., n)``."""
         if self._plain(q) and self._plain(v) and _isfinite(sum(q.tolist()) + sum(v.tolist())):
-            return pin.nonLinearEffects(self.model, self.data, q, v)
-        qb, vb, lead = self._two(q, v, "v")
-        return self._nle(qb, vb).reshape(*lead, self.n)
+            out = pin.nonLinearEffects(self.model, self.data, q, v)
+            if _isfinite(sum(out.tolist())):
+                return out
+        (qb, vb), lead = self._batch("nle(q, v)", (q, "q"), (v, "v"))
+        out = self._finite(self._nle(qb, vb), lead, "nle(q, v)", {"q": qb, "v": vb})
+        return out.reshape(*lead, self.n)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Gravity torque g(q) [N m]: ``(..., n)``."""
         if self._plain(q) and _isfinite(sum(q.tolist())):
-            return pin.computeGeneralizedGravity(self.model, self.data, q)
+            out = pin.computeGeneralizedGravity(self.model, self.data, q)
+            if _isfinite(sum(out.tolist())):
+                return out
         qb, lead = _flatten(as_vector_batch(q, self.n, "q"), self.n)
         out = np.empty_like(qb)
         for i in range(qb.shape[0]):
             out[i] = pin.computeGeneralizedGravity(self.model, self.data, qb[i])
-        return out.reshape(*lead, self.n)
+        return self._finite(out, lead, "gravity(q)", {"q": qb}).reshape(*lead, self.n)
 
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Joint acceleration a [rad/s^2] = M⁻¹(tau − C v − g) by ABA: ``(..., n)``."""
@@ -637,35 +680,38 @@ class RobotModel:
             and _isfinite(sum(q.tolist()) + sum(v.tolist()) + sum(tau.tolist()))
             and not self._mimic
         ):
-            return pin.aba(self.model, self.data, q, v, tau)
-        qb, vb, lead = self._two(q, v, "v")
-        taub = np.ascontiguousarray(
-            np.broadcast_to(as_vector_batch(tau, self.n, "tau"), (*lead, self.n)).reshape(
-                -1, self.n
-            )
-        )
-        return self._aba(qb, vb, taub).reshape(*lead, self.n)
+            out = pin.aba(self.model, self.data, q, v, tau)
+            if _isfinite(sum(out.tolist())):
+                return out
+        method = "forward_dynamics(q, v, tau)"
+        (qb, vb, taub), lead = self._batch(method, (q, "q"), (v, "v"), (tau, "tau"))
+        with np.errstate(all="ignore"):  # the mimic path's solve; overflow is reported below
+            out = self._aba(qb, vb, taub)
+        inputs = {"q": qb, "v": vb, "tau": taub}
+        return self._finite(out, lead, method, inputs).reshape(*lead, self.n)
 
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Joint torque tau [N m] = M a + C v + g by RNEA: ``(..., n)``."""
-        qb, vb, lead = self._two(q, v, "v")
-        ab = np.broadcast_to(as_vector_batch(a, self.n, "a"), (*lead, self.n)).reshape(-1, self.n)
+        method = "inverse_dynamics(q, v, a)"
+        (qb, vb, ab), lead = self._batch(method, (q, "q"), (v, "v"), (a, "a"))
         out = np.empty_like(qb)
         for i in range(qb.shape[0]):
             out[i] = pin.rnea(self.model, self.data, qb[i], vb[i], ab[i])
-        return out.reshape(*lead, self.n)
+        inputs = {"q": qb, "v": vb, "a": ab}
+        return self._finite(out, lead, method, inputs).reshape(*lead, self.n)
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Total mechanical energy [J], kinetic ½ vᵀ M v plus gravity potential: ``(...)``."""
-        qb, vb, lead = self._two(q, v, "v")
+        (qb, vb), lead = self._batch("energy(q, v)", (q, "q"), (v, "v"))
         out = np.empty(qb.shape[0])
-        for i in range(qb.shape[0]):
-            if self._mimic:
-                out[i] = self._energy_mimic(qb[i], vb[i])
-                continue
-            kin = pin.computeKineticEnergy(self.model, self.data, qb[i], vb[i])
-            out[i] = kin + pin.computePotentialEnergy(self.model, self.data, qb[i])
-        return out.reshape(lead)
+        with np.errstate(all="ignore"):  # overflow (v² beyond float64) is reported below
+            for i in range(qb.shape[0]):
+                if self._mimic:
+                    out[i] = self._energy_mimic(qb[i], vb[i])
+                    continue
+                kin = pin.computeKineticEnergy(self.model, self.data, qb[i], vb[i])
+                out[i] = kin + pin.computePotentialEnergy(self.model, self.data, qb[i])
+        return self._finite(out, lead, "energy(q, v)", {"q": qb, "v": vb}).reshape(lead)
 
     def _energy_mimic(self, q: np.ndarray, v: np.ndarray) -> float:
         # Pinocchio's energy algorithms refuse mimic joints; ½ vᵀ M v and −Σ m gᵀ c are exact.
@@ -687,12 +733,13 @@ class RobotModel:
         """
         qb, lead = _flatten(as_vector_batch(q, self.n, "q"), self.n)
         out = np.empty((qb.shape[0], 3))
-        for i in range(qb.shape[0]):
-            pin.framesForwardKinematics(self.model, self.data, qb[i])
-            pose = self._plane.actInv(self.data.oMf[self._tool_id])
-            out[i, :2] = pose.translation[:2]
-            out[i, 2] = np.arctan2(pose.rotation[1, 0], pose.rotation[0, 0])
-        return out.reshape(*lead, 3)
+        with np.errstate(all="ignore"):  # a prismatic q beyond float64 range: reported below
+            for i in range(qb.shape[0]):
+                pin.framesForwardKinematics(self.model, self.data, qb[i])
+                pose = self._plane.actInv(self.data.oMf[self._tool_id])
+                out[i, :2] = pose.translation[:2]
+                out[i, 2] = np.arctan2(pose.rotation[1, 0], pose.rotation[0, 0])
+        return self._finite(out, lead, "fk(q)", {"q": qb}).reshape(*lead, 3)
 
     def tool_position(self, q: np.ndarray) -> np.ndarray:
         """Tool frame origin in the world frame [m]: ``(..., 3)``."""
@@ -701,7 +748,7 @@ class RobotModel:
         for i in range(qb.shape[0]):
             pin.framesForwardKinematics(self.model, self.data, qb[i])
             out[i] = self.data.oMf[self._tool_id].translation
-        return out.reshape(*lead, 3)
+        return self._finite(out, lead, "tool_position(q)", {"q": qb}).reshape(*lead, 3)
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Jacobian of the planar tool pose ``(x, y, phi)`` w.r.t. q: ``(..., 3, n)``.
@@ -711,13 +758,14 @@ class RobotModel:
         qb, lead = _flatten(as_vector_batch(q, self.n, "q"), self.n)
         out = np.empty((qb.shape[0], 3, self.n))
         frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        for i in range(qb.shape[0]):
-            jac = pin.computeFrameJacobian(self.model, self.data, qb[i], self._tool_id, frame)
-            lin = self._plane_rot_t @ jac[:3]
-            ang = self._plane_rot_t @ jac[3:]
-            out[i, :2] = lin[:2]
-            out[i, 2] = ang[2]
-        return out.reshape(*lead, 3, self.n)
+        with np.errstate(all="ignore"):  # a prismatic q beyond float64 range: reported below
+            for i in range(qb.shape[0]):
+                jac = pin.computeFrameJacobian(self.model, self.data, qb[i], self._tool_id, frame)
+                lin = self._plane_rot_t @ jac[:3]
+                ang = self._plane_rot_t @ jac[3:]
+                out[i, :2] = lin[:2]
+                out[i, 2] = ang[2]
+        return self._finite(out, lead, "jacobian(q)", {"q": qb}).reshape(*lead, 3, self.n)
 
     def planar_link_lengths(self) -> np.ndarray:
         """Link lengths ``(l1, l2, l3)`` [m] of a planar 3R arm (joint-to-joint, joint-to-tool).
@@ -770,11 +818,12 @@ class RobotModel:
         x, y, phi = p[..., 0], p[..., 1], p[..., 2]
         wx = x - l3 * np.cos(phi)
         wy = y - l3 * np.sin(phi)
-        c2 = (wx**2 + wy**2 - l1**2 - l2**2) / (2 * l1 * l2)
+        with np.errstate(over="ignore"):  # a target beyond float64's square: c2 = inf, unreachable
+            c2 = (wx**2 + wy**2 - l1**2 - l2**2) / (2 * l1 * l2)
         tol = 1e-12
         if np.any(np.abs(c2) > 1 + tol):
             bad = np.argwhere(np.atleast_1d(np.abs(c2) > 1 + tol))[0].tolist()
-            r = np.sqrt(np.atleast_1d(wx**2 + wy**2))[tuple(bad)]
+            r = np.atleast_1d(np.hypot(wx, wy))[tuple(bad)]
             raise UnreachableError(
                 f"IK target {np.atleast_2d(p)[bad[0] if bad else 0].tolist()} is out of reach: "
                 f"wrist at distance {r:.6g} m, reachable {abs(l1 - l2):.6g}..{l1 + l2:.6g} m"
@@ -787,6 +836,16 @@ class RobotModel:
         q = np.stack([q1, q2, q3], axis=-1)
         return np.angle(np.exp(1j * q))
 
+    def _finite(
+        self, out: np.ndarray, lead: tuple[int, ...], method: str, inputs: dict[str, np.ndarray]
+    ) -> np.ndarray:
+        notes = []
+        if np.any(self._mass_scale != 1.0):
+            notes.append(f"mass scale up to {float(self._mass_scale.max()):.3g}")
+        if self._payload_active and self._payloads:
+            notes.append(f"point masses up to {max(p[1] for p in self._payloads):.3g} kg")
+        return _finite_result(out, lead, method, inputs, ", ".join(notes))
+
     # ------------------------------------------------------------------ fast paths
     def _plain(self, x: object) -> bool:
         """True for a float64 ``(n,)`` ndarray: the one-state case that skips reshaping.
@@ -796,17 +855,23 @@ class RobotModel:
         """
         return type(x) is np.ndarray and x.shape == self._shape and x.dtype == _F64
 
-    def _two(self, q, v, vname: str):
-        qa = as_vector_batch(q, self.n, "q")
-        va = as_vector_batch(v, self.n, vname)
+    def _batch(
+        self, method: str, *named: tuple[object, str]
+    ) -> tuple[list[np.ndarray], tuple[int, ...]]:
+        """Check each ``(value, name)`` as ``(..., n)`` and broadcast them to one batch: the
+        ``(B, n)`` C-contiguous arrays and the leading shape. Shapes that do not broadcast
+        together (``(2, n)`` with ``(0, n)``) raise an :class:`InputError` naming every shape."""
+        arrays = [as_vector_batch(x, self.n, name) for x, name in named]
         try:
-            shape = np.broadcast_shapes(qa.shape, va.shape)
+            shape = np.broadcast_shapes(*(a.shape for a in arrays))
         except ValueError:
-            raise InputError(f"q shape {qa.shape} and {vname} shape {va.shape} differ") from None
-        lead = shape[:-1]
-        qb = np.ascontiguousarray(np.broadcast_to(qa, shape).reshape(-1, self.n))
-        vb = np.ascontiguousarray(np.broadcast_to(va, shape).reshape(-1, self.n))
-        return qb, vb, lead
+            shapes = ", ".join(f"{name} {a.shape}" for a, (_, name) in zip(arrays, named))
+            raise InputError(
+                f"{method}: the shapes {shapes} do not broadcast to one batch (each must be "
+                f"({self.n},) or have the batch shape (..., {self.n}) of the others)"
+            ) from None
+        flat = [np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, self.n)) for a in arrays]
+        return flat, shape[:-1]
 
     # One arm is the common case of the simulator: skip the loop and the output buffer. A batch
     # goes through Pinocchio's ModelPool algorithms (one C++ call for all arms, each pool slot

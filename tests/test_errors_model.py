@@ -7,8 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
-from armfuzzy import InputError, RobotModel, URDFError, default_urdf_path
+from armfuzzy import InputError, RobotModel, UnreachableError, URDFError, default_urdf_path
 
 
 def _variant(tmp_path: Path, old: str, new: str, count: int = 1) -> Path:
@@ -188,3 +191,199 @@ def test_missing_mass_value_named(tmp_path):
     path = _variant(tmp_path, '<mass value="10"/>', "<mass/>")
     with pytest.raises(URDFError, match="link 'link1' mass is missing"):
         RobotModel(path)
+
+
+# ------------------------------------------------------------- batch shapes, empty batches
+@pytest.mark.parametrize(
+    "method, shapes",
+    [
+        ("forward_dynamics", [(0, 3), (0, 3), (2, 3)]),
+        ("forward_dynamics", [(2, 3), (2, 3), (0, 3)]),
+        ("forward_dynamics", [(2, 3), (3,), (4, 3)]),
+        ("inverse_dynamics", [(2, 3), (2, 3), (0, 3)]),
+        ("inverse_dynamics", [(0, 3), (3,), (2, 3)]),
+        ("nle", [(2, 3), (0, 3)]),
+        ("coriolis", [(2, 3), (3, 3)]),
+        ("energy", [(0, 3), (2, 3)]),
+    ],
+)
+def test_batches_that_do_not_broadcast_name_every_shape(robot, method, shapes):
+    """A property test found a raw numpy 'operands could not be broadcast' here."""
+    args = [np.zeros(s) for s in shapes]
+    with pytest.raises(InputError, match="do not broadcast to one batch") as info:
+        getattr(robot, method)(*args)
+    msg = str(info.value)
+    assert method in msg
+    for name, shape in zip(("q", "v", "tau" if method == "forward_dynamics" else "a"), shapes):
+        assert f"{name} {shape}" in msg
+
+
+def test_one_state_broadcasts_against_a_batch_of_torques(robot, rng):
+    q, v = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
+    tau = rng.uniform(-50, 50, (4, 3))
+    a = robot.forward_dynamics(q, v, tau)
+    assert a.shape == (4, 3)
+    for i in range(4):
+        np.testing.assert_allclose(a[i], robot.forward_dynamics(q, v, tau[i]), atol=1e-12)
+    np.testing.assert_allclose(robot.inverse_dynamics(q, v, a), tau, atol=1e-9)
+
+
+@pytest.mark.parametrize("lead", [(0,), (2, 0), (0, 4)])
+def test_empty_batches_give_empty_arrays(robot, lead):
+    q = np.zeros((*lead, 3))
+    expected = {
+        "mass": (robot.mass, (q,), (*lead, 3, 3)),
+        "gravity": (robot.gravity, (q,), (*lead, 3)),
+        "nle": (robot.nle, (q, q), (*lead, 3)),
+        "coriolis": (robot.coriolis, (q, q), (*lead, 3, 3)),
+        "forward_dynamics": (robot.forward_dynamics, (q, q, q), (*lead, 3)),
+        "inverse_dynamics": (robot.inverse_dynamics, (q, q, q), (*lead, 3)),
+        "energy": (robot.energy, (q, q), lead),
+        "fk": (robot.fk, (q,), (*lead, 3)),
+        "tool_position": (robot.tool_position, (q,), (*lead, 3)),
+        "jacobian": (robot.jacobian, (q,), (*lead, 3, 3)),
+        "ik": (robot.ik, (q,), (*lead, 3)),
+    }
+    for name, (fn, args, shape) in expected.items():
+        out = fn(*args)
+        assert out.shape == shape, name
+        assert out.dtype == np.float64, name
+    # An empty batch with a single state broadcasts to the empty batch.
+    assert robot.forward_dynamics(q, np.zeros(3), np.zeros(3)).shape == (*lead, 3)
+
+
+# ------------------------------------------------------------- huge but finite inputs
+def test_angles_far_beyond_2pi_are_finite(robot):
+    """Revolute joints only see sin/cos of q: q = 1e300 is a valid, finite-output angle."""
+    q = np.full(3, 1e300)
+    for fn in (robot.mass, robot.gravity, robot.fk, robot.jacobian, robot.tool_position):
+        assert np.all(np.isfinite(fn(q)))
+        assert np.all(np.isfinite(fn(np.tile(q, (2, 1)))))
+
+
+@pytest.mark.parametrize("method", ["nle", "forward_dynamics", "energy"])
+@pytest.mark.parametrize("speed", [1e155, 1e300])
+def test_velocity_that_overflows_is_named(robot, method, speed):
+    """v² overflows float64 inside the dynamics: a NaN used to come out, on the one-state fast
+    path as on the batch path."""
+    q, v = np.array([0.1, 0.2, 0.3]), np.array([0.0, speed, 0.0])
+    args = (q, v, np.zeros(3)) if method == "forward_dynamics" else (q, v)
+    fn = getattr(robot, method)
+    with pytest.raises(InputError, match=r"v is too large.*max \|v\| = 1e\+(155|300)") as info:
+        fn(*args)
+    assert f"{method}(" in str(info.value) and "overflowed" in str(info.value)
+
+
+def test_overflow_names_the_batch_member(robot):
+    q = np.zeros((2, 3, 3))
+    v = np.zeros((2, 3, 3))
+    v[1, 2, 0] = 1e200
+    with pytest.raises(InputError, match=r"at batch index \(1, 2\).*v is too large"):
+        robot.forward_dynamics(q, v, np.zeros(3))
+    with pytest.raises(InputError, match=r"at batch index \(1, 2\)"):
+        robot.nle(q, v)
+
+
+def test_mass_scale_that_overflows_is_named(robot):
+    arm = robot.copy()
+    arm.set_mass_scale(1e306)
+    with pytest.raises(InputError, match="model's inertia is too large.*mass scale up to 1e\\+306"):
+        arm.mass(np.array([0.1, 0.5, -0.3]))
+
+
+def test_ik_of_a_target_beyond_float64_is_unreachable(robot):
+    with pytest.raises(UnreachableError, match="out of reach: wrist at distance 1.41421e\\+300"):
+        robot.ik(np.full(3, 1e300))
+
+
+# A revolute joint carrying a slider: the prismatic coordinate is a lever arm, so M11 ~ m q².
+_SLIDER = """<robot name="slider_arm">
+  <link name="base"/>
+  <link name="arm"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>
+    <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+  <link name="carriage"><inertial><origin xyz="0 0 0"/><mass value="1"/>
+    <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+  <link name="tool"/>
+  <joint name="turn" type="revolute"><parent link="base"/><child link="arm"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="100" velocity="1"/></joint>
+  <joint name="slide" type="prismatic"><parent link="arm"/><child link="carriage"/>
+    <axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="100" velocity="1"/></joint>
+  <joint name="tip" type="fixed"><parent link="carriage"/><child link="tool"/>
+    <origin xyz="0.1 0 0"/></joint>
+</robot>
+"""
+
+
+def test_prismatic_position_that_overflows_is_named(tmp_path):
+    """A prismatic coordinate is a length: at 1e160 m, m q² overflows (an angle never does)."""
+    path = tmp_path / "slider.urdf"
+    path.write_text(_SLIDER)
+    arm = RobotModel(path)
+    q, v = np.array([0.3, 1e160]), np.array([1.0, 1.0])
+    for method, args in [
+        ("mass", (q,)),
+        ("coriolis", (q, v)),
+        ("energy", (q, v)),
+        ("forward_dynamics", (q, v, np.zeros(2))),
+    ]:
+        with pytest.raises(InputError, match=r"q is too large.*max \|q\| = 1e\+160"):
+            getattr(arm, method)(*args)
+    # Linear in the lever arm: large but finite, so returned.
+    for out in (arm.gravity(q), arm.nle(q, v), arm.fk(q), arm.jacobian(q)):
+        assert np.all(np.isfinite(out))
+    assert abs(arm.gravity(q)[0]) > 1e160
+
+
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ([10**400, 0, 0], "must be numbers"),
+        (["1", "2", "3"], "must be numbers, got <U1 values"),
+        (np.array([1, 2, 3], dtype="datetime64[s]"), "datetime64"),
+    ],
+)
+def test_values_that_are_not_float64_numbers(robot, bad, match):
+    with pytest.raises(InputError, match=match) as info:
+        robot.gravity(bad)
+    assert len(str(info.value)) < 200  # a 400-digit integer is cut in the message
+
+
+# ------------------------------------------------------------- property: any shape, any size
+_magnitudes = st.one_of(
+    st.floats(-1e3, 1e3),
+    st.floats(-1.7e308, 1.7e308),
+    st.sampled_from([1e155, -1e155, 1e200, 1e300, -1e300, 1.7e308]),
+)
+_leads = st.sampled_from([(), (0,), (1,), (2,), (3,), (2, 2), (0, 2)])
+
+
+def _array(lead: tuple[int, ...]):
+    return hnp.arrays(np.float64, (*lead, 3), elements=_magnitudes)
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(data=st.data())
+def test_model_api_finite_or_input_error(robot, data):
+    """Every public method on any batch shapes (broadcastable or not, empty included) and any
+    finite magnitude: a finite result of the broadcast shape, or an InputError."""
+    q, v, x = (data.draw(_array(data.draw(_leads)), label=k) for k in ("q", "v", "x"))
+    calls = {
+        "mass": (q,),
+        "gravity": (q,),
+        "fk": (q,),
+        "jacobian": (q,),
+        "tool_position": (q,),
+        "nle": (q, v),
+        "coriolis": (q, v),
+        "energy": (q, v),
+        "forward_dynamics": (q, v, x),
+        "inverse_dynamics": (q, v, x),
+    }
+    for name, args in calls.items():
+        try:
+            out = getattr(robot, name)(*args)
+        except InputError:
+            continue
+        assert np.all(np.isfinite(out)), name
+        lead = np.broadcast_shapes(*(a.shape for a in args))[:-1]
+        assert out.shape[: len(lead)] == lead, name
