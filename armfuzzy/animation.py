@@ -7,9 +7,12 @@ is the ``window`` object ``meshcat.Visualizer(window=...)`` accepts, and it keep
 in-process. So export needs no port, no subprocess and no browser, and runs in parallel; the tests
 check the page equals the one meshcat's real server returns for the same commands.
 
-Geometry comes from the URDF's visual elements through Pinocchio (``buildGeomFromUrdf``); boxes,
-cylinders, spheres and mesh files (STL, OBJ, DAE, embedded in the page) are supported. The
-animation is sampled at ``fps`` frames per second of simulated time, so the player's real-time
+Geometry is the robot's :attr:`~armfuzzy.model.RobotModel.visual_model`: the URDF's visual
+elements through Pinocchio, or the ``GeometryModel`` of a ``RobotWrapper`` or given with a
+``pinocchio.Model``; boxes, cylinders, spheres and mesh files (STL, OBJ, DAE, embedded in the
+page) are supported. A robot without visual geometry (a bare ``pinocchio.Model``, a URDF with no
+``<visual>``) is drawn as a stick figure: a thin cylinder from each joint to the next one and to
+the tool frame, a sphere at each joint. The animation is sampled at ``fps`` frames per second of simulated time, so the player's real-time
 playback matches the run; the reference and actual tool paths are drawn as lines.
 
 Each distinct geometry is embedded once. Meshcat parses every ``set_object`` command on its own,
@@ -41,7 +44,7 @@ from meshcat.animation import Animation
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 
-from .errors import InputError, URDFError
+from .errors import InputError
 from .model import RobotModel
 from .result import SimulationResult
 
@@ -308,17 +311,52 @@ def _content_uuid(geom: mg.Geometry) -> str:
     return str(uuid.uuid5(uuid.NAMESPACE_URL, f"armfuzzy/geometry/{digest}"))
 
 
-def _visual_model(robot: RobotModel) -> pin.GeometryModel:
-    # package://NAME/... meshes resolve against every folder above the URDF (the layout of
-    # example-robot-data and of ROS packages), besides ROS_PACKAGE_PATH, which Pinocchio reads.
-    urdf = robot.urdf_path.resolve()
-    package_dirs = [str(p) for p in urdf.parents]
-    try:
-        return pin.buildGeomFromUrdf(
-            robot.model, str(urdf), pin.GeometryType.VISUAL, package_dirs=package_dirs
+def _visual_model(robot: RobotModel) -> tuple[pin.GeometryModel, bool]:
+    """The geometry to draw and whether it is the stick figure of :func:`_skeleton`.
+
+    The robot's own visual model (built from its URDF with its package folders and locked
+    joints, or the one of its ``RobotWrapper`` / ``pinocchio.Model`` source), unless it has none
+    or it is empty: an arm without visuals still shows its links as sticks.
+    """
+    geom = robot.visual_model
+    if geom is None or geom.ngeoms == 0:
+        return _skeleton(robot), True
+    return geom, False
+
+
+def _skeleton(robot: RobotModel) -> pin.GeometryModel:
+    """A stick figure of the arm: in each joint's frame, a cylinder from the joint to each
+    child joint (and to the tool frame), and a sphere at each joint. Its size follows the reach."""
+    model = robot.model
+    radius = 0.02 * _reach(robot)
+    geom = pin.GeometryModel()
+    z_axis = np.array([0.0, 0.0, 1.0])
+
+    def stick(name: str, joint: int, end: np.ndarray) -> None:
+        length = float(np.linalg.norm(end))
+        if length < 1e-9:  # coincident joint frames: nothing to draw between them
+            return
+        rotation = pin.Quaternion.FromTwoVectors(z_axis, end / length).matrix()
+        placement = pin.SE3(rotation, 0.5 * end)
+        obj = pin.GeometryObject(name, joint, placement, pin.coal.Cylinder(radius, length))
+        obj.meshColor = np.array([0.55, 0.55, 0.6, 1.0])
+        geom.addGeometryObject(obj)
+
+    for j in range(1, model.njoints):
+        name = str(model.names[j])
+        stick(f"{name}_link", int(model.parents[j]), np.array(model.jointPlacements[j].translation))
+        ball = pin.GeometryObject(
+            f"{name}_joint", j, pin.SE3.Identity(), pin.coal.Sphere(1.6 * radius)
         )
-    except ValueError as exc:
-        raise URDFError(f"{urdf}: cannot load the visual geometry: {exc}") from None
+        ball.meshColor = np.array([0.2, 0.2, 0.2, 1.0])
+        geom.addGeometryObject(ball)
+    tool = model.frames[robot._tool_id]
+    stick("tool_link", int(tool.parentJoint), np.array(tool.placement.translation))
+    return geom
+
+
+def _model_name(robot: RobotModel) -> str:
+    return robot.urdf_path.name if robot.urdf_path is not None else robot._where
 
 
 def _rgb(rgba: np.ndarray) -> int:
@@ -383,7 +421,8 @@ def build_scene(
     runs : mapping of name to SimulationResult
         Single-run results of ``robot``'s model, in the order the copies stand along world x.
     robot : RobotModel
-        The arm the runs were simulated on; its URDF's visuals are drawn.
+        The arm the runs were simulated on; its :attr:`~armfuzzy.model.RobotModel.visual_model`
+        is drawn, or a stick figure of its links where it has none.
     fps : float
         Frames per simulated second.
     spacing : float, optional
@@ -408,7 +447,7 @@ def build_scene(
             raise InputError(f"run {name!r} is empty: it has {res.t.size} sample(s)")
         if res.n_joints != robot.n:
             raise InputError(
-                f"run {name!r} has {res.n_joints} joints but the model {robot.urdf_path.name} has "
+                f"run {name!r} has {res.n_joints} joints but the model {_model_name(robot)} has "
                 f"{robot.n}"
             )
     if not (np.isfinite(fps) and fps > 0):
@@ -421,7 +460,7 @@ def build_scene(
 
     window = StaticSceneWindow()
     vis = meshcat.Visualizer(window=window)
-    geom_model = _visual_model(robot)
+    geom_model, skeleton = _visual_model(robot)
     geom_data = geom_model.createData()
     model, data = robot.model, robot.model.createData()
     shapes = [_meshcat_geometry(obj) for obj in geom_model.geometryObjects]
@@ -442,11 +481,10 @@ def build_scene(
         offset = offsets[name]
         root = vis["armfuzzy"][name]
         for obj, (geom, _) in zip(geom_model.geometryObjects, shapes):
-            tint = (
-                colour
-                if n_runs > 1 and obj.parentJoint > 0 and "Box" in type(obj.geometry).__name__
-                else _rgb(obj.meshColor)
-            )
+            kind = type(obj.geometry).__name__
+            # Copies are told apart by their boxes (the thesis arm's links) or sticks.
+            tinted = "Box" in kind or (skeleton and kind == "Cylinder")
+            tint = colour if n_runs > 1 and obj.parentJoint > 0 and tinted else _rgb(obj.meshColor)
             material = mg.MeshLambertMaterial(color=tint, reflectivity=0.6)
             # The first object using a geometry carries it; the page's script shares it.
             shared = geom if geom.uuid not in embedded else SharedGeometry(geom)
@@ -550,7 +588,9 @@ def export_html(
     path : str or Path
         File to write; its folder must exist. Written atomically: a failure leaves no file.
     robot : RobotModel, optional
-        The arm the runs were simulated on; default the packaged thesis arm.
+        The arm the runs were simulated on; default the packaged thesis arm. Any source
+        animates: a URDF, a ``RobotWrapper`` (its visual model), a ``pinocchio.Model`` (the
+        ``visual_model`` given with it, else a stick figure of its links).
     fps : float
         Frames per simulated second (decimation; the player runs in real time).
     spacing : float, optional
