@@ -185,8 +185,14 @@ class SlidingModeController:
         self.kd = _gain(kd, n, "kd", positive=True)
         self.sdot_filter = _gain(sdot_filter, n, "sdot_filter")
         self._alpha = self.dt / (self.sdot_filter + self.dt)
-        self._kp_over_kd = self.kp / self.kd
-        self._ki_over_kd = self.ki / self.kd
+        with np.errstate(over="ignore"):
+            self._kp_over_kd = self.kp / self.kd
+            self._ki_over_kd = self.ki / self.kd
+        if not (np.all(np.isfinite(self._kp_over_kd)) and np.all(np.isfinite(self._ki_over_kd))):
+            raise InputError(
+                f"kp / kd and ki / kd overflow: kd = {self.kd.tolist()} is too small for "
+                f"kp = {self.kp.tolist()}, ki = {self.ki.tolist()}"
+            )
 
     @property
     def batch_size(self) -> int | None:
@@ -314,6 +320,8 @@ class FSMC(SlidingModeController):
         # A user's own system keeps its own input scales unless scales are given explicitly.
         system = fuzzy if fuzzy is not None else fsmc_system(DEFAULT_SCALE_S, DEFAULT_SCALE_SDOT)
         n = model.n
+        sx: float | np.ndarray
+        sy: float | np.ndarray
         sx, sy = system.input_scales
         sx = sx if scale_s is None else _gain(scale_s, n, "scale_s", positive=True)
         sy = sy if scale_sdot is None else _gain(scale_sdot, n, "scale_sdot", positive=True)
@@ -635,7 +643,7 @@ class ControllerSpec:
             values = dict(self.thesis_defaults)
             if robot.n != 3:
                 for key, val in values.items():
-                    if np.ndim(val) == 1:
+                    if isinstance(val, list | tuple | np.ndarray):
                         raise InputError(
                             f"the thesis preset's {self.name} gain {key} is for the 3-joint "
                             f"thesis arm; this robot has {robot.n} joints (use preset='robot')"

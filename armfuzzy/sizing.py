@@ -47,6 +47,7 @@ velocity limits.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -106,7 +107,7 @@ def robot_defaults(
     )
     surface = {"kp": 2.0 * SURFACE_POLE, "ki": SURFACE_POLE**2, "kd": 1.0}
     fuzzy = {"scale_s": 1.0 / phi, "scale_sdot": SDOT_FACTOR * m / k}
-    out: dict[str, dict[str, object]] = {
+    out: dict[str, dict[str, Any]] = {
         "smc": {**surface, "k": k, "boundary_layer": 0.0},
         "fsmc": {**surface, "kf": k, **fuzzy},
         "afsmc": {**surface, **fuzzy, "kf_min": 0.7 * k, "kf_max": 1.3 * k},

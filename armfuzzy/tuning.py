@@ -245,7 +245,9 @@ def _quiet_pyswarms():
         logging.config.dictConfig = original
 
 
-def _check_bounds(lower: Sequence[float], upper: Sequence[float], dims: int):
+def _check_bounds(
+    lower: Sequence[float] | np.ndarray, upper: Sequence[float] | np.ndarray, dims: int
+):
     lo = np.asarray(lower, dtype=float)
     hi = np.asarray(upper, dtype=float)
     if lo.shape != (dims,) or hi.shape != (dims,):

@@ -86,7 +86,7 @@ from armfuzzy.metrics import itae
 arms = int(sys.argv[1]); robot = RobotModel(); sc = get_scenario("pick-and-place")
 ctrl = make_controller("afsmc", robot, sc.reference)
 t0 = time.perf_counter()
-res = simulate(robot, ctrl, sc.duration, np.zeros((arms, 3)), record=("e",))
+res = simulate(robot, ctrl, sc.duration, np.zeros((arms, 3)), record=("e",), memory_budget=4e9)
 wall = time.perf_counter() - t0
 print(json.dumps({"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "wall_s": wall, "itae_mean": float(itae(res).mean())}))
