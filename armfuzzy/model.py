@@ -885,7 +885,9 @@ class RobotModel:
         """Inverse dynamics M a + C v + g for ``(B, n)`` arrays (no checks)."""
         if q.shape[0] == 1:
             return pin.rnea(self.model, self.data, q[0], v[0], a[0])[None]
-        return pin.rneaInParallel(self.threads, self._pool(), _cols(q), _cols(v), _cols(a)).T
+        tau = pin.rneaInParallel(self.threads, self._pool(), _cols(q), _cols(v), _cols(a))
+        # eigenpy returns a (1, B) result as a 1-D array: restore (n, B) before transposing.
+        return np.reshape(tau, (self.n, q.shape[0])).T
 
     def _mass(self, q: np.ndarray) -> np.ndarray:
         if q.shape[0] == 1:
