@@ -694,6 +694,7 @@ def simulate(
         np.isfinite(effort).any()
         and (saturate is True or (saturate is None and not plant.is_thesis_arm))
     )
+    neg_effort = -effort
     limits = JointLimits(
         effort=effort,
         velocity=plant.velocity_limit,
@@ -731,7 +732,8 @@ def simulate(
             tau = np.where(guard.active[:, None], tau, 0.0)
         if saturating:
             tau_cmd = tau
-            tau = np.clip(tau, -effort, effort)  # NaN stays NaN: the guard still sees it
+            # NaN stays NaN (the guard still sees it); minimum/maximum cost half of np.clip.
+            tau = np.minimum(np.maximum(tau, neg_effort), effort)
         dist.tick_values.clear()
         d0 = dist(t)
         if k == run.n_ticks:
