@@ -52,7 +52,7 @@ def test_reproduce_quick_writes_every_output(tmp_path):
     from armfuzzy.controllers import CONTROLLERS
     from armfuzzy.gains import load_gains
     from armfuzzy.reproduce import _COMPARISON_FIGURES, _FIGURES
-    from armfuzzy.scenarios import SCENARIOS
+    from armfuzzy.scenarios import THESIS_SCENARIOS as SCENARIOS
 
     assert main(["reproduce", "--out", str(tmp_path), "--quick", "--quiet"]) == 0
     summary = _strict((tmp_path / "summary.json").read_text())
