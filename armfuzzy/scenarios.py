@@ -83,11 +83,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from ._validation import choice, positive_int
+from ._validation import choice, positive_float, positive_int
 from .errors import InputError
 from .payload import Payload
 from .trajectories import (
@@ -123,6 +123,12 @@ DURATION_STEP = 0.1  # s: sized durations are rounded up to a multiple of this
 #: Peak of the thesis's Disturbance I [N m] (reached at t ≈ 1.993 s and every 0.2π s after).
 DISTURBANCE_1_PEAK = 97.99632892990131
 _STAND_IN_ACCELERATION = 10.0  # rad/s², for joints without an effort limit
+#: Fraction of an effort limit above which the plain home pose is moved (see ``_less_gravity``).
+HOME_GRAVITY_FRACTION = 0.5
+#: rad/s: the largest speed step one control tick of a joint's switching torque may cause,
+#: and the fraction of the velocity limit that caps it (see :func:`usable_acceleration`).
+TICK_SPEED = 0.35
+TICK_SPEED_FRACTION = 0.1
 
 
 @dataclass(frozen=True)
@@ -159,6 +165,21 @@ class Scenario:
     payload: Payload | None = None
 
     def __post_init__(self):
+        if not isinstance(self.name, str):
+            raise InputError(f"scenario name must be a string, got {self.name!r}")
+        if not callable(self.reference):
+            raise InputError(
+                f"scenario reference must be callable t -> (q, v, a), got {self.reference!r}"
+            )
+        object.__setattr__(
+            self, "duration", positive_float(self.duration, "scenario duration", "s")
+        )
+        for field_name in ("disturbance", "mass_scale"):
+            value = getattr(self, field_name)
+            if value is not None and not callable(value):
+                raise InputError(
+                    f"scenario {field_name} must be callable t -> value or None, got {value!r}"
+                )
         if self.payload is not None and not isinstance(self.payload, Payload):
             raise InputError(
                 f"scenario payload must be an armfuzzy.payload.Payload or None, got "
@@ -178,7 +199,18 @@ class Scenario:
         return q0, v0
 
     def with_(self, **changes) -> Scenario:
-        """A copy with some fields changed (compose your own scenario)."""
+        """A copy with some fields changed (compose your own scenario); an unknown field or a
+        bad value raises :class:`InputError`.
+
+        Parameters
+        ----------
+        **changes
+            Field names of :class:`Scenario` and their new values.
+        """
+        valid = [f.name for f in fields(self)]
+        unknown = sorted(set(changes) - set(valid))
+        if unknown:
+            raise InputError(f"unknown scenario fields {unknown}; valid: {', '.join(valid)}")
         return replace(self, **changes)
 
 
@@ -372,7 +404,9 @@ def home_configuration(robot) -> np.ndarray:
 
     The middle of each joint's range where both limits are finite, 0 where neither is; for a
     joint bounded on one side only, 0 if that is at least 1.2 rad (``MAX_AMPLITUDE +
-    HALF_BOUNDED_MARGIN``) inside the bound, else 1.2 rad inside it.
+    HALF_BOUNDED_MARGIN``) inside the bound, else 1.2 rad inside it. Where holding that pose
+    against gravity takes more than half of some joint's effort limit, joints are moved one at
+    a time to lower the largest gravity-to-effort ratio (the Talos arm; not the UR5 or Panda).
 
     Parameters
     ----------
@@ -390,7 +424,37 @@ def home_configuration(robot) -> np.ndarray:
     home[only_lo] = np.maximum(0.0, lo[only_lo] + room)
     only_hi = ~np.isfinite(lo) & np.isfinite(hi)
     home[only_hi] = np.minimum(0.0, hi[only_hi] - room)
-    return home
+    return _less_gravity(robot, home, lo, hi)
+
+
+def _gravity_load(robot, q: np.ndarray) -> float:
+    return float(np.max(np.abs(robot.gravity(q)) / robot.effort_limit))
+
+
+def _less_gravity(robot, home: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Where holding ``home`` against gravity takes more than HOME_GRAVITY_FRACTION of some
+    joint's effort limit (the Talos arm's mid-range pose needs 97 % of its shoulder's), move
+    joints one at a time to the candidate (0, or a quarter or three quarters into the range)
+    that lowers the largest gravity-to-effort ratio; other arms keep the plain home."""
+    if not hasattr(robot, "gravity") or not np.isfinite(robot.effort_limit).any():
+        return home
+    best = home.copy()
+    load = _gravity_load(robot, best)
+    if load <= HOME_GRAVITY_FRACTION:
+        return home
+    span = np.where(np.isfinite(hi - lo), hi - lo, 0.0)
+    for _ in range(2):
+        for j in range(home.size):
+            candidates = [0.0] if span[j] == 0 else [lo[j] + 0.25 * span[j], lo[j] + 0.75 * span[j]]
+            if span[j] > 0 and lo[j] + 0.1 * span[j] <= 0.0 <= hi[j] - 0.1 * span[j]:
+                candidates.append(0.0)
+            for value in candidates:
+                trial = best.copy()
+                trial[j] = value
+                trial_load = _gravity_load(robot, trial)
+                if trial_load < load - 1e-9:
+                    best, load = trial, trial_load
+    return best
 
 
 def _room(robot) -> np.ndarray:
@@ -402,7 +466,9 @@ def _room(robot) -> np.ndarray:
     with np.errstate(invalid="ignore"):
         span = hi - lo
     room = np.full(lo.shape, np.inf)
-    room[both] = 0.5 * span[both] * (1.0 - 2.0 * POSITION_MARGIN)
+    # From home to the nearer limit, less the margin (home is mid-range unless gravity moved it).
+    near = np.minimum(home - lo, hi - home)
+    room[both] = near[both] - POSITION_MARGIN * span[both]
     one = np.isfinite(lo) ^ np.isfinite(hi)
     gap = np.where(np.isfinite(lo), home - lo, hi - home)
     room[one] = gap[one] - HALF_BOUNDED_MARGIN
@@ -432,14 +498,43 @@ def _swing(
 
 
 def _effort_rating(robot, home: np.ndarray, room: np.ndarray) -> np.ndarray:
-    """Effort limit per joint [N m], with the documented stand-in where none is declared."""
+    """Usable torque per joint [N m]: the effort limit (or the documented stand-in where none is
+    declared), at most USABLE_ACCELERATION times the joint's effective inertia.
+
+    A URDF rates a light wrist for far more torque than its link inertia can take: the UR10's
+    last joint is rated 28 N m for an effective inertia of 5e-4 kg m² (the rotor inertia behind
+    the rating is not in the file), so 10 % of the rating would accelerate it at 5,600 rad/s²,
+    beyond what any 1 kHz controller can reject (:func:`usable_acceleration`, the bound the
+    controllers' defaults share, :mod:`armfuzzy.sizing`).
+    """
     effort = np.asarray(robot.effort_limit, dtype=float).copy()
     missing = ~np.isfinite(effort)
+    configs = (home, home + room, home - room)
     if missing.any():
-        gravity = np.max([np.abs(robot.gravity(q)) for q in (home, home + room, home - room)], 0)
+        gravity = np.max([np.abs(robot.gravity(q)) for q in configs], 0)
         stand_in = 2.0 * gravity + np.diag(robot.mass(home)) * _STAND_IN_ACCELERATION
         effort[missing] = stand_in[missing]
-    return effort
+    if not hasattr(robot, "mass"):  # a limits-only description (no dynamics): the rating
+        return effort
+    inertia = np.min([1.0 / np.diag(np.linalg.inv(robot.mass(q))) for q in configs], 0)
+    return np.minimum(effort, usable_acceleration(robot.velocity_limit) * inertia)
+
+
+def usable_acceleration(velocity_limit: np.ndarray, dt: float = 1e-3) -> np.ndarray:
+    """The largest acceleration [rad/s²] a joint's usable torque may give its effective inertia,
+    per joint: two ticks' worth of the per-tick speed step min(0.35 rad/s, 10 % of the velocity
+    limit) — 700 rad/s² at dt = 1 ms for a joint rated 3.5 rad/s or faster (see
+    ``_effort_rating`` and :mod:`armfuzzy.sizing`).
+
+    Parameters
+    ----------
+    velocity_limit : (n,) rad/s
+        ``inf`` where none is declared.
+    dt : float s
+        Control period.
+    """
+    step = np.minimum(TICK_SPEED, TICK_SPEED_FRACTION * np.asarray(velocity_limit, dtype=float))
+    return 2.0 * step / dt
 
 
 def _sized_rest_to_rest(limits, home: np.ndarray, room: np.ndarray) -> Scenario:

@@ -11,13 +11,16 @@ inertia m_i         smallest effective inertia 1 / (M⁻¹(q_d(t)))_ii over the 
                     [kg m²]: what joint i sees while the others move freely (on a Panda far
                     below M_ii: 0.037 against 1.46 on joint 1), which sets its discrete limit
 effort scale τ_i    the URDF's effort limit; where none is declared,
-                    2 max_t (|g_i(q_d)| + |(M(q_d) q̈_d)_i|), at least m_i · 1 rad/s²
+                    2 max_t (|g_i(q_d)| + |(M(q_d) q̈_d)_i|), at least m_i · 1 rad/s²; at most
+                    a_i · m_i, a_i = 2 min(0.35 rad/s, 10 % of the velocity limit) / dt
+                    (700 rad/s² at 1 ms): the usable torque — a light wrist's rating omits the
+                    rotor inertia that makes it usable (``scenarios.usable_acceleration``)
 design disturbance  d_i = 10 % of τ_i (the robot-sized scenarios' Disturbance I peak)
 switching gain K_i  50 % of τ_i: above the design disturbance plus the model error of a payload
                     (a 2 kg tool on a Panda with its masses ×1.5 needs ~45 % on joints 2 and 6)
-                    (SMC's K, FSMC's K_f, the centre of AFSMC's range); at most 0.35 m_i / dt,
-                    so one tick of sign-based SMC changes the joint speed by at most 0.35 rad/s
-                    (the chattering of a light wrist stays inside its velocity limit)
+                    (SMC's K, FSMC's K_f, the centre of AFSMC's range); so one tick of
+                    sign-based SMC changes the joint speed by at most min(0.35 rad/s, 10 % of
+                    its velocity limit): the chattering stays inside the velocity limit
 boundary layer φ_i  K_i dt / (0.25 m_i): the width over which a smooth switching term of slope
                     K_i/φ_i stays a stable discrete loop at this dt (thesis arm: 0.18 vs its 0.2)
 fuzzy scales        scale_s = 1/φ_i; scale_sdot = 0.045 m_i / K_i (the derivative gain
@@ -52,14 +55,13 @@ from typing import Any
 import numpy as np
 
 from .model import RobotModel
-from .scenarios import home_configuration
+from .scenarios import home_configuration, usable_acceleration
 
 DISTURBANCE_FRACTION = 0.1
 SWITCHING_FRACTION = 0.5
 LAYER_FACTOR = 0.25
 SDOT_FACTOR = 0.045
 ERROR_TOLERANCE = 0.01  # rad
-CHATTER_SPEED = 0.35  # rad/s: the velocity step K dt / m of one tick of a sign law
 OMEGA_CAP = 100.0  # rad/s at dt = 1 ms (scales with 1/dt)
 SURFACE_POLE = 10.0  # 1/s: the sliding surface's double pole
 SAMPLE_TIMES = np.linspace(0.0, 12.0, 49)
@@ -77,9 +79,11 @@ def _samples(robot: RobotModel, reference: Callable | None):
     return np.array(qs), np.array(accs)
 
 
-def joint_scales(robot: RobotModel, reference: Callable | None = None) -> dict[str, np.ndarray]:
+def joint_scales(
+    robot: RobotModel, reference: Callable | None = None, dt: float = 1e-3
+) -> dict[str, np.ndarray]:
     """Per-joint effective inertia ``m`` and largest diagonal inertia ``m_max`` [kg m²], and the
-    effort scale ``tau`` [N m], along the reference."""
+    usable effort scale ``tau`` [N m], along the reference, for control period ``dt`` [s]."""
     q, acc = _samples(robot, reference)
     masses = [robot.mass(qk) for qk in q]
     eff = np.array([1.0 / np.diag(np.linalg.inv(mk)) for mk in masses])
@@ -91,6 +95,9 @@ def joint_scales(robot: RobotModel, reference: Callable | None = None) -> dict[s
     ).max(axis=0)
     proxy = np.maximum(2.0 * need, m * 1.0)
     tau = np.where(np.isfinite(effort), effort, proxy)
+    # The torque a joint can use: a light wrist's rating (its rotor inertia is not in the URDF)
+    # would accelerate its link at 10^4 rad/s^2; see scenarios.usable_acceleration.
+    tau = np.minimum(tau, usable_acceleration(robot.velocity_limit, dt) * m)
     return {"m": m, "m_max": m_max, "tau": tau}
 
 
@@ -98,9 +105,9 @@ def robot_defaults(
     robot: RobotModel, reference: Callable | None = None, dt: float = 1e-3
 ) -> dict[str, dict[str, object]]:
     """The ``robot`` preset: every controller's defaults for this arm, per joint ``(n,)``."""
-    sc = joint_scales(robot, reference)
+    sc = joint_scales(robot, reference, dt)
     m, m_max, tau = sc["m"], sc["m_max"], sc["tau"]
-    k = np.minimum(SWITCHING_FRACTION * tau, CHATTER_SPEED * m / dt)
+    k = SWITCHING_FRACTION * tau  # <= the per-tick speed step of usable_acceleration
     phi = k * dt / (LAYER_FACTOR * m)
     omega = np.clip(
         np.sqrt(DISTURBANCE_FRACTION * tau / (m * ERROR_TOLERANCE)), 10.0, OMEGA_CAP * 1e-3 / dt

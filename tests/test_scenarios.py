@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from armfuzzy import InputError, robots
+from armfuzzy import InputError, robots, scenarios
 from armfuzzy.payload import Payload
 from armfuzzy.scenarios import (
     DISTURBANCE_1_PEAK,
@@ -219,21 +219,36 @@ def test_disturbance_1_peak_constant_is_the_thesis_waveforms_peak():
     assert peak <= DISTURBANCE_1_PEAK
 
 
+def _usable_torque(arm, rating):
+    """The documented usable torque: the rating, at most 2 min(0.35, 0.1 v_max) / 1 ms times the
+    smallest effective inertia 1/(M^-1)_ii at home and home +- room."""
+    home = home_configuration(arm)
+    room = scenarios._room(arm)
+    inertia = np.min(
+        [1.0 / np.diag(np.linalg.inv(arm.mass(q))) for q in (home, home + room, home - room)], 0
+    )
+    accel = 2.0 * np.minimum(0.35, 0.1 * arm.velocity_limit) / 1e-3
+    return np.minimum(rating, accel * inertia)
+
+
 @pytest.mark.parametrize("arm_name", OTHER_ARMS)
-def test_disturbance_peaks_are_ten_percent_of_the_effort_limits(arms, arm_name):
+def test_disturbance_peaks_are_ten_percent_of_the_usable_torque(arms, arm_name):
     arm = arms[arm_name]
+    usable = _usable_torque(arm, arm.effort_limit)
+    # Never above the rating; the light last wrist is capped by its inertia.
+    assert np.all(usable <= arm.effort_limit) and usable[-1] < arm.effort_limit[-1]
     d1 = get_scenario("disturbance-1", arm)
     t = np.linspace(0, d1.duration, 60001)
     tau = np.array([d1.disturbance(x) for x in t])
-    np.testing.assert_allclose(np.abs(tau).max(0), 0.1 * arm.effort_limit, rtol=1e-6)
+    np.testing.assert_allclose(np.abs(tau).max(0), 0.1 * usable, rtol=1e-6)
     # Its time shape is the thesis's, per joint.
     shape = np.array([disturbance_1(x) for x in t])
-    np.testing.assert_allclose(tau, np.outer(shape, 0.1 * arm.effort_limit / DISTURBANCE_1_PEAK))
+    np.testing.assert_allclose(tau, np.outer(shape, 0.1 * usable / DISTURBANCE_1_PEAK))
     d2 = get_scenario("disturbance-2", arm)
     T = d2.duration
     for x in np.linspace(0, T, 601):
         inside = T / 3 <= x < 2 * T / 3
-        np.testing.assert_allclose(d2.disturbance(x), 0.1 * arm.effort_limit * inside)
+        np.testing.assert_allclose(d2.disturbance(x), 0.1 * usable * inside)
     payload = get_scenario("payload", arm)
     assert [payload.mass_scale(x) for x in (0.0, T / 3, 2 * T / 3 - 1e-9, 2 * T / 3)] == [
         1.0,
@@ -250,7 +265,7 @@ def test_no_effort_limit_uses_the_documented_stand_in(arms):
     np.testing.assert_array_equal(home, [0.0, 0.0])
     room = np.ones(2)  # unbounded: the thesis's 1 rad
     gravity = np.max([np.abs(arm.gravity(q)) for q in (home, home + room, home - room)], 0)
-    rating = 2 * gravity + np.diag(arm.mass(home)) * 10.0
+    rating = _usable_torque(arm, 2 * gravity + np.diag(arm.mass(home)) * 10.0)
     d2 = get_scenario("disturbance-2", arm)
     np.testing.assert_allclose(d2.disturbance(d2.duration / 2), 0.1 * rating)
     assert np.all(0.1 * rating > 0.01)
