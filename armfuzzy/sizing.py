@@ -30,8 +30,10 @@ ASMC                K̂(0) = 0.174 K_i, K_max = 1.304 K_i, γ = 34.8 K_i, φ_i, 
                     leak 0.2 1/s (the thesis arm's ratios)
 surface             K_p = 20 1/s, K_i = 100 1/s² (double pole at −10; the thesis arm's −5 leaves
                     a light joint's boundary-layer error twice as large), K_d = 1
-bandwidth ω_i       sqrt(d_i / (m_i · 0.01 rad)), clipped to [10, 100] rad/s (at dt = 1 ms; the cap
-                    scales with 1/dt): the stiffness that holds the design disturbance to 0.01 rad
+bandwidth ω_i       sqrt(0.1 · rating_i / (m_i · 0.01 rad)), clipped to [10, 100] rad/s (at
+                    dt = 1 ms; the cap scales with 1/dt): the stiffness that holds a tenth of
+                    the effort rating (not of the usable torque: gravity and payload errors
+                    scale with the rating) to 0.01 rad
 PID                 K_p = m_i ω_i², K_d = 2 m_i ω_i (critically damped on the effective inertia),
                     K_i = min(K_p ω_i / 10, 0.25 K_p K_d / M_ii,max): a slow integral that stays
                     below the K_i < K_p K_d / M stability bound where the joint sees its largest
@@ -97,8 +99,8 @@ def joint_scales(
     tau = np.where(np.isfinite(effort), effort, proxy)
     # The torque a joint can use: a light wrist's rating (its rotor inertia is not in the URDF)
     # would accelerate its link at 10^4 rad/s^2; see scenarios.usable_acceleration.
-    tau = np.minimum(tau, usable_acceleration(robot.velocity_limit, dt) * m)
-    return {"m": m, "m_max": m_max, "tau": tau}
+    usable = np.minimum(tau, usable_acceleration(robot.velocity_limit, dt) * m)
+    return {"m": m, "m_max": m_max, "tau": usable, "rating": tau}
 
 
 def robot_defaults(
@@ -106,11 +108,13 @@ def robot_defaults(
 ) -> dict[str, dict[str, object]]:
     """The ``robot`` preset: every controller's defaults for this arm, per joint ``(n,)``."""
     sc = joint_scales(robot, reference, dt)
-    m, m_max, tau = sc["m"], sc["m_max"], sc["tau"]
+    m, m_max, tau, rating = sc["m"], sc["m_max"], sc["tau"], sc["rating"]
     k = SWITCHING_FRACTION * tau  # <= the per-tick speed step of usable_acceleration
     phi = k * dt / (LAYER_FACTOR * m)
     omega = np.clip(
-        np.sqrt(DISTURBANCE_FRACTION * tau / (m * ERROR_TOLERANCE)), 10.0, OMEGA_CAP * 1e-3 / dt
+        np.sqrt(DISTURBANCE_FRACTION * rating / (m * ERROR_TOLERANCE)),
+        10.0,
+        OMEGA_CAP * 1e-3 / dt,
     )
     surface = {"kp": 2.0 * SURFACE_POLE, "ki": SURFACE_POLE**2, "kd": 1.0}
     fuzzy = {"scale_s": 1.0 / phi, "scale_sdot": SDOT_FACTOR * m / k}
