@@ -110,14 +110,15 @@ class DaskExecutor:
         holds 10^4 futures nor their results in memory.
         """
         dd = require_dask("a Dask executor")
+        # In a list: scatter() would spread a dict or a tuple item by item.
         extra = {
-            key: self.client.scatter(value, broadcast=True, hash=False)
+            key: self.client.scatter([value], broadcast=True, hash=False)[0]
             for key, value in (shared or {}).items()
         }
         window = max(8, 4 * self.n_workers)
         source = enumerate(items)
         index: dict[str, int] = {}
-        pending = dd.as_completed()
+        pending = dd.as_completed(loop=self.client.loop)
 
         def submit(count: int) -> None:
             for i, item in itertools.islice(source, count):

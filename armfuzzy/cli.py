@@ -175,8 +175,10 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     if plot is not None and plot.resolve() == out.resolve():
         raise InputError(f"--out and --plot are the same file: {out}")
 
+    from ._executors import make_executor
     from .tuning import TuningInterrupted, tune
 
+    executor = make_executor(args.workers, args.scheduler, timeout=args.timeout)
     try:
         result = tune(
             args.controller,
@@ -188,6 +190,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             warm_start=args.warm_start,
             progress=not args.quiet,
             checkpoint=out,
+            executor=None if args.workers is None and args.scheduler is None else executor,
         )
     except TuningInterrupted as exc:
         r = exc.result
@@ -204,6 +207,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
+    finally:
+        executor.close()
     if plot is not None:
         from .plotting import plot_tuning_history
 
@@ -223,6 +228,81 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     if plot is not None:
         print(f"figure: {plot}")
     return 0
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import EXAMPLE_SPEC, Study, SweepInterrupted, run_study
+
+    if args.example_spec:
+        if args.spec is not None or args.out is not None:
+            raise InputError("--example-spec takes no SPEC and no --out")
+        print(EXAMPLE_SPEC, end="")
+        return 0
+    if args.spec is None or args.out is None:
+        raise InputError("give a study spec and --out FILE.parquet (or --example-spec)")
+    study = Study.from_toml(args.spec)
+    try:
+        summary = run_study(
+            study,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            progress=not args.quiet,
+            timeout=args.timeout,
+        )
+    except SweepInterrupted as exc:
+        print(f"armfuzzy: {exc}", file=sys.stderr)
+        return 130
+    print(summary.line())
+    return 0
+
+
+def _executor_options(p: argparse.ArgumentParser, what: str) -> None:
+    """``--workers N | --scheduler ADDRESS`` (and ``--timeout``) of ``sweep`` and ``tune``."""
+    group = p.add_mutually_exclusive_group()
+    group.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help=f"{what} on a Dask LocalCluster of N worker processes (needs the dask extra: "
+        'pip install "armfuzzy[dask]")',
+    )
+    group.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help=f"{what} on a running Dask cluster ('dask scheduler', 'dask worker ADDRESS')",
+    )
+    p.add_argument(
+        "--timeout",
+        type=_positive_float,
+        default=10.0,
+        help="seconds to try to reach --scheduler (default %(default)s)",
+    )
+
+
+def _sweep_parser(sub) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="run a parameter study (TOML spec): a row per run in a Parquet table",
+        description="Run a study: every run of the spec's grid and random samples, chunked "
+        "into batched simulations, in-process or on Dask; results (a row per run: parameters, "
+        "indices, diverged, status) to a Parquet file, written chunk by chunk into OUT.parts/ "
+        "and joined at the end. 'armfuzzy sweep --example-spec' prints a commented spec.",
+    )
+    p.add_argument("spec", nargs="?", metavar="SPEC.toml", help="the study spec")
+    p.add_argument("--out", metavar="FILE.parquet", help="the result table to write")
+    p.add_argument(
+        "--example-spec", action="store_true", help="print a valid, commented spec and exit"
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted study (its OUT.parts/ folder), skipping finished chunks",
+    )
+    _executor_options(p, "run the chunks")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
 
 
 def _comparison_names(arg: str | None) -> tuple[str, ...]:
@@ -470,6 +550,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="convergence figure; an existing folder DIR gets DIR/pso_CONTROLLER_SCENARIO.png",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _executor_options(p, "evaluate each swarm")
     p.set_defaults(func=_cmd_tune)
 
     p = sub.add_parser(
@@ -530,6 +611,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="shortened runs, for smoke tests")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_reproduce)
+    _sweep_parser(sub)
     return parser
 
 

@@ -874,30 +874,34 @@ def _finished_parts(parts: Path, study: Study) -> set[int]:
     return done
 
 
-def _prepare_parts(parts: Path, study: Study, resume: bool) -> set[int]:
-    manifest = parts / "study.json"
-    stamp = {"fingerprint": study.fingerprint(), "study": study.to_dict()}
-    if parts.exists():
-        if not resume:
-            raise InputError(
-                f"{parts} exists (parts of an earlier, unfinished run of a study): pass --resume "
-                "to continue it, or remove the folder"
-            )
-        if not parts.is_dir():
-            raise InputError(f"{parts} exists and is not a folder")
-        try:
-            old = json.loads(manifest.read_text())
-        except (OSError, ValueError):
-            raise InputError(f"{parts} has no readable study.json: not a study's parts") from None
-        if old.get("fingerprint") != stamp["fingerprint"]:
-            raise InputError(
-                f"--resume: the parts in {parts} are of a different study (spec changed); "
-                "rerun without --resume after removing the folder"
-            )
-        return _finished_parts(parts, study)
+def _check_parts(parts: Path, study: Study, resume: bool) -> set[int] | None:
+    """The finished chunks of an earlier run to resume, or None for a fresh study (checked
+    before any work; nothing is created)."""
+    if not parts.exists():
+        return None
+    if not resume:
+        raise InputError(
+            f"{parts} exists (parts of an earlier, unfinished run of a study): pass --resume "
+            "to continue it, or remove the folder"
+        )
+    if not parts.is_dir():
+        raise InputError(f"{parts} exists and is not a folder")
+    try:
+        old = json.loads((parts / "study.json").read_text())
+    except (OSError, ValueError):
+        raise InputError(f"{parts} has no readable study.json: not a study's parts") from None
+    if old.get("fingerprint") != study.fingerprint():
+        raise InputError(
+            f"--resume: the parts in {parts} are of a different study (the spec changed); "
+            "remove the folder to start afresh"
+        )
+    return _finished_parts(parts, study)
+
+
+def _create_parts(parts: Path, study: Study) -> None:
     parts.mkdir()
-    write_text_atomic(manifest, json.dumps(stamp, indent=2, sort_keys=True) + "\n")
-    return set()
+    stamp = {"fingerprint": study.fingerprint(), "study": study.to_dict()}
+    write_text_atomic(parts / "study.json", json.dumps(stamp, indent=2, sort_keys=True) + "\n")
 
 
 def _assemble(parts: Path, out: Path, study: Study, n_chunks: int) -> tuple[int, int]:
@@ -1039,7 +1043,8 @@ def run_study(
     parts = parts_dir(out_path)
     _pyarrow()
     study.check()
-    done = _prepare_parts(parts, study, resume)
+    earlier = _check_parts(parts, study, resume)
+    done = set() if earlier is None else earlier
     start = time.perf_counter()
     n_chunks = _n_chunks(study)
     n_runs = study.n_runs
@@ -1047,6 +1052,13 @@ def run_study(
     own = executor is None
     ex = make_executor(workers, scheduler, timeout=timeout) if own else executor
     assert ex is not None
+    if earlier is None:
+        try:
+            _create_parts(parts, study)
+        except BaseException:
+            if own:
+                ex.close()
+            raise
     schema = _schema(study)
     bar = None
     runs_done = n_runs - sum(c.size for c in _chunks(study, todo)) if done else 0

@@ -229,6 +229,31 @@ def evaluate_swarm(
     return np.where(diverged | ~np.isfinite(cost), penalty, cost), diverged
 
 
+def _swarm_chunk(positions: np.ndarray, **kwargs: Any) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`evaluate_swarm` with the positions first: the task an executor maps."""
+    return evaluate_swarm(
+        kwargs.pop("controller"), kwargs.pop("scenario"), kwargs.pop("robot"), positions, **kwargs
+    )
+
+
+def _evaluate_on(executor, positions: np.ndarray, **kwargs: Any) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`evaluate_swarm` split into one chunk per worker on ``executor``. Chunks hold at
+    least 2 particles: a batch of one takes the single-arm dynamics path, which rounds
+    differently (~1e-15), and the costs must equal the in-process batch's bit for bit."""
+    positions = np.atleast_2d(np.asarray(positions, dtype=float))
+    k = max(1, min(executor.n_workers, positions.shape[0] // 2))
+    pieces = np.array_split(positions, k)
+    done: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for i, value in executor.map_unordered(_swarm_chunk, pieces, kwargs):
+        if isinstance(value, BaseException):
+            raise value
+        done[i] = value
+    return (
+        np.concatenate([done[i][0] for i in range(k)]),
+        np.concatenate([done[i][1] for i in range(k)]),
+    )
+
+
 @contextmanager
 def _quiet_pyswarms():
     """pyswarms' Reporter (built at import time and by every optimizer) calls
@@ -297,6 +322,7 @@ def tune(
     warm_start: bool = False,
     progress: bool | Callable[[int, float, int], None] | None = False,
     checkpoint: str | Path | None = None,
+    executor=None,
 ) -> TuningResult:
     """Tune ``kp, ki, kd`` of ``controller`` on ``scenario`` by global-best PSO (pyswarms).
 
@@ -337,6 +363,10 @@ def tune(
         (``"interrupted": false``, ``"iterations_completed": k``), with the final result at the
         end, and with the best-so-far result marked ``"interrupted": true`` on Ctrl-C. Checked
         before the search starts.
+    executor : executor, optional
+        Evaluate each swarm split into one chunk per worker on this executor of
+        :mod:`armfuzzy._executors` (``make_executor(workers=N)`` or ``scheduler=ADDRESS``);
+        the costs, hence the result for a seed, are the same as in-process.
 
     Returns
     -------
@@ -424,9 +454,21 @@ def tune(
 
     def objective(positions: np.ndarray) -> np.ndarray:
         positions_seen.append(np.array(positions, dtype=float))
-        cost, diverged = evaluate_swarm(
-            controller, sc, robot, positions, base_gains=base, dt=dt, penalty=penalty
-        )
+        if executor is None:
+            cost, diverged = evaluate_swarm(
+                controller, sc, robot, positions, base_gains=base, dt=dt, penalty=penalty
+            )
+        else:
+            cost, diverged = _evaluate_on(
+                executor,
+                positions,
+                controller=controller,
+                scenario=sc,
+                robot=robot,
+                base_gains=base,
+                dt=dt,
+                penalty=penalty,
+            )
         iteration_costs.append(cost.tolist())
         diverged_counts.append(int(diverged.sum()))
         if ckpt is not None:
