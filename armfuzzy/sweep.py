@@ -27,7 +27,9 @@ Runs that share a controller and every gain that cannot be batched (gains other 
 torque, per-run gains as ``(B, n)``), with ``on_diverge="freeze"`` so that a run that diverges
 is flagged and its chunk goes on. A chunk that raises is recorded as failed rows carrying the
 error text. Chunks are a function of the study alone, so the table never depends on the
-executor, the number of workers or the order in which chunks finish.
+executor, the number of workers or the order in which chunks finish (another ``chunk_size``
+can change the last bits: a chunk whose runs share their plant masses takes the faster
+one-plant path).
 
 Results: a row per run (run id, controller, sample, every varied parameter, every index,
 ``diverged``, ``status`` = ok / diverged / failed, ``error``). A diverged or failed run's indices

@@ -1,0 +1,506 @@
+"""Studies (issue 12): the spec and its validation, the run table, chunked batched evaluation,
+Parquet parts with resume, and the same table in-process, on a 2-worker LocalCluster and on an
+external scheduler + workers started here (one of them killed mid-study); PSO on 2 workers."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pa = pytest.importorskip("pyarrow")
+pq = pytest.importorskip("pyarrow.parquet")
+pytest.importorskip("dask.distributed")
+
+from armfuzzy import sweep  # noqa: E402
+from armfuzzy._executors import DASK_HINT, InProcessExecutor, make_executor  # noqa: E402
+from armfuzzy.cli import main  # noqa: E402
+from armfuzzy.controllers import make_controller  # noqa: E402
+from armfuzzy.errors import InputError  # noqa: E402
+from armfuzzy.metrics import itae  # noqa: E402
+from armfuzzy.scenarios import get_scenario  # noqa: E402
+from armfuzzy.simulate import simulate  # noqa: E402
+from armfuzzy.sweep import EXAMPLE_SPEC, Study, SweepInterrupted, run_study  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# 2 controllers x 3 disturbance scales x 3 random model errors = 18 runs; chunks of 4 -> per
+# controller 4 + 4 + 1 (a lone run: the padded path), 6 chunks in all.
+SMALL = Study(
+    controllers=("smc", "afsmc"),
+    scenario="disturbance-1",
+    duration=0.3,
+    grid={"disturbance_scale": [0.5, 1.0, 2.0]},
+    random={"model_error": [0.8, 1.2]},
+    samples=3,
+    seed=7,
+    chunk_size=4,
+    indices=("itae", "rmse", "peak_error", "chattering", "saturation_fraction"),
+)
+
+
+def _bytes(path: Path) -> bytes:
+    return Path(path).read_bytes()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """The small study, in-process: the table every executor must reproduce byte for byte."""
+    out = tmp_path_factory.mktemp("ref") / "ref.parquet"
+    run_study(SMALL, out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A 2-worker LocalCluster, started once for the module."""
+    ex = make_executor(workers=2)
+    yield ex
+    ex.close()
+
+
+# --------------------------------------------------------------------------------- the spec
+def test_example_spec_is_valid_and_round_trips(tmp_path):
+    spec = tmp_path / "study.toml"
+    spec.write_text(EXAMPLE_SPEC)
+    study = Study.from_toml(spec)
+    assert study.controllers == ("smc", "fsmc", "afsmc")
+    assert study.n_runs == 3 * 4 * 4
+    again = Study.from_dict(study.to_dict())
+    assert again == study and again.fingerprint() == study.fingerprint()
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ('controllers = ["smc"]\n[grid]\npayload = [1.0]\n', "grid: unknown parameter 'payload'"),
+        (
+            'controllers = ["smc"]\n[grid]\nmodel_error = []\n',
+            "grid.model_error: the grid is empty",
+        ),
+        ('controllers = ["smc"]\n[grid]\nmodel_error = 1.2\n', "grid.model_error: must be a list"),
+        ('controllers = ["smc"]\n[grid]\nmodel_error = ["a"]\n', "grid.model_error: must be fin"),
+        ('controllers = ["smc"]\n[grid]\nmodel_error = [0.0]\n', "grid.model_error: .*> 0"),
+        ('controllers = "smc"\n', "controllers: must be a list"),
+        ('controllers = ["smcc"]\n', "unknown controller 'smcc'"),
+        ('controllers = ["smc"]\nsamples = 3\n', "samples: is 3 but \\[random\\]"),
+        ('controllers = ["smc"]\nseed = -1\n', "seed: must be an integer"),
+        ('controllers = ["smc"]\nchunk_size = 2.5\n', "chunk_size: must be an integer"),
+        ('controllers = ["smc"]\nindices = ["itea"]\n', "unknown index 'itea'"),
+        ('controllers = ["smc"]\nduraton = 1.0\n', "unknown key 'duraton'"),
+        ('scenario = "high-speed"\n', "controllers is missing"),
+        ('controllers = ["smc"]\n[random]\nmodel_error = [1.2, 0.8]\n', "low <= high"),
+        (
+            'controllers = ["smc"]\n[grid]\nmodel_error = [1.0]\n[random]\nmodel_error = [1, 2]\n',
+            "random.model_error: is also in grid",
+        ),
+        ('controllers = ["smc"]\n[gain_grid.smc]\nkq = [1.0]\n', "unknown gain 'kq' for smc"),
+        ('controllers = ["smc"]\n[gains.pid]\nkp = 1.0\n', "gains.pid: is not among"),
+        ('controllers = ["smc"\n', "not valid TOML"),
+    ],
+)
+def test_bad_spec_names_the_problem(tmp_path, text, match):
+    spec = tmp_path / "bad.toml"
+    spec.write_text(text)
+    with pytest.raises(InputError, match=match) as info:
+        Study.from_toml(spec)
+    assert str(spec) in str(info.value)
+
+
+def test_spec_checks_that_need_the_robot_come_before_any_run(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep, "evaluate_chunk", _must_not_run)
+    no_disturbance = Study(
+        controllers=("smc",), scenario="high-speed", grid={"disturbance_scale": [2.0]}
+    )
+    with pytest.raises(InputError, match="high-speed has no disturbance"):
+        run_study(no_disturbance, tmp_path / "r.parquet")
+    bad_gain = Study(controllers=("smc",), gains={"smc": {"kp": [1.0, 2.0]}})
+    with pytest.raises(InputError, match="gains.smc: .*kp"):
+        run_study(bad_gain, tmp_path / "r.parquet")
+    assert list(tmp_path.iterdir()) == []
+
+
+def _must_not_run(chunk):
+    raise AssertionError("a chunk ran although the study should have been refused")
+
+
+# ---------------------------------------------------------------------------- the run table
+def test_run_table_is_the_deterministic_product():
+    runs = SMALL.to_runs()
+    assert runs["run_id"].tolist() == list(range(18))
+    assert runs["controller"].tolist() == ["smc"] * 9 + ["afsmc"] * 9
+    assert runs["disturbance_scale"][:9].tolist() == [0.5] * 3 + [1.0] * 3 + [2.0] * 3
+    assert runs["sample"][:9].tolist() == [0, 1, 2] * 3
+    me = runs["model_error"]
+    # Common random numbers: the same three draws for every controller and grid point.
+    assert np.array_equal(me[:3], me[3:6]) and np.array_equal(me[:9], me[9:])
+    assert np.all((me >= 0.8) & (me <= 1.2)) and len(set(me[:3])) == 3
+    assert np.array_equal(Study.from_dict(SMALL.to_dict()).to_runs()["model_error"], me)
+    other = Study.from_dict({**SMALL.to_dict(), "seed": 8}).to_runs()["model_error"]
+    assert not np.array_equal(other, me)
+    assert np.all(runs["payload_scale"] == 1.0)
+
+
+def test_gain_grid_columns_and_grouping():
+    study = Study(
+        controllers=("smc", "pid"),
+        duration=0.2,
+        gain_grid={"smc": {"kp": [5.0, 10.0], "k": [1000.0, 2000.0]}, "pid": {"kp": [1e5]}},
+        chunk_size=8,
+    )
+    runs = study.to_runs()
+    assert study.gain_columns == ("k", "kp")
+    assert runs["gain_k"].tolist()[:4] == [1000.0, 1000.0, 2000.0, 2000.0]
+    assert runs["gain_kp"].tolist() == [5.0, 10.0, 5.0, 10.0, 1e5]
+    assert np.isnan(runs["gain_k"][4])
+    # k is not batchable (a switching gain, not a tuned one): one chunk per k value, so three
+    # chunks although chunk_size would hold all of smc's runs.
+    assert [c.size for c in sweep._chunks(study)] == [2, 2, 1]
+
+
+# --------------------------------------------------------------------------- in-process runs
+def test_in_process_table_matches_a_hand_built_run(reference):
+    table = pq.read_table(reference)
+    assert table.num_rows == 18
+    assert table["run_id"].to_pylist() == list(range(18))
+    assert set(table["status"].to_pylist()) == {"ok"}
+    assert not Path(str(reference) + ".parts").exists()
+    assert json.loads(table.schema.metadata[b"armfuzzy.study"]) == SMALL.to_dict()
+    # Run 13 by hand: afsmc, disturbance x1.0, model error of sample 1 on the plant only.
+    row = {k: v[13] for k, v in SMALL.to_runs().items()}
+    robot = sweep._load_robot("thesis")
+    sc = get_scenario("disturbance-1", robot)
+    ctrl = make_controller("afsmc", robot, sc.reference)
+    plant = robot.copy()
+    plant.set_mass_scale(row["model_error"])
+    res = simulate(
+        plant,
+        ctrl,
+        0.3,
+        np.tile(sc.q0 if sc.q0 is not None else np.zeros(3), (2, 1)),
+        disturbance=lambda t: row["disturbance_scale"] * np.asarray(sc.disturbance(t)),
+        record=("e",),
+    )
+    assert table["itae"][13].as_py() == pytest.approx(float(itae(res)[0]), rel=1e-9)
+    # ... and the model error changes it (the parameter reaches the plant).
+    assert table["itae"][12].as_py() != pytest.approx(table["itae"][13].as_py(), rel=1e-6)
+
+
+def test_values_do_not_depend_on_the_chunking_beyond_rounding(reference, tmp_path):
+    # Another chunk_size changes which batched code path a run takes (one plant for a chunk
+    # whose runs share their masses, a plant per run otherwise): the same values to rounding.
+    whole = Study.from_dict({**SMALL.to_dict(), "chunk_size": 9})
+    run_study(whole, tmp_path / "whole.parquet")
+    a = pq.read_table(reference)
+    b = pq.read_table(tmp_path / "whole.parquet")
+    for name in ("itae", "rmse", "peak_error", "chattering", "saturation_fraction"):
+        np.testing.assert_allclose(a[name].to_numpy(), b[name].to_numpy(), rtol=1e-11, atol=0)
+
+
+def test_diverged_and_failed_runs_are_rows_not_losses(tmp_path, monkeypatch):
+    study = Study(
+        controllers=("pid",),
+        duration=0.3,
+        grid={"disturbance_scale": [1.0, 1e7]},
+        chunk_size=2,
+        indices=("itae",),
+    )
+    run_study(study, tmp_path / "div.parquet")
+    t = pq.read_table(tmp_path / "div.parquet").to_pydict()
+    assert t["status"] == ["ok", "diverged"] and t["diverged"] == [False, True]
+    assert np.isfinite(t["itae"][0]) and np.isnan(t["itae"][1])
+
+    real = sweep._simulate_chunk
+
+    def flaky(chunk):
+        if chunk.index == 1:
+            raise RuntimeError("boom in chunk 1")
+        return real(chunk)
+
+    monkeypatch.setattr(sweep, "_simulate_chunk", flaky)
+    summary = run_study(SMALL, tmp_path / "failed.parquet")
+    t = pq.read_table(tmp_path / "failed.parquet").to_pydict()
+    failed = [i for i, s in enumerate(t["status"]) if s == "failed"]
+    assert failed == [4, 5, 6, 7] and summary.n_failed == 4 and t["run_id"] == list(range(18))
+    assert all(t["error"][i] == "RuntimeError: boom in chunk 1" for i in failed)
+    assert all(np.isnan(t["itae"][i]) for i in failed)
+
+
+# ------------------------------------------------------------------------ interrupt, resume
+def test_interrupt_then_resume_equals_the_uninterrupted_table(reference, tmp_path, monkeypatch):
+    out = tmp_path / "r.parquet"
+
+    def stop_after_two(index, done, total):
+        if len(list(sweep.parts_dir(out).glob("chunk-*.parquet"))) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(SweepInterrupted, match="2 of 6 chunks saved"):
+        run_study(SMALL, out, callback=stop_after_two)
+    parts = sweep.parts_dir(out)
+    saved = {p.name: p.stat().st_mtime_ns for p in parts.glob("chunk-*.parquet")}
+    assert len(saved) == 2 and not out.exists()
+
+    with pytest.raises(InputError, match="--resume"):
+        run_study(SMALL, out)
+    other = Study.from_dict({**SMALL.to_dict(), "seed": 8})
+    with pytest.raises(InputError, match="different study"):
+        run_study(other, out, resume=True)
+
+    ran = []
+    real = sweep.evaluate_chunk
+    monkeypatch.setattr(sweep, "evaluate_chunk", lambda c: ran.append(c.index) or real(c))
+    mtimes = {}
+
+    def note(index, done, total):
+        mtimes.update({p.name: p.stat().st_mtime_ns for p in parts.glob("chunk-*.parquet")})
+
+    summary = run_study(SMALL, out, resume=True, callback=note)
+    assert summary.chunks_skipped == 2 and summary.chunks_run == 4
+    finished_before = {int(name[6:12]) for name in saved}
+    assert sorted(ran) == sorted(set(range(6)) - finished_before)
+    assert all(mtimes[name] == saved[name] for name in saved)  # untouched, not rewritten
+    assert _bytes(out) == _bytes(reference)
+
+
+# ------------------------------------------------------------------ errors before any work
+def test_unwritable_output_is_refused_before_any_work(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep, "evaluate_chunk", _must_not_run)
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(InputError, match="is not a folder"):
+        run_study(SMALL, blocker / "r.parquet")
+    with pytest.raises(InputError, match="does not exist"):
+        run_study(SMALL, tmp_path / "missing" / "r.parquet")
+    with pytest.raises(InputError, match="existing folder"):
+        run_study(SMALL, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_unreachable_scheduler_fails_fast(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep, "evaluate_chunk", _must_not_run)
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    with pytest.raises(InputError, match=f"cannot reach the Dask scheduler at {address} within 2"):
+        run_study(SMALL, tmp_path / "r.parquet", scheduler=address, timeout=2)
+    assert list(tmp_path.iterdir()) == []  # no parts folder left behind
+    with pytest.raises(InputError, match="tcp://HOST:PORT"):
+        make_executor(scheduler="localhost:8786")
+
+
+def test_missing_dask_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)
+    with pytest.raises(
+        InputError, match=f"--workers needs dask.distributed.*{re.escape(DASK_HINT)}"
+    ):
+        make_executor(workers=2)
+    assert isinstance(make_executor(), InProcessExecutor)  # the default needs no dask
+
+
+def test_missing_pyarrow_names_the_extra(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    with pytest.raises(InputError, match="pyarrow.*armfuzzy\\[dask\\]"):
+        run_study(SMALL, tmp_path / "r.parquet")
+
+
+# -------------------------------------------------------------------------------------- CLI
+def test_cli_example_spec_run_and_errors(tmp_path, capsys, monkeypatch):
+    assert main(["sweep", "--example-spec"]) == 0
+    spec = tmp_path / "s.toml"
+    spec.write_text(capsys.readouterr().out)
+    assert Study.from_toml(spec).n_runs == 48
+
+    small = tmp_path / "small.toml"
+    small.write_text(
+        'controllers = ["pid"]\nduration = 0.2\nindices = ["itae"]\n'
+        "[grid]\nmodel_error = [0.9, 1.1]\n"
+    )
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", str(small), "--out", str(out), "--quiet"]) == 0
+    line = capsys.readouterr().out.strip()
+    assert line.startswith("2 runs (0 diverged, 0 failed)") and "runs/s" in line
+    assert pq.read_table(out).num_rows == 2
+
+    monkeypatch.setattr(sweep, "evaluate_chunk", _must_not_run)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('controllers = ["pid"]\n[grid]\npayload = [1.0]\n')
+    cases = [
+        ["sweep", str(bad), "--out", str(out)],
+        ["sweep", str(small), "--out", str(tmp_path / "no" / "r.parquet")],
+        ["sweep", str(small)],
+        ["sweep", str(small), "--out", str(out), "--scheduler", "nonsense"],
+    ]
+    for argv in cases:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("armfuzzy: error: ") and err.count("\n") == 1
+
+
+# ------------------------------------------------------------------------------------- Dask
+@pytest.mark.slow
+def test_local_cluster_gives_the_identical_table(reference, cluster, tmp_path):
+    summary = run_study(SMALL, tmp_path / "r.parquet", executor=cluster)
+    assert summary.executor.startswith("dask tcp://")
+    assert _bytes(tmp_path / "r.parquet") == _bytes(reference)
+
+
+@pytest.mark.slow
+def test_pso_on_two_workers_equals_in_process(cluster):
+    from armfuzzy.tuning import tune
+
+    sc = get_scenario("disturbance-1", 3).with_(duration=0.4)
+    kwargs = {"n_particles": 6, "iters": 3, "seed": 3}
+    here = tune("afsmc", sc, **kwargs)
+    there = tune("afsmc", sc, executor=cluster, **kwargs)
+    assert there.best_gains == here.best_gains
+    assert there.iteration_costs == here.iteration_costs
+    assert there.best_cost == here.best_cost
+
+
+def _start(args: list[str]) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # the workers import this checkout
+    return subprocess.Popen(
+        [sys.executable, "-m", *args],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+
+
+@pytest.fixture(scope="module")
+def external(tmp_path_factory):
+    """``dask scheduler`` and two ``dask worker`` processes (no nanny: a killed worker stays
+    dead) on 127.0.0.1, as a user would start them."""
+    folder = tmp_path_factory.mktemp("dask")
+    sched_file = folder / "scheduler.json"
+    procs = [
+        _start(
+            [
+                "distributed.cli.dask_scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(sched_file),
+            ]
+        )
+    ]
+    try:
+        deadline = time.monotonic() + 60
+        while not sched_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        for _ in range(2):
+            procs.append(
+                _start(
+                    [
+                        "distributed.cli.dask_worker",
+                        address,
+                        "--nthreads",
+                        "1",
+                        "--no-nanny",
+                        "--no-dashboard",
+                        "--host",
+                        "127.0.0.1",
+                    ]
+                )
+            )
+        yield address, procs[1:]
+    finally:
+        for p in reversed(procs):  # workers first: a worker whose scheduler left waits for it
+            if p.poll() is None:
+                p.terminate()
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+@pytest.mark.slow
+def test_external_scheduler_and_workers_give_the_identical_table(reference, external, tmp_path):
+    address, workers = external
+    ex = make_executor(scheduler=address, timeout=10)
+    try:
+        ex.client.wait_for_workers(2, timeout=60)
+        run_study(SMALL, tmp_path / "r.parquet", executor=ex)
+    finally:
+        ex.close()
+    assert _bytes(tmp_path / "r.parquet") == _bytes(reference)
+
+
+@pytest.mark.slow
+def test_killing_a_worker_mid_study_still_gives_the_same_table(external, tmp_path):
+    address, workers = external
+    study = Study.from_dict({**SMALL.to_dict(), "chunk_size": 2, "duration": 0.5})
+    in_process = tmp_path / "here.parquet"
+    run_study(study, in_process)
+
+    ex = make_executor(scheduler=address, timeout=10)
+    pids = ex.client.run(os.getpid)  # worker address -> pid
+    victim = workers[0]
+    assert victim.pid in pids.values()
+    killed_at = []
+
+    victim_address = next(a for a, pid in pids.items() if pid == victim.pid)
+    busy = []
+
+    def kill_first(index, done, total):
+        if not killed_at:
+            busy.extend(ex.client.processing([victim_address])[victim_address])
+            os.kill(victim.pid, signal.SIGKILL)
+            killed_at.append(done)
+
+    try:
+        ex.client.wait_for_workers(2, timeout=60)
+        summary = run_study(study, tmp_path / "there.parquet", executor=ex, callback=kill_first)
+    finally:
+        ex.close()
+    assert victim.wait(timeout=10) == -signal.SIGKILL
+    assert killed_at[0] < study.n_runs  # the kill came with chunks still to run
+    assert busy, "the killed worker had no task at the time: nothing was retried"
+    assert summary.n_failed == 0
+    assert _bytes(tmp_path / "there.parquet") == _bytes(in_process)
+
+
+@pytest.mark.slow
+def test_cli_tune_with_two_workers_writes_the_in_process_gains(tmp_path, capsys):
+    common = ["tune", "--controller", "smc", "--scenario", "disturbance-2", "--particles", "4"]
+    common += ["--iters", "2", "--seed", "5", "--quiet"]
+    assert main([*common, "--out", str(tmp_path / "here.json")]) == 0
+    assert main([*common, "--out", str(tmp_path / "there.json"), "--workers", "2"]) == 0
+    here = json.loads((tmp_path / "here.json").read_text())
+    there = json.loads((tmp_path / "there.json").read_text())
+    assert there["gains"] == here["gains"] and there["best_cost"] == here["best_cost"]
+    capsys.readouterr()
+    assert (
+        main(
+            [
+                *common,
+                "--out",
+                str(tmp_path / "x.json"),
+                "--scheduler",
+                "tcp://127.0.0.1:1",
+                "--timeout",
+                "1",
+            ]
+        )
+        == 2
+    )
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
