@@ -193,7 +193,7 @@ def make_executor(
             n_workers=workers,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=":0",  # a free port: never "8787 is already in use"
             silence_logs=logging.ERROR,
         )
         return DaskExecutor(dd.Client(cluster, set_as_default=False), cluster)

@@ -58,6 +58,7 @@ import math
 import os
 import shutil
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -631,6 +632,9 @@ def _n_chunks(study: Study) -> int:
 
 
 # ---------------------------------------------------------------------- chunk evaluation
+_CACHE_LOCK = threading.Lock()
+
+
 @functools.lru_cache(maxsize=4)
 def _load_robot(spec: str):
     from .robots import load
@@ -757,8 +761,11 @@ def _simulate_chunk(chunk: _Chunk) -> dict[str, np.ndarray]:
     from .simulate import simulate
 
     sim = _pad(chunk) if chunk.size == 1 else chunk
-    robot = _load_robot(sim.robot)
-    sc = _scenario(sim.robot, sim.scenario, sim.duration)
+    with _CACHE_LOCK:
+        # A worker may run chunks in several threads: each gets its own copy of the cached
+        # model (a Pinocchio Data is scratch space, not shareable); copying costs ~0.1 ms.
+        robot = _load_robot(sim.robot).copy()
+        sc = _scenario(sim.robot, sim.scenario, sim.duration)
     n, B = robot.n, sim.size
     gains = dict(sim.gains)
     gains.update({g: np.repeat(v[:, None], n, axis=1) for g, v in sim.batched_gains.items()})

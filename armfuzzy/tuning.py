@@ -230,9 +230,11 @@ def evaluate_swarm(
 
 
 def _swarm_chunk(positions: np.ndarray, **kwargs: Any) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`evaluate_swarm` with the positions first: the task an executor maps."""
+    """:func:`evaluate_swarm` with the positions first: the task an executor maps. The robot
+    is copied: a worker's threads share the scattered one, and its Pinocchio Data is scratch."""
+    robot = kwargs.pop("robot").copy()
     return evaluate_swarm(
-        kwargs.pop("controller"), kwargs.pop("scenario"), kwargs.pop("robot"), positions, **kwargs
+        kwargs.pop("controller"), kwargs.pop("scenario"), robot, positions, **kwargs
     )
 
 
