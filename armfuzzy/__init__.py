@@ -4,10 +4,9 @@ Data path: URDF -> :class:`RobotModel` -> controller -> :func:`simulate` ->
 :class:`SimulationResult` -> indices, plots, HTML.
 """
 
-from . import robots
+from . import metrics, robots, scenarios
 from .controllers import (
     AFSMC,
-    CONTROLLERS,
     FSMC,
     PID,
     REGISTRY,
@@ -37,6 +36,16 @@ from .simulate import OpenLoop, TorqueSource, simulate
 from .urdf import check_meshes, check_urdf, default_urdf_path
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    # CONTROLLERS follows the registry: a controller added by register() is listed at once.
+    if name == "CONTROLLERS":
+        from .controllers import REGISTRY as _registry
+
+        return tuple(_registry)
+    raise AttributeError(f"module 'armfuzzy' has no attribute {name!r}")
+
 
 __all__ = [
     "AFSMC",
@@ -69,8 +78,10 @@ __all__ = [
     "default_urdf_path",
     "load_robot",
     "make_controller",
+    "metrics",
     "register",
     "robots",
     "run_scenario",
+    "scenarios",
     "simulate",
 ]

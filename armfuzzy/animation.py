@@ -453,6 +453,11 @@ def build_scene(
             )
     if not (np.isfinite(fps) and fps > 0):
         raise InputError(f"fps must be > 0, got {fps}")
+    rates = [1.0 / float(np.median(np.diff(r.t))) for r in runs.values() if r.t.size > 1]
+    if rates and fps > min(rates) * (1 + 1e-9):
+        raise InputError(
+            f"fps {fps:g} is above the {min(rates):g} samples per second the results hold"
+        )
     reach = _reach(robot)
     if spacing is None:
         spacing = 6.5 / 3.0 * reach

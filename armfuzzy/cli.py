@@ -222,7 +222,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         f"best ITAE {result.best_cost:.6g} after {len(result.cost_history)} iterations "
         f"({n_div} diverged particle evaluations); gains written to {out}"
     )
-    for key in ("kp", "ki", "kd"):
+    from .tuning import tuned_variables
+
+    for key in tuned_variables(args.controller):
         values = np.asarray(result.best_gains[key], dtype=float).round(6).tolist()
         print(f"  {key} = {values}")
     if plot is not None:
@@ -326,7 +328,13 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         raise InputError("give either --controller NAME or --compare")
     if args.controllers is not None and not args.compare:
         raise InputError("--controllers goes with --compare")
+    if args.fps > 1.0 / 1e-3:
+        raise InputError(
+            f"--fps {args.fps:g} is above the 1000 samples per second the runs are recorded at"
+        )
     out = check_output_file(args.out, "--out")
+    if not str(out).lower().endswith((".html", ".htm")):
+        raise InputError(f"--out must name an .html file, got {out}")
     if args.compare:
         names = _comparison_names(args.controllers)
         gains = _gains_per_controller(args.gains, names)
@@ -581,7 +589,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="gains file; with --compare repeat it, each applied to the controller it names "
         "(which must be in the comparison)",
     )
-    p.add_argument("--fps", type=_positive_float, default=30.0, help="animation frames per second")
+    p.add_argument(
+        "--fps",
+        type=_positive_float,
+        default=30.0,
+        help="animation frames per second of simulated time (default 30, at most 1000)",
+    )
     p.add_argument("--out", required=True, metavar="FILE.html", help="HTML file to write")
     p.set_defaults(func=_cmd_animate)
 

@@ -86,6 +86,14 @@ def _gain(value: object, n: int, name: str, *, positive: bool = False) -> np.nda
     return arr
 
 
+def _check_batch(gain_batch: int | None, run_batch: int) -> None:
+    """Gains for a batch of B arms need a run of exactly B arms (checked before any arithmetic)."""
+    if gain_batch is not None and gain_batch != run_batch:
+        raise InputError(
+            f"controller gains are for a batch of {gain_batch} arms, the run has {run_batch}"
+        )
+
+
 # Default gains, shared by every scenario. How they were chosen (the thesis publishes none):
 # * surface K_p = 10 1/s, K_i = 25 1/s^2: on s = 0 the error obeys e'' + K_p e' + K_i e = 0,
 #   poles at -5 (double): critically damped, ~1 s to settle from a 2 rad offset.
@@ -207,13 +215,10 @@ class SlidingModeController:
 
     def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
         """``{"int_e": 0, "s_prev": s(t0), "sdot": 0}``, each ``(B, n)``, for ``q0, v0: (B, n)``."""
+        _check_batch(self.batch_size, q0.shape[0])
         qd, vd, _ = self.reference(t0)
         e, ed = qd - q0, vd - v0
         s0 = ed + self.kp * e
-        B = q0.shape[0]
-        bs = self.batch_size
-        if bs is not None and bs != B:
-            raise InputError(f"controller gains are for a batch of {bs} arms, the run has {B}")
         return {
             "int_e": np.zeros_like(q0),
             "s_prev": np.broadcast_to(s0, q0.shape).copy(),
@@ -523,8 +528,17 @@ class PID:
             _gain(g, n, name) for g, name in ((kp, "kp"), (ki, "ki"), (kd, "kd"))
         )
 
+    @property
+    def batch_size(self) -> int | None:
+        """B if any gain is ``(B, n)`` (one parameter set per arm), else None."""
+        sizes = {g.shape[0] for g in (self.kp, self.ki, self.kd) if g.ndim == 2}
+        if len(sizes) > 1:
+            raise InputError(f"batched gains disagree on the batch size: {sorted(sizes)}")
+        return sizes.pop() if sizes else None
+
     def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
         """``{"int_e": 0}`` as ``(B, n)``."""
+        _check_batch(self.batch_size, q0.shape[0])
         return {"int_e": np.zeros_like(q0)}
 
     def step(

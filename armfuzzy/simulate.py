@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike
 from ._rk4_kernel import combine as rk4_combine
 from ._rk4_kernel import stage as rk4_stage
 from ._validation import as_float_array, as_vector_batch, choice, positive_float, positive_int
-from .errors import ArmfuzzyWarning, InputError, SimulationDiverged
+from .errors import ArmfuzzyError, ArmfuzzyWarning, InputError, SimulationDiverged
 from .model import RobotModel
 from .payload import Payload
 from .result import JointLimits, SimulationResult
@@ -172,6 +172,8 @@ def _validate(
     if q0a.ndim > 2:
         raise InputError(f"q0 must be (n,) or (B, n), got shape {q0a.shape}")
     q = np.atleast_2d(q0a).astype(float, copy=True)
+    if q.shape[0] == 0:
+        raise InputError(f"q0 of shape {q0a.shape} has no arm to simulate")
     if v0 is None:
         v = np.zeros_like(q)
     else:
@@ -226,6 +228,49 @@ def _validate(
         on_diverge=on_diverge,
         memory_budget=budget,
     )
+
+
+# --------------------------------------------------------------------------- the controller
+def _controller_step(controller: TorqueSource, t: float, q, v, state, shape: tuple[int, int]):
+    """``controller.step`` with its output checked: ``(tau (B, n), next_state, signals)``.
+
+    A torque source that raises, or returns anything but a real torque of a shape that
+    broadcasts to ``(B, n)``, is an :class:`InputError` naming it and the time (the common
+    return, a float64 ``(B, n)`` array, costs one type and one shape comparison).
+    """
+    try:
+        out = controller.step(t, q, v, state)
+    except (ArmfuzzyError, KeyboardInterrupt):
+        raise
+    except Exception as exc:
+        raise InputError(
+            f"controller {_name(controller)}.step(t = {t:.6g} s) raised {type(exc).__name__}: {exc}"
+        ) from exc
+    if type(out) is not tuple or len(out) != 3:
+        raise InputError(
+            f"controller {_name(controller)}.step(t = {t:.6g} s) must return "
+            f"(tau, next_state, signals), got {type(out).__name__}"
+        )
+    tau, next_state, signals = out
+    if not (type(tau) is np.ndarray and tau.shape == shape and tau.dtype == np.float64):
+        tau = as_float_array(tau, f"torque of controller {_name(controller)} at t = {t:.6g} s")
+        try:
+            tau = np.ascontiguousarray(np.broadcast_to(tau, shape))
+        except ValueError:
+            raise InputError(
+                f"controller {_name(controller)}.step(t = {t:.6g} s) returned a torque of shape "
+                f"{tau.shape}; need {shape} (or ({shape[1]},))"
+            ) from None
+    if type(signals) is not dict or type(next_state) is not dict:
+        raise InputError(
+            f"controller {_name(controller)}.step(t = {t:.6g} s) must return dicts of "
+            "next_state and signals"
+        )
+    return tau, next_state, signals
+
+
+def _name(controller) -> str:
+    return str(getattr(controller, "name", type(controller).__name__))
 
 
 # ------------------------------------------------------------------------- time functions
@@ -447,7 +492,14 @@ class _Recorder:
         if self.command:
             self.signals["tau_command"][k_rec] = tau_cmd
         for prefix, key, name in self._items:
-            self.signals[name][k_rec] = (signals if not prefix else state)[key]
+            try:
+                self.signals[name][k_rec] = (signals if not prefix else state)[key]
+            except (KeyError, ValueError, TypeError) as exc:
+                raise InputError(
+                    f"controller signal {name!r} at t = {t:.6g} s: {type(exc).__name__} "
+                    f"({exc}); a signal must keep its name and shape "
+                    f"{self.signals[name].shape[1:]} for the whole run"
+                ) from None
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every recorded array by name (``q``, ``v``, ``tau``, ``tau_d``, signals)."""
@@ -711,12 +763,14 @@ def simulate(
     q, v = run.q0, run.v0
     h = run.dt / run.substeps
     q_bound, v_bound = run.position_bound, run.velocity_bound
+    if isinstance(record, str):
+        raise InputError(f"record must be a sequence of signal names, not the string {record!r}")
     keep = None if record is None else {str(name) for name in record}
 
     if payload is not None:
         target.set_payload_active(payload.active(0.0))
     state = controller.initial_state(0.0, q.copy(), v.copy())
-    tau, next_state, signals = controller.step(0.0, q, v, state)
+    tau, next_state, signals = _controller_step(controller, 0.0, q, v, state, (B, n))
     recorder = _Recorder(run, n, not dist.is_zero, signals, state, keep, command=saturating)
     every = run.record_every
     tau_cmd = tau
@@ -727,7 +781,7 @@ def simulate(
             schedule.apply(t)
             if payload is not None:
                 target.set_payload_active(payload.active(t))
-            tau, next_state, signals = controller.step(t, q, v, state)
+            tau, next_state, signals = _controller_step(controller, t, q, v, state, (B, n))
         if guard.any_frozen:
             tau = np.where(guard.active[:, None], tau, 0.0)
         if saturating:

@@ -75,8 +75,12 @@ def default_bounds(
         lo, hi = DEFAULT_BOUNDS[controller]
         return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     gains = default_gains(controller, robot, reference, dt=dt)
-    per = {g: np.broadcast_to(np.asarray(gains[g], dtype=float), (robot.n,)) for g in VARIABLES}
-    if controller in ("pid", "ctc"):
+    tuned = tuned_variables(controller)
+    per = {g: np.broadcast_to(np.asarray(gains[g], dtype=float), (robot.n,)) for g in tuned}
+    if tuned != VARIABLES:  # a registered controller: every tuned gain in [0, 4 x default]
+        lower = np.stack([0 * per[g] for g in tuned], axis=1)
+        upper = np.stack([4 * per[g] for g in tuned], axis=1)
+    elif controller in ("pid", "ctc"):
         lower = np.stack([0 * per["kp"], 0 * per["ki"], 0.1 * per["kd"]], axis=1)
         upper = np.stack([4 * per["kp"], 4 * per["ki"], 4 * per["kd"]], axis=1)
     else:
@@ -86,20 +90,28 @@ def default_bounds(
     return lower.ravel(), upper.ravel()
 
 
-def variable_names(n_joints: int) -> list[str]:
+def tuned_variables(controller: str) -> tuple[str, ...]:
+    """The per-joint gains PSO tunes for ``controller`` (its ``ControllerSpec.tuned``)."""
+    choice(controller, tuple(REGISTRY), "controller")
+    return tuple(REGISTRY[controller].tuned)
+
+
+def variable_names(n_joints: int, variables: Sequence[str] = VARIABLES) -> list[str]:
     """Names of the position vector's entries: ``kp1, ki1, kd1, kp2, ...``."""
-    return [f"{g}{j + 1}" for j in range(n_joints) for g in VARIABLES]
+    return [f"{g}{j + 1}" for j in range(n_joints) for g in variables]
 
 
-def decode(position: np.ndarray, n_joints: int) -> dict[str, np.ndarray]:
-    """Swarm positions ``(P, 3 n)`` (or one ``(3 n,)``) to gains ``kp, ki, kd``: ``(P, n)``."""
+def decode(
+    position: np.ndarray, n_joints: int, variables: Sequence[str] = VARIABLES
+) -> dict[str, np.ndarray]:
+    """Swarm positions ``(P, k n)`` (or one ``(k n,)``) to the k tuned gains, each ``(P, n)``;
+    ``kd`` is floored at :data:`KD_FLOOR` (the equivalent control divides by it)."""
     x = np.asarray(position, dtype=float)
-    per_joint = x.reshape(*x.shape[:-1], n_joints, 3)
-    return {
-        "kp": per_joint[..., 0],
-        "ki": per_joint[..., 1],
-        "kd": np.maximum(per_joint[..., 2], KD_FLOOR),
-    }
+    per_joint = x.reshape(*x.shape[:-1], n_joints, len(variables))
+    out = {g: per_joint[..., k] for k, g in enumerate(variables)}
+    if "kd" in out and tuple(variables) == VARIABLES:
+        out["kd"] = np.maximum(out["kd"], KD_FLOOR)
+    return out
 
 
 @dataclass(frozen=True)
@@ -165,7 +177,7 @@ class TuningResult:
             cost_history=self.cost_history,
             diverged_per_iteration=self.diverged_per_iteration,
             seed=self.seed,
-            variables=variable_names(len(self.best_position) // 3),
+            variables=self.settings.get("variables", variable_names(len(self.best_position) // 3)),
             settings=self.settings,
             interrupted=self.interrupted,
             iterations_completed=self.iterations_completed,
@@ -208,7 +220,7 @@ def evaluate_swarm(
     positions = np.atleast_2d(np.asarray(positions, dtype=float))
     n_particles = positions.shape[0]
     gains = dict(base_gains or {})
-    gains.update(decode(positions, robot.n))
+    gains.update(decode(positions, robot.n, tuned_variables(controller)))
     ctrl = make_controller(controller, robot, scenario.reference, gains, dt=dt)
     q0, v0 = scenario.initial_state(robot.n)
     res = simulate(
@@ -273,13 +285,17 @@ def _quiet_pyswarms():
 
 
 def _check_bounds(
-    lower: Sequence[float] | np.ndarray, upper: Sequence[float] | np.ndarray, dims: int
+    lower: Sequence[float] | np.ndarray,
+    upper: Sequence[float] | np.ndarray,
+    dims: int,
+    variables: Sequence[str] = VARIABLES,
 ):
     lo = np.asarray(lower, dtype=float)
     hi = np.asarray(upper, dtype=float)
     if lo.shape != (dims,) or hi.shape != (dims,):
         raise InputError(
-            f"bounds must have {dims} entries ({', '.join(variable_names(dims // 3))}); "
+            f"bounds must have {dims} entries "
+            f"({', '.join(variable_names(dims // len(variables), variables))}); "
             f"got lower {lo.shape[0] if lo.ndim == 1 else lo.shape}, "
             f"upper {hi.shape[0] if hi.ndim == 1 else hi.shape}"
         )
@@ -287,7 +303,7 @@ def _check_bounds(
         raise InputError("bounds must be finite")
     bad = np.flatnonzero(lo > hi)
     if bad.size:
-        names = variable_names(dims // 3)
+        names = variable_names(dims // len(variables), variables)
         raise InputError(
             "lower bound > upper bound for "
             + ", ".join(f"{names[i]} ({lo[i]} > {hi[i]})" for i in bad)
@@ -395,10 +411,14 @@ def tune(
     seed = _check_seed(seed)
     if not (_is_real(penalty) and np.isfinite(penalty)):
         raise InputError(f"penalty must be a finite cost, got {penalty!r}")
-    dims = 3 * robot.n
+    variables = tuned_variables(controller)
+    dims = len(variables) * robot.n
     default_lo, default_hi = default_bounds(controller, robot, sc.reference, dt)
     lo, hi = _check_bounds(
-        default_lo if lower is None else lower, default_hi if upper is None else upper, dims
+        default_lo if lower is None else lower,
+        default_hi if upper is None else upper,
+        dims,
+        variables,
     )
     opts = dict(THESIS_OPTIONS if options is None else options)
     missing = {"w", "c1", "c2"} - set(opts)
@@ -413,6 +433,7 @@ def tune(
         "lower": lo.tolist(),
         "upper": hi.tolist(),
         "kd_floor": KD_FLOOR,
+        "variables": variable_names(robot.n, variables),
         "penalty": penalty,
         "dt": dt,
     }
@@ -422,7 +443,7 @@ def tune(
     diverged_counts: list[int] = []
 
     def result(best_cost, best_pos, history, *, interrupted: bool, done: int) -> TuningResult:
-        tuned = decode(best_pos, robot.n)
+        tuned = decode(best_pos, robot.n, variables)
         return TuningResult(
             controller=controller,
             scenario=sc.name,
@@ -489,9 +510,9 @@ def tune(
         init_pos = rng.uniform(lo, hi, (int(n_particles), dims))
         start = (
             np.concatenate(
-                [np.broadcast_to(np.asarray(base[g], dtype=float), (robot.n,)) for g in VARIABLES]
+                [np.broadcast_to(np.asarray(base[g], dtype=float), (robot.n,)) for g in variables]
             )
-            .reshape(3, robot.n)
+            .reshape(len(variables), robot.n)
             .T.ravel()
         )
         init_pos[0] = np.clip(start, lo, hi)

@@ -28,7 +28,8 @@ class GravityPD:
     model : RobotModel
         Nominal model (for g).
     reference : callable ``t -> (q_d, v_d, a_d)``
-    kp, kd : per-joint gains [N m/rad], [N m s/rad]
+    kp, kd : gains [N m/rad], [N m s/rad]: scalars, per joint ``(n,)`` or per arm of a batch
+        ``(B, n)`` (what PSO passes when it evaluates a swarm as one batch)
     dt : float s
         Control period.
     """
@@ -37,8 +38,11 @@ class GravityPD:
 
     def __init__(self, model: af.RobotModel, reference, *, kp=100.0, kd=10.0, dt: float = 1e-3):
         self.model, self.reference, self.dt = model, reference, dt
-        self.kp = np.broadcast_to(np.asarray(kp, dtype=float), (model.n,))
-        self.kd = np.broadcast_to(np.asarray(kd, dtype=float), (model.n,))
+        self.kp = np.asarray(kp, dtype=float)
+        self.kd = np.asarray(kd, dtype=float)
+        for name, gain in (("kp", self.kp), ("kd", self.kd)):
+            if gain.ndim > 2 or (gain.ndim and gain.shape[-1] != model.n):
+                raise af.InputError(f"{name} must be a scalar, ({model.n},) or (B, {model.n})")
 
     def initial_state(self, t0, q0, v0):
         return {}

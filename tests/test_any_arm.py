@@ -134,3 +134,76 @@ def test_panda_loads_with_seven_joints_and_starts_inside_its_limits(arms):
         sc = get_scenario(name, panda)
         q0, _ = sc.initial_state(panda.n)
         assert np.all(q0 >= panda.position_lower) and np.all(q0 <= panda.position_upper), name
+
+
+@pytest.fixture
+def registered_gpd():
+    """The examples' gravity-compensated PD registered for one test, then removed."""
+    import sys
+
+    from armfuzzy import controllers
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    try:
+        from custom_controller import SPEC
+    finally:
+        sys.path.pop(0)
+    saved = (dict(controllers.REGISTRY), dict(controllers.GAIN_NAMES), controllers.CONTROLLERS)
+    af.register(SPEC)
+    yield SPEC
+    controllers.REGISTRY.clear()
+    controllers.REGISTRY.update(saved[0])
+    controllers.GAIN_NAMES.clear()
+    controllers.GAIN_NAMES.update(saved[1])
+    controllers.CONTROLLERS = saved[2]
+
+
+def test_a_registered_controller_is_known_everywhere(registered_gpd, tmp_path, arms):
+    from armfuzzy import cli
+    from armfuzzy.gains import load_gains, save_gains
+    from armfuzzy.plotting import controller_colour
+
+    assert "gpd" in af.CONTROLLERS
+    assert controller_colour("gpd") == registered_gpd.colour
+    panda = arms["panda"]
+    sc = get_scenario("disturbance-1", panda).with_(duration=0.2)
+    runs = af.compare(sc, ("gpd", "ctc"), panda)
+    assert set(runs) == {"gpd", "ctc"}
+    result = tune("gpd", sc, panda, n_particles=3, iters=2, seed=0)
+    assert sorted(result.best_gains) == ["kd", "kp"] and len(result.best_position) == 14
+    assert result.settings["variables"][:2] == ["kp1", "kd1"]
+    path = save_gains(tmp_path / "gpd.json", "gpd", result.best_gains)
+    assert load_gains(path, "gpd")["kp"] == result.best_gains["kp"]
+    assert (
+        "gpd" in cli.build_parser().format_help()
+        or cli.main(
+            [
+                "simulate",
+                "--controller",
+                "gpd",
+                "--scenario",
+                "rest-to-rest",
+                "--robot",
+                "panda",
+                "--json",
+            ]
+        )
+        == 0
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm_name", af.robots.names())
+def test_every_shipped_robot_runs_disturbance_1(arm_name):
+    """Every robot armfuzzy names completes disturbance-1 with every controller's defaults:
+    no divergence, finite results, RMS error below 0.05 rad for the sliding controllers and CTC
+    (PID, the model-free baseline, is reported, not bounded: 0.005-0.06 rad measured)."""
+    arm = af.robots.load(arm_name)
+    sc = get_scenario("disturbance-1", arm)
+    for controller in af.CONTROLLERS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ArmfuzzyWarning)
+            res = af.run_scenario(controller, sc, arm)
+        assert np.all(np.isfinite(res.q)) and np.all(np.isfinite(res.tau))
+        if controller != "pid":
+            assert float(rmse(res)) < 0.05, (arm_name, controller, float(rmse(res)))

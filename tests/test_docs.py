@@ -73,3 +73,20 @@ def test_ci_runs_the_readmes_test_command():
     ci = (root / ".ci" / "run").read_text()
     assert "awk '/^# 2\\. /{getline; print; exit}' README.md" in ci
     assert 'bash -euo pipefail -c "$readme_test_command"' in ci
+
+
+def test_readme_python_example_runs():
+    """The README's "Your own arm" snippet is code that runs, not a sketch."""
+    import warnings
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text.split("## Your own arm, your own controller", 1)[1]
+    code = section.split("```python", 1)[1].split("```", 1)[0]
+    namespace: dict = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # and leaves no limit (no ArmfuzzyWarning)
+        exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102
+    report = namespace["report"]
+    assert report["peak_tau"].shape == (6,)
+    assert (report["velocity_violation"] == 0).all()

@@ -184,3 +184,68 @@ def test_user_fuzzy_system_keeps_its_scales(robot):
     ctrl = FSMC(robot, high_speed(3), fuzzy=mine, scale_s=4.0)
     assert ctrl.fuzzy.input_scales == (4.0, 0.003)
     assert FSMC(robot, high_speed(3)).fuzzy.input_scales == (5.0, 0.001)
+
+
+class _Bad:
+    """A torque source whose step misbehaves in the way ``mode`` names."""
+
+    name = "bad"
+
+    def __init__(self, mode: str):
+        self.mode = mode
+
+    def initial_state(self, t0, q0, v0):
+        return {}
+
+    def step(self, t, q, v, state):
+        late = t > 0.01
+        if self.mode == "short" and late:
+            return np.zeros(2), state, {}
+        if self.mode == "list":
+            return [0.0, 0.0, 0.0], state, {}
+        if self.mode == "none" and late:
+            return None
+        if self.mode == "raises" and late:
+            raise ZeroDivisionError("user bug")
+        if self.mode == "signal":
+            return np.zeros_like(q), state, {"x": np.zeros((q.shape[0], 2 if late else 3))}
+        return np.zeros_like(q), state, {}
+
+
+@pytest.mark.parametrize(
+    "mode, match",
+    [
+        ("short", r"returned a torque of shape \(2,\); need \(1, 3\)"),
+        ("none", r"must return \(tau, next_state, signals\)"),
+        ("raises", r"controller bad.step\(t = 0.011 s\) raised ZeroDivisionError: user bug"),
+        ("signal", r"controller signal 'x' at t = 0.011 s"),
+    ],
+)
+def test_misbehaving_torque_source_is_named(robot, mode, match):
+    with pytest.raises(InputError, match=match):
+        simulate(robot, _Bad(mode), 0.05, np.zeros(3))
+
+
+def test_torque_source_returning_a_list_is_accepted(robot):
+    res = simulate(robot, _Bad("list"), 0.02, np.zeros(3))
+    assert res.tau.shape == (21, 3) and np.all(res.tau == 0)
+
+
+def test_empty_batch(robot):
+    with pytest.raises(InputError, match="has no arm to simulate"):
+        simulate(robot, ZERO, 0.05, np.zeros((0, 3)))
+
+
+def test_record_given_as_a_string(robot):
+    ctrl = make_controller("smc", robot, high_speed(3))
+    with pytest.raises(InputError, match="not the string 'edot'"):
+        simulate(robot, ctrl, 0.05, np.zeros(3), record="edot")
+
+
+@pytest.mark.parametrize("controller", ["smc", "fsmc", "afsmc", "asmc", "pid", "ctc"])
+def test_batched_gains_must_match_the_batch(robot, controller):
+    kp = np.ones((2, 3)) * (10.0 if controller not in ("pid", "ctc") else 100.0)
+    ctrl = make_controller(controller, robot, high_speed(3), {"kp": kp})
+    for q0 in (np.zeros((3, 3)), np.zeros(3)):
+        with pytest.raises(InputError, match="gains are for a batch of 2 arms, the run has"):
+            simulate(robot, ctrl, 0.02, q0)
