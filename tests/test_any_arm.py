@@ -158,7 +158,7 @@ def registered_gpd():
     controllers.CONTROLLERS = saved[2]
 
 
-def test_a_registered_controller_is_known_everywhere(registered_gpd, tmp_path, arms):
+def test_a_registered_controller_is_known_everywhere(registered_gpd, tmp_path, arms, capsys):
     from armfuzzy import cli
     from armfuzzy.gains import load_gains, save_gains
     from armfuzzy.plotting import controller_colour
@@ -174,22 +174,11 @@ def test_a_registered_controller_is_known_everywhere(registered_gpd, tmp_path, a
     assert result.settings["variables"][:2] == ["kp1", "kd1"]
     path = save_gains(tmp_path / "gpd.json", "gpd", result.best_gains)
     assert load_gains(path, "gpd")["kp"] == result.best_gains["kp"]
-    assert (
-        "gpd" in cli.build_parser().format_help()
-        or cli.main(
-            [
-                "simulate",
-                "--controller",
-                "gpd",
-                "--scenario",
-                "rest-to-rest",
-                "--robot",
-                "panda",
-                "--json",
-            ]
-        )
-        == 0
-    )
+    # The CLI's choices come from the registry at parse time.
+    argv = ["simulate", "--controller", "gpd", "--scenario", "rest-to-rest", "--robot", "panda"]
+    assert cli.main([*argv, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["controller"] == "gpd" and len(doc["indices"]["peak_tau"]) == 7
 
 
 @pytest.mark.slow
