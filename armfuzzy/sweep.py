@@ -4,28 +4,37 @@ results in one tidy Parquet table.
 A :class:`Study` (a TOML spec file, :meth:`Study.from_toml`, or the same in Python) names a
 robot, controllers, a scenario and the parameters to vary:
 
-=================  ==========================================================================
-disturbance_scale  multiplies the scenario's disturbance torque (>= 0; the scenario needs one)
-payload_scale      the plant's mass scale in the scenario's payload window (``payload``:
-                   1.5 there by default); on a scenario without a mass schedule, a constant
-                   plant mass scale for the whole run (> 0)
-model_error        a constant plant mass scale against the controller's nominal model,
-                   multiplying the above (> 0)
-gain_grid          per controller, values of its gains (a number per value: every joint)
-=================  ==========================================================================
+===================  ========================================================================
+disturbance_scale    multiplies the scenario's disturbance torque (>= 0; the scenario needs one)
+payload_scale        the plant's mass scale in the scenario's payload window (``payload``:
+                     1.5 there by default); on a scenario without a mass schedule, a constant
+                     plant mass scale for the whole run (> 0)
+model_error          a constant plant mass scale against the controller's nominal model,
+                     multiplying the above (> 0)
+reference_amplitude  ``a`` scales the reference's excursion about its start:
+                     ``q_d(0) + a (q_d(t) - q_d(0))``, velocity and acceleration times ``a``
+                     (> 0; :class:`ScaledReference`)
+reference_speed      ``s`` scales time: ``q_d(s t)``, velocity times ``s``, acceleration
+                     times ``s^2``; the run's duration is unchanged (> 0)
+gain_grid            per controller, values of its gains (a number per value: every joint)
+===================  ========================================================================
 
 each as grid values (every combination is run) and/or seeded uniform random samples
 (``[random]``: ``samples`` draws of each, the same draws for every controller and grid point:
 common random numbers, so controllers compare on the same plants). :meth:`Study.to_runs` is the
-run table, in a fixed order with run ids ``0 .. N-1``: controller, then its gain-grid values,
-then the grid, then the sample.
+run table, in a fixed order with run ids ``0 .. N-1``: controller, then its unbatchable
+gain-grid values, then the grid values of the reference parameters, then its batchable
+gain-grid values, then the rest of the grid, then the sample.
 
-Runs that share a controller and every gain that cannot be batched (gains other than the tuned
-``kp, ki, kd``, which are per arm) form groups; each group is cut into chunks of
-``chunk_size`` runs, and each chunk is ONE batched :func:`~armfuzzy.simulate.simulate` call
-(per-run plant masses through a ``(B, n)`` mass scale, per-run disturbance through a ``(B, n)``
-torque, per-run gains as ``(B, n)``), with ``on_diverge="freeze"`` so that a run that diverges
-is flagged and its chunk goes on. A chunk that raises is recorded as failed rows carrying the
+Runs that share a controller, every gain that cannot be batched (gains other than the tuned
+``kp, ki, kd``, which are per arm) and the reference parameters (a batched simulation follows
+one reference) form groups; each group is cut into chunks of ``chunk_size`` runs (of one run
+when a reference parameter is in ``[random]``: every run has its own reference, so its own
+simulation, a batch of two identical arms: keep reference parameters in the grid for speed),
+and each chunk is ONE batched :func:`~armfuzzy.simulate.simulate` call (per-run plant masses
+through a ``(B, n)`` mass scale, per-run disturbance through a ``(B, n)`` torque, per-run gains
+as ``(B, n)``), with ``on_diverge="freeze"`` so that a run that diverges is flagged and its
+chunk goes on. A chunk that raises is recorded as failed rows carrying the
 error text. Chunks are a function of the study alone, so the table never depends on the
 executor, the number of workers or the order in which chunks finish (another ``chunk_size``
 can change the last bits: a chunk whose runs share their plant masses takes the faster
@@ -71,9 +80,18 @@ import numpy as np
 from ._executors import DASK_HINT, Executor, make_executor
 from ._io import check_output_file, write_text_atomic
 from .errors import ArmfuzzyWarning, InputError
+from .trajectories import Reference
 
 #: Parameters a study can vary (besides gains), in the order of the run table.
-PARAMETERS = ("disturbance_scale", "payload_scale", "model_error")
+PARAMETERS = (
+    "disturbance_scale",
+    "payload_scale",
+    "model_error",
+    "reference_amplitude",
+    "reference_speed",
+)
+#: The parameters that change the reference, which one batched simulation shares.
+REFERENCE_PARAMETERS = ("reference_amplitude", "reference_speed")
 #: Indices of :data:`armfuzzy.metrics.INDICES`, plus the worst joint's limit fractions.
 LIMIT_INDICES = ("saturation_fraction", "position_violation", "velocity_violation")
 DEFAULT_INDICES = ("itae", "iae", "rmse", "peak_error", "settling_time", "chattering")
@@ -112,6 +130,8 @@ indices = ["itae", "rmse", "peak_error", "chattering", "saturation_fraction"]
 [grid]                    # every combination of these values is run
 disturbance_scale = [0.5, 1.0, 1.5, 2.0]   # x the scenario's disturbance torque
 # payload_scale = [1.0, 1.5, 2.0]          # plant masses in the payload window (or always)
+# reference_amplitude = [0.5, 1.0]        # x the reference's excursion about its start
+# reference_speed = [1.0, 1.5]            # x time: q_d(s t) (the run's duration unchanged)
 
 [random]                  # [low, high]: uniform, seeded; a parameter is in grid or random
 model_error = [0.8, 1.2]  # plant masses x this, the controller's model nominal
@@ -507,13 +527,22 @@ class _Group:
 
     controller: str
     structural: dict[str, float]
+    reference: dict[str, float]
     batched: dict[str, tuple[float, ...]]
     start: int
     size: int
 
 
+def _inner_grid(study: Study) -> dict[str, tuple[float, ...]]:
+    """The grid parameters varied inside a group: all but the reference ones."""
+    return {k: v for k, v in study.grid.items() if k not in REFERENCE_PARAMETERS}
+
+
 def _groups(study: Study) -> list[_Group]:
-    per_point = math.prod(len(v) for v in study.grid.values()) * study.samples
+    per_point = math.prod(len(v) for v in _inner_grid(study).values()) * study.samples
+    # One batched simulation follows one reference: grid values of the reference parameters
+    # split the runs into groups, like unbatchable gains.
+    ref_grid = {k: v for k, v in study.grid.items() if k in REFERENCE_PARAMETERS}
     groups = []
     start = 0
     for ctrl in study.controllers:
@@ -523,9 +552,25 @@ def _groups(study: Study) -> list[_Group]:
         structural = {g: v for g, v in grid.items() if g not in batchable}
         size = per_point * math.prod(len(v) for v in batched.values())
         for combo in itertools.product(*structural.values()):
-            groups.append(_Group(ctrl, dict(zip(structural, combo)), batched, start, size))
-            start += size
+            for ref in itertools.product(*ref_grid.values()):
+                groups.append(
+                    _Group(
+                        ctrl,
+                        dict(zip(structural, combo)),
+                        dict(zip(ref_grid, ref)),
+                        batched,
+                        start,
+                        size,
+                    )
+                )
+                start += size
     return groups
+
+
+def _chunk_step(study: Study) -> int:
+    """Runs per chunk: ``chunk_size``, or 1 when a reference parameter is drawn at random
+    (every run then has its own reference, so its own simulation)."""
+    return 1 if set(study.random) & set(REFERENCE_PARAMETERS) else study.chunk_size
 
 
 def _random_draws(study: Study) -> dict[str, np.ndarray]:
@@ -584,25 +629,29 @@ def _chunks(study: Study, only: set[int] | None = None) -> Iterator[_Chunk]:
     """Every chunk of the study in order (or those of ``only``), built lazily: a study of 10^6
     runs never holds its run table."""
     draws = _random_draws(study)
+    inner = _inner_grid(study)
+    step = _chunk_step(study)
     index = 0
     for group in _groups(study):
         dims_gain = [len(v) for v in group.batched.values()]
-        dims_grid = [len(v) for v in study.grid.values()]
+        dims_grid = [len(v) for v in inner.values()]
         shape = (*dims_gain, *dims_grid, study.samples)
         fixed = dict(study.gains.get(group.controller, {}))
         fixed.update(group.structural)
-        for lo in range(0, group.size, study.chunk_size):
+        for lo in range(0, group.size, step):
             if only is not None and index not in only:
                 index += 1
                 continue
-            local = np.arange(lo, min(lo + study.chunk_size, group.size))
+            local = np.arange(lo, min(lo + step, group.size))
             pos = np.unravel_index(local, shape)
             gains = {g: np.asarray(v)[pos[i]] for i, (g, v) in enumerate(group.batched.items())}
             params: dict[str, np.ndarray] = {}
             for p in PARAMETERS:
-                if p in study.grid:
-                    k = list(study.grid).index(p)
-                    params[p] = np.asarray(study.grid[p])[pos[len(dims_gain) + k]]
+                if p in group.reference:
+                    params[p] = np.full(local.size, group.reference[p])
+                elif p in inner:
+                    k = list(inner).index(p)
+                    params[p] = np.asarray(inner[p])[pos[len(dims_gain) + k]]
                 elif p in draws:
                     params[p] = draws[p][pos[-1]]
                 else:
@@ -628,7 +677,8 @@ def _chunks(study: Study, only: set[int] | None = None) -> Iterator[_Chunk]:
 
 
 def _n_chunks(study: Study) -> int:
-    return sum(math.ceil(g.size / study.chunk_size) for g in _groups(study))
+    step = _chunk_step(study)
+    return sum(math.ceil(g.size / step) for g in _groups(study))
 
 
 # ---------------------------------------------------------------------- chunk evaluation
@@ -662,6 +712,52 @@ def _payload_window(sc) -> tuple[float, float]:
     if sc.mass_scale is payload_mass_scale:
         return (2.0, 4.0)
     raise _fail("payload_scale", f"scenario {sc.name}'s mass schedule has no payload window")
+
+
+class ScaledReference(Reference):
+    """A reference stretched in amplitude about its start and in time: ``reference_amplitude``
+    ``a`` and ``reference_speed`` ``s`` of a study.
+
+    ``q_d'(t) = q_d(0) + a (q_d(s t) - q_d(0))``, ``v_d'(t) = a s v_d(s t)``,
+    ``a_d'(t) = a s^2 a_d(s t)``.
+
+    Parameters
+    ----------
+    base : Reference
+        The scenario's reference, ``t -> (q_d, v_d, a_d)``, each ``(n,)`` rad, rad/s, rad/s^2.
+    amplitude : float
+        ``a`` > 0 (1: unchanged).
+    speed : float
+        ``s`` > 0 (2: twice as fast; the run's duration is not changed).
+    """
+
+    def __init__(self, base: Reference, amplitude: float = 1.0, speed: float = 1.0):
+        for name, value in (("reference_amplitude", amplitude), ("reference_speed", speed)):
+            if not _is_number(value) or not 0 < float(value) < math.inf:
+                raise _fail(name, f"must be a finite number > 0, got {value!r}")
+        self.base = base
+        self.amplitude = float(amplitude)
+        self.speed = float(speed)
+        self.n_joints = getattr(base, "n_joints", None)  # type: ignore[assignment]
+        self._q0 = np.asarray(base(0.0)[0], dtype=float).copy()
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, v, acc = self.base(self.speed * t)
+        a, s = self.amplitude, self.speed
+        return (
+            self._q0 + a * (np.asarray(q, dtype=float) - self._q0),
+            (a * s) * np.asarray(v, dtype=float),
+            (a * s * s) * np.asarray(acc, dtype=float),
+        )
+
+
+def _reference(sc, chunk: _Chunk) -> Reference:
+    """The chunk's reference (one per chunk: its runs share the reference parameters)."""
+    a = float(chunk.params["reference_amplitude"][0])
+    s = float(chunk.params["reference_speed"][0])
+    if a == 1.0 and s == 1.0:
+        return sc.reference
+    return ScaledReference(sc.reference, a, s)
 
 
 def _mass_function(sc, chunk: _Chunk, n: int) -> Callable[[float], Any] | None:
@@ -769,7 +865,7 @@ def _simulate_chunk(chunk: _Chunk) -> dict[str, np.ndarray]:
     n, B = robot.n, sim.size
     gains = dict(sim.gains)
     gains.update({g: np.repeat(v[:, None], n, axis=1) for g, v in sim.batched_gains.items()})
-    ctrl = make_controller(sim.controller, robot, sc.reference, gains, dt=sim.dt)
+    ctrl = make_controller(sim.controller, robot, _reference(sc, sim), gains, dt=sim.dt)
     q0, v0 = sc.initial_state(n)
     with warnings.catch_warnings():
         # Limit warnings would repeat per chunk; the limit indices carry that information.

@@ -504,3 +504,112 @@ def test_cli_tune_with_two_workers_writes_the_in_process_gains(tmp_path, capsys)
         == 2
     )
     assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------- reference parameters
+class _HandReference:
+    """The reference of a study run, written out independently of sweep.ScaledReference."""
+
+    def __init__(self, base, a, s):
+        self.base, self.a, self.s = base, a, s
+        self.n_joints = base.n_joints
+        self.q0 = np.asarray(base(0.0)[0], dtype=float)
+
+    def __call__(self, t):
+        q, v, acc = self.base(self.s * t)
+        return self.q0 + self.a * (q - self.q0), self.a * self.s * v, self.a * self.s**2 * acc
+
+
+def test_scaled_reference_is_the_stretched_reference_and_consistent():
+    base = get_scenario("high-speed", sweep._load_robot("thesis")).reference
+    ref = sweep.ScaledReference(base, 0.5, 2.0)
+    q0 = base(0.0)[0]
+    for t in (0.0, 0.13, 0.4):
+        q, v, acc = ref(t)
+        bq, bv, ba = base(2.0 * t)
+        np.testing.assert_allclose(q, q0 + 0.5 * (bq - q0), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(v, bv, rtol=1e-12)  # a * s = 1
+        np.testing.assert_allclose(acc, 2.0 * ba, rtol=1e-12)
+        # v is the derivative of q (central differences).
+        h = 1e-6
+        np.testing.assert_allclose((ref(t + h)[0] - ref(t - h)[0]) / (2 * h), v, atol=1e-6)
+    np.testing.assert_array_equal(ref(0.0)[0], q0)
+    with pytest.raises(InputError, match="reference_speed: must be a finite number > 0"):
+        sweep.ScaledReference(base, 1.0, 0.0)
+    with pytest.raises(InputError, match="reference_amplitude: .* > 0, got nan"):
+        sweep.ScaledReference(base, float("nan"), 1.0)
+
+
+REF_STUDY = Study(
+    controllers=("smc",),
+    scenario="disturbance-1",
+    duration=0.3,
+    grid={"reference_amplitude": [0.5, 1.0], "disturbance_scale": [1.0, 2.0]},
+    random={"reference_speed": [1.5, 2.0]},
+    samples=2,
+    seed=3,
+    chunk_size=4,
+    indices=("itae", "peak_error"),
+)
+
+
+def test_reference_parameters_group_runs_and_match_hand_built_runs(tmp_path):
+    runs = REF_STUDY.to_runs()
+    # Reference grid values form groups (outermost after the controller); a random reference
+    # parameter gives every run its own reference, so chunks of one run.
+    assert runs["reference_amplitude"].tolist() == [0.5] * 4 + [1.0] * 4
+    assert runs["disturbance_scale"].tolist() == [1.0, 1.0, 2.0, 2.0] * 2
+    speeds = runs["reference_speed"]
+    assert np.all((speeds >= 1.5) & (speeds <= 2.0)) and np.array_equal(speeds[:2], speeds[2:4])
+    assert [c.size for c in sweep._chunks(REF_STUDY)] == [1] * 8
+    grid_only = Study(
+        controllers=("smc",),
+        duration=0.3,
+        grid={"reference_speed": [1.0, 2.0], "disturbance_scale": [1.0, 2.0, 3.0]},
+        chunk_size=2,
+    )
+    chunks = list(sweep._chunks(grid_only))
+    assert [c.size for c in chunks] == [2, 1, 2, 1]
+    for c in chunks:  # one reference per batched simulation
+        assert len(set(c.params["reference_speed"])) == 1
+
+    out = tmp_path / "ref.parquet"
+    run_study(REF_STUDY, out)
+    table = pq.read_table(out)
+    assert set(table["status"].to_pylist()) == {"ok"}
+    robot = sweep._load_robot("thesis")
+    sc = get_scenario("disturbance-1", robot)
+    for i in (1, 6):
+        row = {k: v[i] for k, v in runs.items()}
+        ref = _HandReference(sc.reference, row["reference_amplitude"], row["reference_speed"])
+        ctrl = make_controller("smc", robot, ref)
+        res = simulate(
+            robot,
+            ctrl,
+            0.3,
+            np.tile(sc.q0 if sc.q0 is not None else np.zeros(3), (2, 1)),
+            disturbance=lambda t, k=row["disturbance_scale"]: k * np.asarray(sc.disturbance(t)),
+            record=("e",),
+        )
+        assert table["itae"][i].as_py() == pytest.approx(float(itae(res)[0]), rel=1e-9)
+        assert table["reference_speed"][i].as_py() == row["reference_speed"]
+    # The parameters reach the run: amplitude 0.5 vs 1.0 at the same disturbance and sample.
+    assert table["peak_error"][1].as_py() != pytest.approx(table["peak_error"][5].as_py(), 1e-6)
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("[grid]\nreference_speed = [0.0]\n", "grid.reference_speed: values must be > 0"),
+        ("[grid]\nreference_amplitude = [-1.0]\n", "grid.reference_amplitude: .*> 0"),
+        ("[grid]\nreference_amplitude = []\n", "grid.reference_amplitude: the grid is empty"),
+        ("[random]\nreference_speed = [0.0, 2.0]\n", "random.reference_speed: .*> 0"),
+        ('[grid]\nreference_speed = ["fast"]\n', "grid.reference_speed: must be finite"),
+        ("[grid]\nreference_scale = [1.0]\n", "grid: unknown parameter 'reference_scale'"),
+    ],
+)
+def test_bad_reference_parameters_are_refused(tmp_path, text, match):
+    spec = tmp_path / "bad.toml"
+    spec.write_text('controllers = ["smc"]\n' + text)
+    with pytest.raises(InputError, match=match):
+        Study.from_toml(spec)
