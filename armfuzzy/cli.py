@@ -250,6 +250,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             workers=args.workers,
             scheduler=args.scheduler,
             resume=args.resume,
+            keep_series=args.keep_series,
             progress=not args.quiet,
             timeout=args.timeout,
         )
@@ -301,6 +302,12 @@ def _sweep_parser(sub) -> None:
         "--resume",
         action="store_true",
         help="continue an interrupted study (its OUT.parts/ folder), skipping finished chunks",
+    )
+    p.add_argument(
+        "--keep-series",
+        action="store_true",
+        help="also keep the time series (q, v, tau, e): one .npz per chunk in OUT.series/ "
+        "(armfuzzy.sweep.load_series reads a run's)",
     )
     _executor_options(p, "run the chunks")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -47,7 +47,15 @@ rename); a study stopped part way (Ctrl-C, a crash) continues with ``resume=True
 the parts already there; at the end the parts are joined, in run-id order, into ``OUT`` and
 the folder is removed. The final file is byte-for-byte the same whatever the executor.
 
-Time series are not kept (``--keep-series`` is not implemented): a sweep keeps indices only.
+Time series on request (``keep_series=True``, ``--keep-series``): one file per chunk,
+``OUT.series/chunk-NNNNNN.npz`` (NumPy ``.npz``, written atomically when the chunk finishes,
+before its part), holding ``run_id (B,)``, ``t (T,)`` s and ``q, v, tau, e`` as ``(T, B, n)``
+float64 (rad, rad/s, N m, rad; a diverged run's frozen values; a failed chunk's file holds
+its ``error`` and no samples); :func:`load_series` returns one run's arrays. The folder stays
+after the study and the table is the same with or without it. On ``resume``, a finished chunk
+whose series file is missing is run again (its part is rewritten, identical); an existing
+``OUT.series`` is refused unless the study is resumed with ``keep_series`` (it would mix
+series of different runs of the study).
 
 Executors (:mod:`armfuzzy._executors`): in-process by default; ``workers=N`` starts a Dask
 ``LocalCluster`` of N single-threaded worker processes; ``scheduler="tcp://HOST:PORT"`` uses a
@@ -602,6 +610,7 @@ class _Chunk:
     sample: np.ndarray
     params: dict[str, np.ndarray]
     batched_gains: dict[str, np.ndarray]
+    keep_series: bool = False
 
     @property
     def size(self) -> int:
@@ -625,7 +634,9 @@ class _Chunk:
         return cols
 
 
-def _chunks(study: Study, only: set[int] | None = None) -> Iterator[_Chunk]:
+def _chunks(
+    study: Study, only: set[int] | None = None, keep_series: bool = False
+) -> Iterator[_Chunk]:
     """Every chunk of the study in order (or those of ``only``), built lazily: a study of 10^6
     runs never holds its run table."""
     draws = _random_draws(study)
@@ -672,6 +683,7 @@ def _chunks(study: Study, only: set[int] | None = None) -> Iterator[_Chunk]:
                 sample=pos[-1].astype(np.int64),
                 params=params,
                 batched_gains=gains,
+                keep_series=keep_series,
             )
             index += 1
 
@@ -891,6 +903,12 @@ def _simulate_chunk(chunk: _Chunk) -> dict[str, np.ndarray]:
     cols["diverged"] = diverged
     cols["status"] = np.where(diverged, "diverged", "ok").astype(object)
     cols["error"] = np.full(chunk.size, "", dtype=object)
+    if chunk.keep_series:
+        # Returned with the rows, written by the driver: a worker need not see OUT's folder.
+        cols[_SERIES + "t"] = np.asarray(res.t, dtype=float)
+        for name in SERIES:
+            value = res.e if name == "e" else getattr(res, name)
+            cols[_SERIES + name] = np.ascontiguousarray(value[:, : chunk.size], dtype=float)
     return cols
 
 
@@ -905,6 +923,116 @@ def _failed_rows(chunk: _Chunk, error: str) -> dict[str, np.ndarray]:
 
 
 # ---------------------------------------------------------------------------------- output
+#: The per-run time series of ``keep_series`` (each ``(T, B, n)`` in a chunk's file).
+SERIES = ("q", "v", "tau", "e")
+_SERIES = "series:"  # key prefix of the series in a chunk's returned columns
+
+
+def series_dir(out: str | os.PathLike) -> Path:
+    """The folder of a study's time series (``keep_series``): ``OUT.series`` next to ``out``.
+
+    Parameters
+    ----------
+    out : str or path
+        The study's output file.
+    """
+    p = Path(out)
+    return p.with_name(p.name + ".series")
+
+
+def _series_file(series: Path, index: int) -> Path:
+    return series / f"chunk-{index:06d}.npz"
+
+
+def _write_series(series: Path, chunk: _Chunk, cols: dict[str, np.ndarray]) -> None:
+    """Pop the series out of ``cols`` and write them to the chunk's file (tmp + rename)."""
+    arrays = {k[len(_SERIES) :]: cols.pop(k) for k in list(cols) if k.startswith(_SERIES)}
+    arrays["run_id"] = np.asarray(chunk.run_id, dtype=np.int64)
+    if "t" not in arrays:  # a failed chunk: its error instead of samples
+        arrays["error"] = np.asarray(str(cols["error"][0]))
+    target = _series_file(series, chunk.index)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:  # a file object: np.savez would append .npz to a name
+            np.savez(f, **arrays)  # type: ignore[arg-type]  # numpy stubs: allow_pickle
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _check_series(series: Path, study: Study, keep: bool, resuming: bool) -> bool:
+    """Whether ``series`` holds this study's series to continue (checked before any work)."""
+    if not series.exists():
+        return False
+    if not (keep and resuming):
+        raise InputError(
+            f"{series} exists (time series of an earlier --keep-series run of this output): "
+            + (
+                "resume with --keep-series to continue them, or remove the folder"
+                if resuming
+                else "remove the folder (or move it) first"
+            )
+        )
+    try:
+        old = json.loads((series / "study.json").read_text())
+    except (OSError, ValueError):
+        raise InputError(f"{series} has no readable study.json: not a study's series") from None
+    if old.get("fingerprint") != study.fingerprint():
+        raise InputError(
+            f"--resume: the series in {series} are of a different study; remove the folder"
+        )
+    return True
+
+
+def load_series(out: str | os.PathLike, run_id: int) -> dict[str, np.ndarray]:
+    """One run's time series of a study run with ``keep_series=True``.
+
+    Parameters
+    ----------
+    out : str or path
+        The study's output file (its series are in ``OUT.series/``).
+    run_id : int
+        The run, as in the table's ``run_id`` column.
+
+    Returns
+    -------
+    dict of str to array
+        ``t (T,)`` s and ``q, v, tau, e`` as ``(T, n)``: rad, rad/s, N m, rad.
+
+    Raises
+    ------
+    InputError
+        No series folder or file for the run, a run id outside the study, a failed run.
+    """
+    series = series_dir(out)
+    try:
+        stamp = json.loads((series / "study.json").read_text())
+    except (OSError, ValueError):
+        raise InputError(
+            f"{series} has no readable study.json: was the study run with --keep-series?"
+        ) from None
+    study = Study.from_dict(stamp["study"], source=str(series / "study.json"))
+    if isinstance(run_id, bool) or not isinstance(run_id, int | np.integer):
+        raise InputError(f"run_id must be an integer, got {run_id!r}")
+    if not 0 <= run_id < study.n_runs:
+        raise InputError(f"run_id {run_id} is not in the study (0 .. {study.n_runs - 1})")
+    chunk = next(c for c in _chunks(study) if c.run_id[0] <= run_id <= c.run_id[-1])
+    path = _series_file(series, chunk.index)
+    try:
+        with np.load(path) as f:
+            data = {k: f[k] for k in f.files}
+    except OSError as exc:
+        raise InputError(
+            f"no time series of run {run_id}: cannot read {path} ({exc.strerror or exc}); "
+            "is the study unfinished?"
+        ) from None
+    j = int(np.flatnonzero(data["run_id"] == run_id)[0])
+    if "error" in data:
+        raise InputError(f"run {run_id} failed ({data['error']}): it has no time series")
+    return {"t": data["t"], **{name: data[name][:, j] for name in SERIES}}
+
+
 def _pyarrow():
     try:
         import pyarrow as pa
@@ -1046,6 +1174,8 @@ class SweepSummary:
         Runs simulated now (not resumed).
     wall_time : float s
     executor : str
+    series : Path or None
+        The folder of time series (``keep_series``).
     """
 
     out: Path
@@ -1057,6 +1187,7 @@ class SweepSummary:
     runs_run: int
     wall_time: float
     executor: str
+    series: Path | None = None
 
     @property
     def runs_per_second(self) -> float:
@@ -1069,7 +1200,7 @@ class SweepSummary:
         return (
             f"{self.n_runs} runs ({self.n_diverged} diverged, {self.n_failed} failed{resumed}) "
             f"in {self.wall_time:.1f} s, {self.runs_per_second:.1f} runs/s on {self.executor}; "
-            f"wrote {self.out}"
+            f"wrote {self.out}" + (f" and {self.series}/" if self.series else "")
         )
 
 
@@ -1099,6 +1230,7 @@ def run_study(
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
+    keep_series: bool = False,
     progress: bool = False,
     callback: Callable[[int, int, int], None] | None = None,
     timeout: float = 10.0,
@@ -1122,6 +1254,8 @@ def run_study(
         Address ``tcp://HOST:PORT`` of a running Dask scheduler.
     resume : bool
         Continue a study whose parts folder exists, skipping its finished chunks.
+    keep_series : bool
+        Also write each chunk's time series to ``OUT.series/`` (see :func:`load_series`).
     progress : bool
         A tqdm bar on stderr (runs done, rate, ETA).
     callback : callable, optional
@@ -1137,8 +1271,8 @@ def run_study(
     ------
     InputError
         Before any simulation: an unwritable ``out``, leftover parts without ``resume``, parts
-        of another study, a spec the robot or scenario cannot run, an unreachable scheduler,
-        missing dask or pyarrow.
+        of another study, an ``OUT.series`` folder not resumed with ``keep_series``, a spec
+        the robot or scenario cannot run, an unreachable scheduler, missing dask or pyarrow.
     SweepInterrupted
         On Ctrl-C; the parts written so far are kept.
     """
@@ -1150,6 +1284,12 @@ def run_study(
     study.check()
     earlier = _check_parts(parts, study, resume)
     done = set() if earlier is None else earlier
+    series = series_dir(out_path)
+    series_exist = _check_series(series, study, keep_series, earlier is not None)
+    if keep_series:
+        # A finished part without its series file is run again (series are written first,
+        # so this is a study begun without keep_series, or a file removed since).
+        done = {i for i in done if series_exist and _series_file(series, i).is_file()}
     start = time.perf_counter()
     n_chunks = _n_chunks(study)
     n_runs = study.n_runs
@@ -1157,13 +1297,15 @@ def run_study(
     own = executor is None
     ex = make_executor(workers, scheduler, timeout=timeout) if own else executor
     assert ex is not None
-    if earlier is None:
-        try:
+    try:
+        if earlier is None:
             _create_parts(parts, study)
-        except BaseException:
-            if own:
-                ex.close()
-            raise
+        if keep_series and not series_exist:
+            _create_parts(series, study)
+    except BaseException:
+        if own:
+            ex.close()
+        raise
     schema = _schema(study)
     bar = None
     runs_done = n_runs - sum(c.size for c in _chunks(study, todo)) if done else 0
@@ -1176,7 +1318,7 @@ def run_study(
     in_flight: dict[int, _Chunk] = {}
 
     def tasks() -> Iterator[_Chunk]:
-        for i, c in enumerate(_chunks(study, todo)):
+        for i, c in enumerate(_chunks(study, todo, keep_series)):
             in_flight[i] = c
             yield c
 
@@ -1188,6 +1330,8 @@ def run_study(
                 # record the chunk as failed rather than lose it.
                 text = " ".join(str(value).split())
                 value = _failed_rows(chunk, f"{type(value).__name__}: {text}")
+            if keep_series:
+                _write_series(series, chunk, value)
             _write_part(parts, chunk.index, value, schema)
             done.add(chunk.index)
             chunks_run += 1
@@ -1214,4 +1358,5 @@ def run_study(
         runs_done - runs_resumed,
         time.perf_counter() - start,
         ex.name,
+        series if keep_series else None,
     )

@@ -613,3 +613,143 @@ def test_bad_reference_parameters_are_refused(tmp_path, text, match):
     spec.write_text('controllers = ["smc"]\n' + text)
     with pytest.raises(InputError, match=match):
         Study.from_toml(spec)
+
+
+# ------------------------------------------------------------------------------ time series
+@pytest.fixture(scope="module")
+def with_series(tmp_path_factory) -> Path:
+    """The small study with keep_series, in-process."""
+    out = tmp_path_factory.mktemp("series") / "s.parquet"
+    summary = run_study(SMALL, out, keep_series=True)
+    assert summary.series == sweep.series_dir(out) and str(summary.series) in summary.line()
+    return out
+
+
+def test_series_files_and_the_unchanged_table(reference, with_series):
+    assert _bytes(with_series) == _bytes(reference)  # the table does not see keep_series
+    folder = sweep.series_dir(with_series)
+    assert folder.name == "s.parquet.series" and not sweep.parts_dir(with_series).exists()
+    names = sorted(p.name for p in folder.iterdir())
+    assert names == [f"chunk-{i:06d}.npz" for i in range(6)] + ["study.json"]  # no tmp files
+    run_ids = []
+    for i, chunk in enumerate(sweep._chunks(SMALL)):
+        with np.load(folder / f"chunk-{i:06d}.npz") as f:
+            assert sorted(f.files) == ["e", "q", "run_id", "t", "tau", "v"]
+            assert np.array_equal(f["run_id"], chunk.run_id)
+            T = f["t"].size
+            for name in ("q", "v", "tau", "e"):
+                assert f[name].shape == (T, chunk.size, 3) and f[name].dtype == np.float64
+            run_ids += f["run_id"].tolist()
+    assert run_ids == list(range(18))  # the lone run 8 too (its padding dropped)
+
+
+def test_series_of_a_run_equal_a_hand_built_simulate(with_series):
+    row = {k: v[13] for k, v in SMALL.to_runs().items()}
+    robot = sweep._load_robot("thesis")
+    sc = get_scenario("disturbance-1", robot)
+    plant = robot.copy()
+    plant.set_mass_scale(row["model_error"])
+    res = simulate(
+        plant,
+        make_controller("afsmc", robot, sc.reference),
+        0.3,
+        np.tile(sc.q0 if sc.q0 is not None else np.zeros(3), (2, 1)),
+        disturbance=lambda t: row["disturbance_scale"] * np.asarray(sc.disturbance(t)),
+        record=("e",),
+    )
+    got = sweep.load_series(with_series, 13)
+    np.testing.assert_array_equal(got["t"], res.t)
+    for name in ("q", "v", "tau", "e"):
+        want = res.e[:, 0] if name == "e" else getattr(res, name)[:, 0]
+        np.testing.assert_allclose(got[name], want, rtol=1e-9, atol=1e-9)
+    other = sweep.load_series(with_series, 12)
+    assert not np.allclose(other["tau"], got["tau"])  # a row of its own, not a neighbour's
+    with pytest.raises(InputError, match="run_id 18 is not in the study"):
+        sweep.load_series(with_series, 18)
+    with pytest.raises(InputError, match="keep-series"):
+        sweep.load_series(with_series.with_name("none.parquet"), 0)
+
+
+def test_series_resume_reruns_a_chunk_whose_series_is_missing(with_series, tmp_path, monkeypatch):
+    out = tmp_path / "r.parquet"
+
+    def stop_after_three(index, done, total):
+        if len(list(sweep.parts_dir(out).glob("chunk-*.parquet"))) == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(SweepInterrupted):
+        run_study(SMALL, out, keep_series=True, callback=stop_after_three)
+    series = sweep.series_dir(out)
+    saved = sorted(int(p.name[6:12]) for p in series.glob("chunk-*.npz"))
+    parts = sorted(int(p.name[6:12]) for p in sweep.parts_dir(out).glob("chunk-*.parquet"))
+    assert saved == parts and len(saved) == 3
+    assert not [p for p in series.iterdir() if p.name.endswith(".tmp")]
+    # Resuming without --keep-series, or starting afresh, would mix series: refused first.
+    monkeypatch.setattr(sweep, "evaluate_chunk", _must_not_run)
+    with pytest.raises(InputError, match="resume with --keep-series"):
+        run_study(SMALL, out, resume=True)
+    lost = saved[0]
+    _series = series / f"chunk-{lost:06d}.npz"
+    _series.unlink()
+
+    ran = []
+    monkeypatch.setattr(
+        sweep, "evaluate_chunk", lambda c: ran.append(c.index) or sweep._simulate_chunk(c)
+    )
+    summary = run_study(SMALL, out, resume=True, keep_series=True)
+    assert sorted(ran) == sorted({lost} | (set(range(6)) - set(saved)))
+    assert summary.chunks_skipped == 2
+    assert _bytes(out) == _bytes(with_series)
+    for i in range(6):
+        a = np.load(series / f"chunk-{i:06d}.npz")
+        b = np.load(sweep.series_dir(with_series) / f"chunk-{i:06d}.npz")
+        assert sorted(a.files) == sorted(b.files)
+        assert all(np.array_equal(a[k], b[k]) for k in a.files)
+    # A finished study's series folder: a new run on the same output is refused before work.
+    monkeypatch.setattr(sweep, "evaluate_chunk", _must_not_run)
+    for keep in (False, True):
+        with pytest.raises(InputError, match=r"r.parquet.series exists .*remove the folder"):
+            run_study(SMALL, out, keep_series=keep)
+
+
+def test_series_write_is_atomic_and_failed_chunks_say_so(tmp_path, monkeypatch):
+    real_replace = os.replace
+
+    def fail_on_series(src, dst):
+        if str(dst).endswith(".npz"):
+            raise OSError(28, "No space left on device")
+        return real_replace(src, dst)
+
+    out = tmp_path / "a.parquet"
+    monkeypatch.setattr(sweep.os, "replace", fail_on_series)
+    with pytest.raises(OSError, match="No space left"):
+        run_study(SMALL, out, keep_series=True)
+    monkeypatch.setattr(sweep.os, "replace", real_replace)
+    # Neither the series file nor its tmp, and no part: the chunk is not counted as finished.
+    assert [p.name for p in sweep.series_dir(out).iterdir()] == ["study.json"]
+    assert list(sweep.parts_dir(out).glob("chunk-*")) == []
+
+    real = sweep._simulate_chunk
+
+    def flaky(chunk):
+        if chunk.index == 1:
+            raise RuntimeError("boom in chunk 1")
+        return real(chunk)
+
+    monkeypatch.setattr(sweep, "_simulate_chunk", flaky)
+    run_study(SMALL, out, keep_series=True, resume=True)
+    with pytest.raises(InputError, match=r"run 5 failed \(RuntimeError: boom in chunk 1\)"):
+        sweep.load_series(out, 5)
+    assert sweep.load_series(out, 8)["q"].shape[1:] == (3,)
+
+
+def test_cli_keep_series(tmp_path, capsys):
+    spec = tmp_path / "small.toml"
+    spec.write_text(
+        'controllers = ["pid"]\nduration = 0.1\nindices = ["itae"]\n'
+        "[grid]\nreference_speed = [1.0, 2.0]\n"
+    )
+    out = tmp_path / "r.parquet"
+    assert main(["sweep", str(spec), "--out", str(out), "--quiet", "--keep-series"]) == 0
+    assert "r.parquet.series" in capsys.readouterr().out
+    assert sweep.load_series(out, 1)["q"].shape == (101, 3)
