@@ -37,14 +37,14 @@ def test_control_step(benchmark, robot, name):
 
 @pytest.mark.benchmark(group="one simulated second (1 kHz, RK4)")
 def test_pinocchio_calls_alone(benchmark, robot):
-    """Baseline: CRBA + nle + 4 ABA per tick, 1000 ticks, raw Pinocchio in a Python loop."""
+    """Baseline: the calls the simulator makes per tick for a sliding controller -- 1 RNEA (the
+    equivalent control) and 4 ABA (one RK4 step) -- 1000 ticks, raw Pinocchio in a Python loop."""
     m, d = robot.model, robot.data
     q, v, tau = Q[0], V[0], np.zeros(3)
 
     def second():
         for _ in range(1000):
-            pin.crba(m, d, q)
-            pin.nonLinearEffects(m, d, q, v)
+            pin.rnea(m, d, q, v, tau)
             for _ in range(4):
                 pin.aba(m, d, q, v, tau)
 
