@@ -21,7 +21,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from ._validation import as_float_array, positive_float
 from .errors import InputError
@@ -252,6 +251,10 @@ class SampledReference(Reference):
             )
         bc = "clamped" if boundary == "rest" else "natural"
         self.boundary = boundary
+        # scipy.interpolate is imported here, not at module level: it is a third of
+        # `import armfuzzy` (0.35 s of 0.6 s) and only sampled references need it.
+        from scipy.interpolate import CubicSpline
+
         self._spline = CubicSpline(t, q, axis=0, bc_type=bc)
         self._d1 = self._spline.derivative(1)
         self._d2 = self._spline.derivative(2)
