@@ -41,9 +41,9 @@ __version__ = "0.1.0"
 def __getattr__(name: str):
     # CONTROLLERS follows the registry: a controller added by register() is listed at once.
     if name == "CONTROLLERS":
-        from .controllers import REGISTRY as _registry
+        from . import controllers as _controllers
 
-        return tuple(_registry)
+        return _controllers.CONTROLLERS
     raise AttributeError(f"module 'armfuzzy' has no attribute {name!r}")
 
 

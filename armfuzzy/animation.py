@@ -29,8 +29,6 @@ from __future__ import annotations
 import hashlib
 import html
 import json
-import os
-import tempfile
 import uuid
 from collections.abc import Mapping
 from pathlib import Path
@@ -44,6 +42,7 @@ from meshcat.animation import Animation
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 
+from ._io import check_output_file, write_text_atomic
 from .errors import InputError
 from .model import RobotModel
 from .result import SimulationResult
@@ -392,14 +391,6 @@ def _meshcat_geometry(obj: pin.GeometryObject) -> tuple[mg.Geometry, np.ndarray]
     return geom, correction
 
 
-def _check_output(path: Path) -> None:
-    folder = path.parent
-    if not folder.is_dir():
-        raise InputError(f"cannot write {path}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise InputError(f"cannot write {path}: folder {folder} is not writable")
-
-
 def _decimate(result: SimulationResult, fps: float) -> np.ndarray:
     """Sample indices at ``fps`` frames per second of simulated time (first and last kept)."""
     t = result.t
@@ -609,18 +600,9 @@ def export_html(
         The file written.
     """
     robot = robot if robot is not None else RobotModel()
-    path = Path(path)
-    _check_output(path)
+    path = check_output_file(path, "HTML file")
     if isinstance(runs, SimulationResult):
         runs = {str(runs.meta.get("controller", "run")): runs}
     window, built = build_scene(runs, robot, fps=fps, spacing=spacing)
     page = page_html(window, built)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(page)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_text_atomic(path, page)

@@ -152,7 +152,6 @@ DEFAULT_GAINS: dict[str, dict[str, object]] = {
 }
 
 
-THESIS_GAINS = DEFAULT_GAINS  # the ``thesis`` preset
 
 
 class SlidingModeController:
@@ -694,14 +693,18 @@ def register(spec: ControllerSpec, *, replace: bool = False) -> ControllerSpec:
     if spec.name in REGISTRY and not replace:
         raise InputError(f"controller {spec.name!r} is already registered")
     REGISTRY[spec.name] = spec
-    global CONTROLLERS
-    CONTROLLERS = tuple(REGISTRY)
-    GAIN_NAMES[spec.name] = spec.gain_names
     return spec
 
 
-GAIN_NAMES: dict[str, tuple[str, ...]] = {}
-CONTROLLERS: tuple[str, ...] = ()
+
+
+def __getattr__(name: str):
+    # Derived from the registry on every access, so a registered controller is listed at once.
+    if name == "CONTROLLERS":  # tuple of str: every controller's name
+        return tuple(REGISTRY)
+    if name == "GAIN_NAMES":  # dict: controller name -> the gain names its gains files may set
+        return {key: spec.gain_names for key, spec in REGISTRY.items()}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 for _spec in (
     ControllerSpec(
@@ -812,13 +815,11 @@ def default_gains(
     """A copy of the default gains of ``controller`` for ``robot`` (default: the thesis arm's
     ``thesis`` preset); ``preset`` forces ``"thesis"`` or ``"robot"``."""
     spec = controller_spec(controller)
-    if robot is None:
-        return dict(spec.thesis_defaults) if preset in (None, "thesis") else _no_robot(preset)
-    return spec.defaults(robot, reference, dt, preset)
-
-
-def _no_robot(preset: str) -> dict[str, object]:
-    raise InputError(f"the {preset!r} preset needs a robot to size the gains from")
+    if robot is not None:
+        return spec.defaults(robot, reference, dt, preset)
+    if preset not in (None, "thesis"):
+        raise InputError(f"the {preset!r} preset needs a robot to size the gains from")
+    return dict(spec.thesis_defaults)
 
 
 def make_controller(

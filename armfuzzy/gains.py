@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from ._io import check_output_file, dumps, finite_or_none, loads_strict, write_text_atomic
-from .controllers import GAIN_NAMES, REGISTRY
+from .controllers import REGISTRY
 from .errors import InputError
 
 #: Gains that are one number for every joint (a list there is refused), from the registry.
@@ -90,11 +90,11 @@ def check_gains(gains: Mapping[str, object], controller: str, where: str = "gain
         Naming the gain, if a name is unknown or a value has the wrong type (see the module
         docstring); shapes and ranges are checked when the controller is built.
     """
-    unknown = sorted(set(gains) - set(GAIN_NAMES[controller]))
+    unknown = sorted(set(gains) - set(REGISTRY[controller].gain_names))
     if unknown:
         raise InputError(
             f"{where}: unknown gains {unknown} for {controller}; "
-            f"valid: {', '.join(GAIN_NAMES[controller])}"
+            f"valid: {', '.join(REGISTRY[controller].gain_names)}"
         )
     for name, value in gains.items():
         _check_gain(where, name, value)

@@ -67,13 +67,15 @@ largest gravity torque at the extremes of the motions plus what accelerates its 
 For example, the UR5 (3.15 rad/s and 150 N m on joints 1–3, 3.2 rad/s and 28 N m on the
 wrists): q_home = 0; high-speed A = 0.501/0.509 rad and pick-and-place A = 0.63/0.64 rad, both at
 the thesis's durations and 50 % of the velocity limits; rest-to-rest ±1 rad in segments of
-1.19, 2.38, 1.19 s (5.8 s in all); disturbance peaks 15/2.8 N m. The Panda (2.175/2.61 rad/s,
-87/12 N m): q_home = (0, 0, 0, −1.571, 0, 1.868, 0) (q = 0 is outside joint 4's range);
-high-speed A = 0.346/0.415 rad, pick-and-place 0.435/0.522 rad; rest-to-rest ±1 rad in 1.72,
-3.45, 1.72 s (7.9 s); disturbance peaks 8.7/1.2 N m. An ideal controller (inverse dynamics)
-needs at most 75 % of either arm's effort limits in any of them (shoulder lift, payload
-window). 10 % of the effort limit is much more, for its inertia, on a light distal joint
-(UR5 wrist 3: 2.8 N m on 0.017 kg m², ~160 rad/s²) than on a shoulder (~4 rad/s²).
+1.19, 2.38, 1.19 s (5.8 s in all); disturbance peaks (15, 15, 10.0, 2.8, 2.8, 1.0) N m (the elbow
+and the last wrist capped by their inertia, :func:`usable_acceleration`). The Panda
+(2.175/2.61 rad/s, 87/12 N m): q_home = (0, 0, 0, −1.571, 0, 1.868, 0) (q = 0 is outside joint
+4's range); high-speed A = 0.346/0.415 rad, pick-and-place 0.435/0.522 rad; rest-to-rest ±1 rad
+in 1.72, 3.45, 1.72 s (7.9 s); disturbance peaks (1.6, 8.7, 1.6, 5.6, 0.8, 1.2, 0.26) N m. An
+ideal controller (inverse dynamics) needs at most 75 % of either arm's effort limits in any of
+them (shoulder lift, payload window). Uncapped, 10 % of the effort limit would be much more, for
+its inertia, on a light distal joint (UR5 wrist 3: 2.8 N m on 0.017 kg m², ~160 rad/s²) than on
+a shoulder (~4 rad/s²).
 
 A payload as a body (a point mass on a frame) is not part of any built-in scenario; add one with
 :func:`with_tool_payload` or ``scenario.with_(payload=Payload(robot.tool_frame, 2.0))``.
@@ -516,8 +518,20 @@ def _effort_rating(robot, home: np.ndarray, room: np.ndarray) -> np.ndarray:
         effort[missing] = stand_in[missing]
     if not hasattr(robot, "mass"):  # a limits-only description (no dynamics): the rating
         return effort
-    inertia = np.min([1.0 / np.diag(np.linalg.inv(robot.mass(q))) for q in configs], 0)
+    inertia = effective_inertia([robot.mass(q) for q in configs])
     return np.minimum(effort, usable_acceleration(robot.velocity_limit) * inertia)
+
+
+def effective_inertia(masses) -> np.ndarray:
+    """The smallest effective inertia 1 / (M⁻¹)ᵢᵢ of each joint over mass matrices ``(n, n)``
+    [kg m²]: what joint i sees while the other joints move freely.
+
+    Parameters
+    ----------
+    masses : sequence of (n, n) kg m²
+        M(q) at the configurations to consider.
+    """
+    return np.min([1.0 / np.diag(np.linalg.inv(m)) for m in masses], axis=0)
 
 
 def usable_acceleration(velocity_limit: np.ndarray, dt: float = 1e-3) -> np.ndarray:

@@ -761,6 +761,7 @@ def simulate(
     aba = target._aba
     guard = _DivergenceGuard(run)
     q, v = run.q0, run.v0
+    shape = (B, n)
     h = run.dt / run.substeps
     q_bound, v_bound = run.position_bound, run.velocity_bound
     if isinstance(record, str):
@@ -770,7 +771,7 @@ def simulate(
     if payload is not None:
         target.set_payload_active(payload.active(0.0))
     state = controller.initial_state(0.0, q.copy(), v.copy())
-    tau, next_state, signals = _controller_step(controller, 0.0, q, v, state, (B, n))
+    tau, next_state, signals = _controller_step(controller, 0.0, q, v, state, shape)
     recorder = _Recorder(run, n, not dist.is_zero, signals, state, keep, command=saturating)
     every = run.record_every
     tau_cmd = tau
@@ -781,7 +782,7 @@ def simulate(
             schedule.apply(t)
             if payload is not None:
                 target.set_payload_active(payload.active(t))
-            tau, next_state, signals = _controller_step(controller, t, q, v, state, (B, n))
+            tau, next_state, signals = _controller_step(controller, t, q, v, state, shape)
         if guard.any_frozen:
             tau = np.where(guard.active[:, None], tau, 0.0)
         if saturating:
@@ -790,28 +791,26 @@ def simulate(
             tau = np.minimum(np.maximum(tau, neg_effort), effort)
         dist.tick_values.clear()
         d0 = dist(t)
-        if k == run.n_ticks:
+        if k < run.n_ticks:
+            q_new, v_new, ok = _integrate_tick(
+                aba, dist, q, v, tau, d0, t, h, run.substeps, q_bound, v_bound
+            )
+            if not ok:
+                guard.handle(t, ~guard.healthy(q_new, v_new), tau, dist, q, v, q_new, v_new)
+            if guard.any_frozen:
+                q_new = np.where(guard.active[:, None], q_new, q)
+                v_new = np.where(guard.active[:, None], v_new, 0.0)
+                next_state = {
+                    key: np.where(guard.active.reshape(-1, *([1] * (val.ndim - 1))), val, 0.0)
+                    if np.ndim(val) >= 1 and np.shape(val)[0] == B
+                    else val
+                    for key, val in next_state.items()
+                }
+        else:
             # No integration follows the last sample: check its torque here.
+            q_new, v_new = q, v
             if not math.isfinite(float(np.sum(tau))):
-                bad = ~np.isfinite(tau).all(axis=1)
-                guard.handle(t, bad, tau, dist, q, v, q, v)
-            if k % every == 0:
-                recorder.record(k // every, t, q, v, tau, d0, signals, state, tau_cmd)
-            break
-        q_new, v_new, ok = _integrate_tick(
-            aba, dist, q, v, tau, d0, t, h, run.substeps, q_bound, v_bound
-        )
-        if not ok:
-            guard.handle(t, ~guard.healthy(q_new, v_new), tau, dist, q, v, q_new, v_new)
-        if guard.any_frozen:
-            q_new = np.where(guard.active[:, None], q_new, q)
-            v_new = np.where(guard.active[:, None], v_new, 0.0)
-            next_state = {
-                key: np.where(guard.active.reshape(-1, *([1] * (val.ndim - 1))), val, 0.0)
-                if np.ndim(val) >= 1 and np.shape(val)[0] == B
-                else val
-                for key, val in next_state.items()
-            }
+                guard.handle(t, ~np.isfinite(tau).all(axis=1), tau, dist, q, v, q, v)
         if k % every == 0:
             recorder.record(k // every, t, q, v, tau, d0, signals, state, tau_cmd)
         q, v, state = q_new, v_new, next_state

@@ -16,9 +16,8 @@ effort scale τ_i    the URDF's effort limit; where none is declared,
                     (700 rad/s² at 1 ms): the usable torque — a light wrist's rating omits the
                     rotor inertia that makes it usable (``scenarios.usable_acceleration``)
 design disturbance  d_i = 10 % of τ_i (the robot-sized scenarios' Disturbance I peak)
-switching gain K_i  50 % of τ_i: above the design disturbance plus the model error of a payload
-                    (a 2 kg tool on a Panda with its masses ×1.5 needs ~45 % on joints 2 and 6)
-                    (SMC's K, FSMC's K_f, the centre of AFSMC's range); so one tick of
+switching gain K_i  50 % of τ_i: five times the design disturbance, with room for a payload's
+                    model error (SMC's K, FSMC's K_f, the centre of AFSMC's range); so one tick of
                     sign-based SMC changes the joint speed by at most min(0.35 rad/s, 10 % of
                     its velocity limit): the chattering stays inside the velocity limit
 boundary layer φ_i  K_i dt / (0.25 m_i): the width over which a smooth switching term of slope
@@ -57,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from .model import RobotModel
-from .scenarios import home_configuration, usable_acceleration
+from .scenarios import effective_inertia, home_configuration, usable_acceleration
 
 DISTURBANCE_FRACTION = 0.1
 SWITCHING_FRACTION = 0.5
@@ -88,12 +87,11 @@ def joint_scales(
     usable effort scale ``tau`` [N m], along the reference, for control period ``dt`` [s]."""
     q, acc = _samples(robot, reference)
     masses = [robot.mass(qk) for qk in q]
-    eff = np.array([1.0 / np.diag(np.linalg.inv(mk)) for mk in masses])
-    m = eff.min(axis=0)
+    m = effective_inertia(masses)
     m_max = np.array([np.diag(mk) for mk in masses]).max(axis=0)
     effort = robot.effort_limit
     need = np.array(
-        [np.abs(robot.gravity(qk)) + np.abs(robot.mass(qk) @ ak) for qk, ak in zip(q, acc)]
+        [np.abs(robot.gravity(qk)) + np.abs(mk @ ak) for qk, mk, ak in zip(q, masses, acc)]
     ).max(axis=0)
     proxy = np.maximum(2.0 * need, m * 1.0)
     tau = np.where(np.isfinite(effort), effort, proxy)

@@ -936,8 +936,7 @@ def series_dir(out: str | os.PathLike) -> Path:
     out : str or path
         The study's output file.
     """
-    p = Path(out)
-    return p.with_name(p.name + ".series")
+    return _beside(out, ".series")
 
 
 def _series_file(series: Path, index: int) -> Path:
@@ -1070,8 +1069,12 @@ def parts_dir(out: str | os.PathLike) -> Path:
     out : str or path
         The study's output file.
     """
+    return _beside(out, ".parts")
+
+
+def _beside(out: str | os.PathLike, suffix: str) -> Path:
     p = Path(out)
-    return p.with_name(p.name + ".parts")
+    return p.with_name(p.name + suffix)
 
 
 def _part(parts: Path, index: int) -> Path:

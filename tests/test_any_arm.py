@@ -148,14 +148,11 @@ def registered_gpd():
         from custom_controller import SPEC
     finally:
         sys.path.pop(0)
-    saved = (dict(controllers.REGISTRY), dict(controllers.GAIN_NAMES), controllers.CONTROLLERS)
+    saved = dict(controllers.REGISTRY)
     af.register(SPEC)
     yield SPEC
     controllers.REGISTRY.clear()
-    controllers.REGISTRY.update(saved[0])
-    controllers.GAIN_NAMES.clear()
-    controllers.GAIN_NAMES.update(saved[1])
-    controllers.CONTROLLERS = saved[2]
+    controllers.REGISTRY.update(saved)
 
 
 def test_a_registered_controller_is_known_everywhere(registered_gpd, tmp_path, arms, capsys):
@@ -186,7 +183,7 @@ def test_a_registered_controller_is_known_everywhere(registered_gpd, tmp_path, a
 def test_every_shipped_robot_runs_disturbance_1(arm_name):
     """Every robot armfuzzy names completes disturbance-1 with every controller's defaults:
     no divergence, finite results, RMS error below 0.05 rad for the sliding controllers and CTC
-    (PID, the model-free baseline, is reported, not bounded: 0.005-0.06 rad measured)."""
+    (PID, the model-free baseline, is reported, not bounded: 0.0006-0.057 rad measured)."""
     arm = af.robots.load(arm_name)
     sc = get_scenario("disturbance-1", arm)
     for controller in af.CONTROLLERS:
