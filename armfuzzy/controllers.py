@@ -152,8 +152,6 @@ DEFAULT_GAINS: dict[str, dict[str, object]] = {
 }
 
 
-
-
 class SlidingModeController:
     """Base of SMC, FSMC and AFSMC: the sliding surface and the equivalent control.
 
@@ -696,8 +694,6 @@ def register(spec: ControllerSpec, *, replace: bool = False) -> ControllerSpec:
     return spec
 
 
-
-
 def __getattr__(name: str):
     # Derived from the registry on every access, so a registered controller is listed at once.
     if name == "CONTROLLERS":  # tuple of str: every controller's name
@@ -705,6 +701,7 @@ def __getattr__(name: str):
     if name == "GAIN_NAMES":  # dict: controller name -> the gain names its gains files may set
         return {key: spec.gain_names for key, spec in REGISTRY.items()}
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 for _spec in (
     ControllerSpec(
