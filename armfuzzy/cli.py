@@ -18,17 +18,7 @@ import numpy as np
 
 from ._io import check_output_dir, check_output_file, dumps
 from .errors import ArmfuzzyError, InputError
-
-_INDEX_COLUMNS = (
-    "itae",
-    "iae",
-    "rmse",
-    "peak_error",
-    "settling_time",
-    "chattering",
-    "control_effort",
-    "energy",
-)
+from .report import indices_table
 
 _JSON_HELP = (
     "print the indices as strict JSON (a value that is not finite, e.g. a settling time never "
@@ -38,20 +28,6 @@ _JSON_HELP = (
 
 def _one_line(text: object) -> str:
     return " ".join(str(text).split())
-
-
-def _cell(value: object) -> str:
-    if isinstance(value, int | float):
-        return f"{value:>15.5g}"
-    return f"{'-' if value is None else str(value):>15}"
-
-
-def _indices_table(rows: dict[str, dict]) -> str:
-    head = f"{'controller':<10}" + "".join(f"{c:>15}" for c in _INDEX_COLUMNS)
-    lines = [head, "-" * len(head)]
-    for name, idx in rows.items():
-        lines.append(f"{name:<10}" + "".join(_cell(idx.get(c)) for c in _INDEX_COLUMNS))
-    return "\n".join(lines)
 
 
 def _figure_path(arg: str | None, default_name: str, option: str) -> Path | None:
@@ -136,7 +112,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(dumps(doc))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s, {args.substeps} RK4 substep(s)")
-        print(_indices_table({args.controller: indices}))
+        print(indices_table({args.controller: indices}))
         if plot is not None:
             print(f"figure: {plot}")
     return 0
@@ -164,7 +140,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         print(dumps({**doc, "plot": str(plot)}))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s")
-        print(_indices_table(indices))
+        print(indices_table(indices))
         print(f"figure: {plot}")
     return 0
 

@@ -116,7 +116,8 @@ def controller_colour(name: str, default: str | None = None) -> str | None:
 
 
 def plot_tool_path(result: SimulationResult, robot, path: str | Path, title: str) -> Path:
-    """The tool's (x, y) path in the arm plane, actual against reference (thesis Fig. 5.11)."""
+    """The tool's (x, y) path in the arm plane, actual against reference (thesis Fig. 5.11 for
+    SMC; the thesis draws no other controller's)."""
     actual = robot.fk(result.q)
     ref = robot.fk(result.signal("q_d"))
     fig, ax = plt.subplots(figsize=(5.5, 5))
@@ -132,46 +133,185 @@ def plot_tool_path(result: SimulationResult, robot, path: str | Path, title: str
     return _save(fig, path)
 
 
+#: Line styles by position in a comparison, so that controllers whose curves coincide (FSMC and
+#: AFSMC usually do) stay distinguishable where their colours overlap.
+LINE_STYLES = ("-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)))
+
+
 def plot_comparison(results: Mapping[str, SimulationResult], path: str | Path, title: str) -> Path:
-    """Tracking error (left) and torque (right) of several controllers, one row per joint
-    (thesis Fig. 5.20-5.22)."""
+    """Several controllers on one scenario (thesis Fig. 5.20-5.22).
+
+    Top: one row per joint, tracking q against q_d (left) and the error e (right), every
+    controller in its registry colour and its own line style. Below: one torque panel per
+    controller (all joints, each panel on its own scale), so that a chattering controller's band
+    does not hide the others. The legend sits above the panels, never over the data.
+
+    Parameters
+    ----------
+    results : mapping of str to SimulationResult
+        Controller name to its (unbatched) run, all on the same scenario.
+    path : str or Path
+        The image file to write.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     first = next(iter(results.values()))
     n = first.n_joints
-    fig, axes = plt.subplots(n, 2, figsize=(12, 2.1 * n + 0.8), sharex=True, squeeze=False)
-    for name, res in results.items():
-        colour = controller_colour(name)
-        for j in range(n):
-            axes[j, 0].plot(res.t, res.e[:, j], lw=1.0, color=colour, label=name.upper())
-            axes[j, 1].plot(res.t, res.tau[:, j], lw=0.7, color=colour, label=name.upper())
+    k = len(results)
+    fig = plt.figure(figsize=(12, 2.0 * n + 1.5 * k + 1.2))
+    grid = fig.add_gridspec(n + k, 2, height_ratios=[1.35] * n + [1.0] * k, hspace=0.45)
+    track = [fig.add_subplot(grid[j, 0]) for j in range(n)]
+    error = [fig.add_subplot(grid[j, 1], sharex=track[0]) for j in range(n)]
+    torque = [fig.add_subplot(grid[n + i, :], sharex=track[0]) for i in range(k)]
+    ref = first.signal("q_d")
     for j in range(n):
-        axes[j, 0].set_ylabel(f"e{j + 1} [rad]")
-        axes[j, 1].set_ylabel(f"τ{j + 1} [N·m]")
-        for ax in axes[j]:
-            ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8, ncol=len(results))
-    axes[-1, 0].set_xlabel("time [s]")
-    axes[-1, 1].set_xlabel("time [s]")
+        track[j].plot(first.t, ref[:, j], color="k", lw=1.6, alpha=0.35, label="reference q_d")
+    for i, (name, res) in enumerate(results.items()):
+        colour, style = controller_colour(name), LINE_STYLES[i % len(LINE_STYLES)]
+        for j in range(n):
+            track[j].plot(res.t, res.q[:, j], lw=1.0, ls=style, color=colour, label=name.upper())
+            error[j].plot(res.t, res.e[:, j], lw=1.0, ls=style, color=colour)
+        ax = torque[i]
+        for j in range(n):
+            ax.plot(res.t, res.tau[:, j], lw=0.6, color=JOINT_COLOURS[j % 6], label=f"τ{j + 1}")
+        ax.set_ylabel("τ [N·m]")
+        ax.text(
+            1.005,
+            0.5,
+            name.upper(),
+            transform=ax.transAxes,
+            color=colour,
+            va="center",
+            fontweight="bold",
+        )
+    for j in range(n):
+        track[j].set_ylabel(f"q{j + 1} [rad]")
+        error[j].set_ylabel(f"e{j + 1} [rad]")
+    for ax in (*track, *error, *torque):
+        ax.grid(alpha=0.3)
+    torque[-1].set_xlabel("time [s]")
+    handles, labels = track[0].get_legend_handles_labels()
+    joint_handles, joint_labels = torque[0].get_legend_handles_labels()
+    top = 1.0 - 1.1 / fig.get_figheight()
+    fig.subplots_adjust(top=top)
+    fig.legend(
+        handles + joint_handles,
+        labels + [f"{lab} (torque panels)" for lab in joint_labels],
+        loc="lower center",
+        bbox_to_anchor=(0.5, top + 0.2 / fig.get_figheight()),
+        ncol=min(len(labels) + n, 6),
+        fontsize=8,
+        frameon=False,
+    )
     fig.suptitle(title, y=1.0)
     return _save(fig, path)
 
 
 def plot_phase_portrait(
-    result: SimulationResult, kp: float, path: str | Path, title: str, joint: int = 0
+    result: SimulationResult, path: str | Path, title: str, joint: int = 0
 ) -> Path:
-    """Error phase portrait (e, ė) of one joint with the sliding line ė = −K_p e (thesis Fig. 2.2:
-    reaching phase, then sliding)."""
-    e = result.e[:, joint]
+    """The controller's own sliding surface s = ė + K_p e + K_i ∫e for one joint (thesis Fig. 2.2).
+
+    Left: s(t) on a symmetric-log scale, the reaching phase (|s| large) then sliding (|s| near
+    0). Right: the phase portrait in the surface's coordinates, ė against z = K_p e + K_i ∫e,
+    where the surface s = 0 is exactly the line ė = −z. ``z`` is the recorded ``s`` minus the
+    recorded ``edot``, so the figure shows the surface the controller used, whatever its gains.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run of a sliding controller (records ``s`` and ``edot``).
+    path : str or Path
+        The image file to write.
+    title : str
+        Figure title.
+    joint : int
+        0-based joint index.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    s = result.signal("s")[:, joint]
     ed = result.signal("edot")[:, joint]
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    ax.plot(e, ed, lw=0.8, color="tab:red", label="trajectory")
-    span = np.linspace(min(e.min(), -0.05), max(e.max(), 0.05), 50)
-    ax.plot(span, -kp * span, "k--", lw=1.0, label=f"sliding line ė = −{kp:g} e")
-    ax.plot(e[0], ed[0], "o", color="tab:red", label="start")
-    ax.set_xlabel(f"e{joint + 1} [rad]")
-    ax.set_ylabel(f"ė{joint + 1} [rad/s]")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(title)
+    z = s - ed
+    fig, (ax_s, ax_p) = plt.subplots(1, 2, figsize=(12, 4.5))
+    ax_s.plot(result.t, s, lw=0.8, color="tab:red")
+    ax_s.set_yscale("symlog", linthresh=max(1e-4, float(np.abs(s).max()) * 1e-4))
+    ax_s.axhline(0.0, color="k", lw=0.8)
+    ax_s.set_xlabel("time [s]")
+    ax_s.set_ylabel(f"s{joint + 1} [rad/s]")
+    ax_s.set_title("surface value s(t): reaching, then sliding")
+    ax_s.grid(alpha=0.3)
+    ax_p.plot(z, ed, lw=0.8, color="tab:red", label="trajectory")
+    span = np.linspace(min(z.min(), -0.05), max(z.max(), 0.05), 50)
+    ax_p.plot(span, -span, "k--", lw=1.0, label="surface s = 0:  ė = −z")
+    ax_p.plot(z[0], ed[0], "o", color="tab:red", label="start")
+    ax_p.set_xlabel(f"z{joint + 1} = K_p e + K_i ∫e [rad/s]")
+    ax_p.set_ylabel(f"ė{joint + 1} [rad/s]")
+    ax_p.grid(alpha=0.3)
+    ax_p.legend(fontsize=8, loc="best")
+    ax_p.set_title("phase portrait in the surface's coordinates")
+    fig.suptitle(title, y=1.02)
+    return _save(fig, path)
+
+
+def plot_kf(
+    result: SimulationResult,
+    kf_min: float | np.ndarray,
+    kf_max: float | np.ndarray,
+    path: str | Path,
+    title: str,
+) -> Path:
+    """AFSMC gain K_f(t) per joint with the supervisor's range [kf_min, kf_max] drawn.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        An AFSMC run (records ``K_f``, ``(T, n)`` N·m).
+    kf_min, kf_max : float or (n,) array, N·m
+        The supervisor's output range.
+    path : str or Path
+        The image file to write.
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    kf = result.signal("K_f")
+    n = kf.shape[-1]
+    lo = np.broadcast_to(np.asarray(kf_min, dtype=float), (n,))
+    hi = np.broadcast_to(np.asarray(kf_max, dtype=float), (n,))
+    fig, axes = plt.subplots(n, 1, figsize=(8, 1.9 * n + 0.8), sharex=True, squeeze=False)
+    for j, ax in enumerate(axes[:, 0]):
+        ax.plot(result.t, kf[:, j], color=JOINT_COLOURS[j % 6], lw=1.0)
+        for bound, label in ((lo[j], "kf_min"), (hi[j], "kf_max")):
+            ax.axhline(bound, color="k", ls="--", lw=0.9)
+            ax.text(
+                1.005,
+                bound,
+                f"{label} {bound:g}",
+                transform=ax.get_yaxis_transform(),
+                va="center",
+                fontsize=8,
+            )
+        pad = 0.05 * (hi[j] - lo[j])
+        ax.set_ylim(lo[j] - pad, hi[j] + pad)
+        used = f"used {kf[:, j].min():.0f}–{kf[:, j].max():.0f} N·m"
+        ax.set_ylabel(f"K_f{j + 1} [N·m]")
+        ax.text(1.005, 0.5, used, transform=ax.transAxes, va="center", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[0, 0].set_title(title)
     return _save(fig, path)
 
 

@@ -6,8 +6,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
 from ._io import check_output_dir, dumps, write_text_atomic
 from .animation import export_html
 from .controllers import CONTROLLERS, default_gains
@@ -19,11 +17,28 @@ from .plotting import (
     plot_control_surface,
     plot_itae_table,
     plot_joint_series,
+    plot_kf,
     plot_membership_functions,
     plot_open_loop,
     plot_phase_portrait,
     plot_tool_path,
     plot_tuning_history,
+)
+from .report import (
+    COMPARISON_FIGURES,
+    PER_CONTROLLER_FIGURES,
+    SLIDING,
+    THESIS_CONDITIONS_Q0,
+    THESIS_CONDITIONS_VARIANT,
+    ThesisFigure,
+    figures_for,
+    itae_table,
+    kf_figure_name,
+    open_loop_energy_check,
+    table5_2,
+    table5_2_markdown,
+    thesis_conditions,
+    transient_summary,
 )
 from .rules import afsmc_supervisor, fsmc_system, print_tables
 from .scenarios import THESIS_SCENARIOS as SCENARIOS
@@ -39,6 +54,12 @@ def _log(msg: str, quiet: bool) -> None:
 
 def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) -> dict:
     """Run the reproduction and write figures (PNG) and ``summary.json`` to ``out_dir``.
+
+    Besides the thesis's figures (names and titles from :mod:`armfuzzy.report`) it writes, for
+    every AFSMC run, K_f(t) with the supervisor's range (``fig_kf_<scenario>.png``; summary key
+    ``closed_loop.kf``), and a thesis-conditions variant of Figs 5.1-5.9 with the plant started
+    at :data:`~armfuzzy.report.THESIS_CONDITIONS_Q0` (``*_thesis-conditions.png``; summary key
+    ``closed_loop.thesis_conditions``), which shows the transients the thesis describes.
 
     Parameters
     ----------
@@ -72,7 +93,14 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) 
     _log("[1/4] open-loop model verification (thesis Fig. 3.3-3.5)", quiet)
     runs = run_open_loop_verification(robot, duration=2.0 if quick else 10.0)
     plot_open_loop({k: r.result for k, r in runs.items()}, out / "fig3_3-3_5_open_loop.png")
-    summary["open_loop_verification"] = {k: r.summary() for k, r in runs.items()}
+    # "energy_drift_J" means drift only with tau = 0; a torque run reports its work instead.
+    summary["open_loop_verification"] = {
+        k: {
+            **{key: v for key, v in r.summary().items() if key != "energy_drift_J"},
+            **open_loop_energy_check(r, robot),
+        }
+        for k, r in runs.items()
+    }
 
     _log(
         "[2/4] fuzzy systems: membership functions and surfaces (thesis Fig. 4.5, 4.7, 4.8)", quiet
@@ -115,16 +143,59 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) 
     return summary
 
 
-# Thesis figure numbers of the per-controller plots: (tracking, [xy path], torque, error).
+# The figure lists live in armfuzzy.report; these views keep the (scenario, controller) ->
+# (tracking, xy path, torque, error) file tags that callers (and the CLI test) index by.
+_KINDS = ("tracking", "xy_path", "torque", "error")
 _FIGURES = {
-    ("high-speed", "smc"): ("5_01", None, "5_02", "5_03"),
-    ("high-speed", "fsmc"): ("5_04", None, "5_05", "5_06"),
-    ("high-speed", "afsmc"): ("5_07", None, "5_08", "5_09"),
-    ("pick-and-place", "smc"): ("5_10", "5_11", "5_12", "5_13"),
-    ("pick-and-place", "fsmc"): ("5_14", "5_14b", "5_15", "5_16"),
-    ("pick-and-place", "afsmc"): ("5_17", "5_17b", "5_18", "5_19"),
+    key: tuple(
+        next(
+            (
+                f.tag
+                for f in PER_CONTROLLER_FIGURES
+                if (f.scenario, f.controller, f.kind) == (*key, k)
+            ),
+            None,
+        )
+        for k in _KINDS
+    )
+    for key in dict.fromkeys((f.scenario, f.controller) for f in PER_CONTROLLER_FIGURES)
 }
-_COMPARISON_FIGURES = {"disturbance-1": "5_20", "disturbance-2": "5_21", "payload": "5_22"}
+_COMPARISON_FIGURES = {f.scenario: f.tag for f in COMPARISON_FIGURES}
+
+
+def _draw(
+    fig: ThesisFigure, res, robot: RobotModel, out: Path, variant: str = "", note: str = ""
+) -> str:
+    """Write one per-controller figure; returns its file name."""
+    name = fig.filename(variant)
+    title = fig.title(note)
+    if fig.kind == "xy_path":
+        plot_tool_path(res, robot, out / name, title)
+    elif fig.kind == "tracking":
+        plot_joint_series(res, "q", title, "q [rad]", out / name, reference="q_d")
+    elif fig.kind == "torque":
+        plot_joint_series(res, "tau", title, "τ [N·m]", out / name)
+    else:
+        plot_joint_series(res, "e", title, "e [rad]", out / name)
+    return name
+
+
+def _kf(res, scenario: str, out: Path, variant: str = "", note: str = "") -> dict:
+    """K_f(t) figure of one AFSMC run and the range it used."""
+    gains = default_gains("afsmc")
+    lo, hi = float(gains["kf_min"]), float(gains["kf_max"])
+    kf = res.signal("K_f")
+    title = f"AFSMC, {scenario}{f' ({note})' if note else ''}: supervisor gain K_f(t)"
+    title += "\nthesis §4.4: K_f in [4000, 7500] N·m, set online from (e, ė); no thesis figure"
+    name = kf_figure_name(scenario, variant)
+    plot_kf(res, lo, hi, out / name, title)
+    return {
+        "figure": name,
+        "kf_min": lo,
+        "kf_max": hi,
+        "min_per_joint": kf.min(axis=0).tolist(),
+        "max_per_joint": kf.max(axis=0).tolist(),
+    }
 
 
 def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:
@@ -145,51 +216,19 @@ def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict
             quiet,
         )
 
-    for (name, ctrl), (f_track, f_xy, f_tau, f_err) in _FIGURES.items():
-        res = results[name][ctrl]
-        label = f"{ctrl.upper()}, {name}"
-        plot_joint_series(
-            res,
-            "q",
-            f"{label}: joint tracking (thesis Fig. {f_track.replace('_', '.')})",
-            "q [rad]",
-            out / f"fig{f_track}_{ctrl}_{name}_tracking.png",
-            reference="q_d",
-        )
-        if f_xy is not None:
-            plot_tool_path(
-                res,
-                robot,
-                out / f"fig{f_xy}_{ctrl}_{name}_xy_path.png",
-                f"{label}: tool path (thesis Fig. 5.11)",
-            )
-        plot_joint_series(
-            res,
-            "tau",
-            f"{label}: control torque (thesis Fig. {f_tau.replace('_', '.')})",
-            "τ [N·m]",
-            out / f"fig{f_tau}_{ctrl}_{name}_torque.png",
-        )
-        plot_joint_series(
-            res,
-            "e",
-            f"{label}: tracking error (thesis Fig. {f_err.replace('_', '.')})",
-            "e [rad]",
-            out / f"fig{f_err}_{ctrl}_{name}_error.png",
-        )
-    for name, fig in _COMPARISON_FIGURES.items():
-        plot_comparison(
-            results[name],
-            out / f"fig{fig}_{name}_comparison.png",
-            f"{name}: all controllers (thesis Fig. {fig.replace('_', '.')})",
-        )
+    for fig in PER_CONTROLLER_FIGURES:
+        _draw(fig, results[fig.scenario][fig.controller], robot, out)
+    for fig in COMPARISON_FIGURES:
+        plot_comparison(results[fig.scenario], out / fig.filename(), fig.title())
+    summary["kf"] = {name: _kf(results[name]["afsmc"], name, out) for name in SCENARIOS}
+    summary["thesis_conditions"] = _thesis_conditions(robot, out, quick)
 
     smc_pp = results["pick-and-place"]["smc"]
     plot_phase_portrait(
         smc_pp,
-        float(np.asarray(default_gains("smc")["kp"], dtype=float).max()),
         out / "fig2_2_smc_phase_portrait.png",
-        "SMC, pick-and-place: reaching then sliding (thesis Fig. 2.2)",
+        "SMC, pick-and-place, joint 1: the controller's surface s = ė + K_p e + K_i∫e\n"
+        "thesis Fig. 2.2: reaching phase, then sliding on s = 0",
     )
     zoom = smc_pp.t <= min(smc_pp.t[-1], 1.0)
 
@@ -222,34 +261,47 @@ def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict
         itae,
         THESIS_ITAE_DISTURBANCE_1,
         out / "table5_2_itae.png",
-        "ITAE under Disturbance I (thesis Table 5.2)",
+        "ITAE under Disturbance I (thesis Table 5.2: SMC 10.02, FSMC 8.25, AFSMC 5.12)",
     )
-    lines = [
-        "| controller | ITAE armfuzzy [rad s^2] | ITAE thesis | ratio to SMC (armfuzzy) |"
-        " ratio to SMC (thesis) |",
-        "|---|---|---|---|---|",
-    ]
-    for c in CONTROLLERS:
-        thesis = THESIS_ITAE_DISTURBANCE_1.get(c)
-        thesis_value = "-" if thesis is None else f"{thesis}"
-        thesis_ratio = "-" if thesis is None else f"{thesis / THESIS_ITAE_DISTURBANCE_1['smc']:.3g}"
-        lines.append(
-            f"| {c.upper()} | {itae[c]:.5g} | {thesis_value} | {itae[c] / itae['smc']:.3g} | "
-            f"{thesis_ratio} |"
-        )
-    ordering = sorted(("smc", "fsmc", "afsmc"), key=lambda c: itae[c])
-    lines += [
-        "",
-        f"Sliding controllers from best to worst ITAE here: {' < '.join(ordering)} "
-        "(thesis: afsmc < fsmc < smc).",
-    ]
-    (out / "table5_2_itae.md").write_text("\n".join(lines) + "\n")
-    summary["table5_2"] = {
-        "armfuzzy": itae,
-        "thesis": THESIS_ITAE_DISTURBANCE_1,
-        "sliding_order_best_first": ordering,
-    }
+    (out / "table5_2_itae.md").write_text(table5_2_markdown(itae))
+    (out / "itae_all_scenarios.md").write_text(
+        "ITAE [rad s^2]\n\n" + itae_table(summary["indices"], CONTROLLERS) + "\n"
+    )
+    summary["table5_2"] = table5_2(itae)
     return summary
+
+
+def _thesis_conditions(robot: RobotModel, out: Path, quick: bool) -> dict:
+    """Figs 5.1-5.9 again, the plant started at THESIS_CONDITIONS_Q0 (the thesis's transients);
+    also the same start with gains at the top of the thesis's PSO box (K_p 2, K_i 1, K_d 1)."""
+    base = get_scenario("high-speed", robot.n)
+    if quick:
+        base = base.with_(duration=min(base.duration, 2.0))
+    scenario = thesis_conditions(base)
+    note = f"thesis conditions: q(0) = {THESIS_CONDITIONS_Q0} rad"
+    runs = {c: run_scenario(c, scenario, robot) for c in SLIDING}
+    files = [
+        _draw(fig, runs[fig.controller], robot, out, THESIS_CONDITIONS_VARIANT, note)
+        for fig in figures_for("high-speed")
+    ]
+    kf = _kf(runs["afsmc"], "high-speed", out, THESIS_CONDITIONS_VARIANT, note)
+    box = {"kp": 2.0, "ki": 1.0, "kd": 1.0}
+    box_runs = {c: run_scenario(c, scenario, robot, box) for c in SLIDING}
+    return {
+        "q0": list(THESIS_CONDITIONS_Q0),
+        "figures": [*files, kf["figure"]],
+        "kf": kf,
+        "default_gains": {
+            c: {"itae": compute_indices(r)["itae"], **transient_summary(r)} for c, r in runs.items()
+        },
+        "thesis_box_gains": {
+            "gains": box,
+            **{
+                c: {"itae": compute_indices(r)["itae"], **transient_summary(r)}
+                for c, r in box_runs.items()
+            },
+        },
+    }
 
 
 def _pso(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:
