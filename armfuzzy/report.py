@@ -8,6 +8,8 @@
   numbers), :data:`COMPARISON_FIGURES` (Figs 5.20-5.22), :func:`kf_figure_name` (K_f(t) of an
   AFSMC run, no thesis counterpart) and :data:`THESIS_FIGURE_NUMBERS` (every figure the thesis
   shows that is reproduced).
+* Drawing: :func:`draw_figure` (one per-controller figure) and :func:`draw_kf`, so that the
+  main job and the notebook write the same files with the same titles.
 * The thesis-conditions variant of Figs 5.1-5.9: :func:`thesis_conditions` and
   :func:`transient_summary`.
 
@@ -398,6 +400,94 @@ def kf_figure_name(scenario: str, variant: str = "") -> str:
         Inserted before the extension ("" for the default run).
     """
     return f"fig_kf_{scenario}{variant}.png"
+
+
+def draw_figure(
+    fig: ThesisFigure, result, robot, out_dir, variant: str = "", note: str = ""
+) -> str:
+    """Draw one of :data:`PER_CONTROLLER_FIGURES` from a run; the main job and the notebook both
+    call this, so their files and titles are the same.
+
+    Parameters
+    ----------
+    fig : ThesisFigure
+        Which figure (its kind picks the plot).
+    result : SimulationResult
+        The run of ``fig.controller`` on ``fig.scenario`` (or its variant).
+    robot : RobotModel
+        For the tool path's forward kinematics.
+    out_dir : str or Path
+        Existing folder to write into.
+    variant : str
+        File-name suffix (:meth:`ThesisFigure.filename`).
+    note : str
+        Title note (:meth:`ThesisFigure.title`).
+
+    Returns
+    -------
+    str
+        The file name written inside ``out_dir``.
+    """
+    from pathlib import Path
+
+    from . import plotting  # matplotlib only when a figure is drawn
+
+    path = Path(out_dir) / fig.filename(variant)
+    title = fig.title(note)
+    if fig.kind == "xy_path":
+        plotting.plot_tool_path(result, robot, path, title)
+    elif fig.kind == "tracking":
+        plotting.plot_joint_series(result, "q", title, "q [rad]", path, reference="q_d")
+    elif fig.kind == "torque":
+        plotting.plot_joint_series(result, "tau", title, "τ [N·m]", path)
+    elif fig.kind == "error":
+        plotting.plot_joint_series(result, "e", title, "e [rad]", path)
+    else:
+        raise InputError(f"draw_figure draws per-controller figures, not {fig.kind!r}")
+    return path.name
+
+
+def draw_kf(result, scenario: str, out_dir, variant: str = "", note: str = "") -> dict:
+    """Draw K_f(t) of an AFSMC run (default supervisor range) and say what range it used.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        An AFSMC run with the default ``kf_min``/``kf_max``.
+    scenario : str
+        Scenario name (file name and title).
+    out_dir : str or Path
+        Existing folder to write into.
+    variant : str
+        File-name suffix (:func:`kf_figure_name`).
+    note : str
+        Title note.
+
+    Returns
+    -------
+    dict
+        ``figure`` (file name), ``kf_min``, ``kf_max`` [N m], and ``min_per_joint``,
+        ``max_per_joint`` (the K_f the run used, lists).
+    """
+    from pathlib import Path
+
+    from .controllers import default_gains
+    from .plotting import plot_kf
+
+    gains = default_gains("afsmc")
+    lo, hi = float(gains["kf_min"]), float(gains["kf_max"])
+    kf = result.signal("K_f")
+    title = f"AFSMC, {scenario}{f' ({note})' if note else ''}: supervisor gain K_f(t)\n"
+    title += "thesis §4.4: K_f in [4000, 7500] N·m, set online from (e, ė); no thesis figure"
+    name = kf_figure_name(scenario, variant)
+    plot_kf(result, lo, hi, Path(out_dir) / name, title)
+    return {
+        "figure": name,
+        "kf_min": lo,
+        "kf_max": hi,
+        "min_per_joint": kf.min(axis=0).tolist(),
+        "max_per_joint": kf.max(axis=0).tolist(),
+    }
 
 
 #: The initial joint angles [rad] of the thesis-conditions variant of Figs 5.1-5.9. The thesis

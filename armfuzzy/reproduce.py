@@ -17,11 +17,9 @@ from .plotting import (
     plot_control_surface,
     plot_itae_table,
     plot_joint_series,
-    plot_kf,
     plot_membership_functions,
     plot_open_loop,
     plot_phase_portrait,
-    plot_tool_path,
     plot_tuning_history,
 )
 from .report import (
@@ -30,10 +28,10 @@ from .report import (
     SLIDING,
     THESIS_CONDITIONS_Q0,
     THESIS_CONDITIONS_VARIANT,
-    ThesisFigure,
+    draw_figure,
+    draw_kf,
     figures_for,
     itae_table,
-    kf_figure_name,
     open_loop_energy_check,
     table5_2,
     table5_2_markdown,
@@ -163,41 +161,6 @@ _FIGURES = {
 _COMPARISON_FIGURES = {f.scenario: f.tag for f in COMPARISON_FIGURES}
 
 
-def _draw(
-    fig: ThesisFigure, res, robot: RobotModel, out: Path, variant: str = "", note: str = ""
-) -> str:
-    """Write one per-controller figure; returns its file name."""
-    name = fig.filename(variant)
-    title = fig.title(note)
-    if fig.kind == "xy_path":
-        plot_tool_path(res, robot, out / name, title)
-    elif fig.kind == "tracking":
-        plot_joint_series(res, "q", title, "q [rad]", out / name, reference="q_d")
-    elif fig.kind == "torque":
-        plot_joint_series(res, "tau", title, "τ [N·m]", out / name)
-    else:
-        plot_joint_series(res, "e", title, "e [rad]", out / name)
-    return name
-
-
-def _kf(res, scenario: str, out: Path, variant: str = "", note: str = "") -> dict:
-    """K_f(t) figure of one AFSMC run and the range it used."""
-    gains = default_gains("afsmc")
-    lo, hi = float(gains["kf_min"]), float(gains["kf_max"])
-    kf = res.signal("K_f")
-    title = f"AFSMC, {scenario}{f' ({note})' if note else ''}: supervisor gain K_f(t)"
-    title += "\nthesis §4.4: K_f in [4000, 7500] N·m, set online from (e, ė); no thesis figure"
-    name = kf_figure_name(scenario, variant)
-    plot_kf(res, lo, hi, out / name, title)
-    return {
-        "figure": name,
-        "kf_min": lo,
-        "kf_max": hi,
-        "min_per_joint": kf.min(axis=0).tolist(),
-        "max_per_joint": kf.max(axis=0).tolist(),
-    }
-
-
 def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:
     results: dict = {}
     summary: dict = {"gains": {c: default_gains(c) for c in CONTROLLERS}, "indices": {}}
@@ -217,10 +180,10 @@ def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict
         )
 
     for fig in PER_CONTROLLER_FIGURES:
-        _draw(fig, results[fig.scenario][fig.controller], robot, out)
+        draw_figure(fig, results[fig.scenario][fig.controller], robot, out)
     for fig in COMPARISON_FIGURES:
         plot_comparison(results[fig.scenario], out / fig.filename(), fig.title())
-    summary["kf"] = {name: _kf(results[name]["afsmc"], name, out) for name in SCENARIOS}
+    summary["kf"] = {name: draw_kf(results[name]["afsmc"], name, out) for name in SCENARIOS}
     summary["thesis_conditions"] = _thesis_conditions(robot, out, quick)
 
     smc_pp = results["pick-and-place"]["smc"]
@@ -281,10 +244,10 @@ def _thesis_conditions(robot: RobotModel, out: Path, quick: bool) -> dict:
     note = f"thesis conditions: q(0) = {THESIS_CONDITIONS_Q0} rad"
     runs = {c: run_scenario(c, scenario, robot) for c in SLIDING}
     files = [
-        _draw(fig, runs[fig.controller], robot, out, THESIS_CONDITIONS_VARIANT, note)
+        draw_figure(fig, runs[fig.controller], robot, out, THESIS_CONDITIONS_VARIANT, note)
         for fig in figures_for("high-speed")
     ]
-    kf = _kf(runs["afsmc"], "high-speed", out, THESIS_CONDITIONS_VARIANT, note)
+    kf = draw_kf(runs["afsmc"], "high-speed", out, THESIS_CONDITIONS_VARIANT, note)
     box = {"kp": 2.0, "ki": 1.0, "kd": 1.0}
     box_runs = {c: run_scenario(c, scenario, robot, box) for c in SLIDING}
     return {

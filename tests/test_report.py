@@ -103,10 +103,22 @@ def test_kf_is_recorded_stays_in_range_and_its_figure_is_written(tmp_path):
     assert kf.shape == res.q.shape and np.all(np.isfinite(kf))
     assert np.all(kf >= lo - 1e-9) and np.all(kf <= hi + 1e-9)
     assert (kf.max() - kf.min()) > 0.5 * (hi - lo)  # it does adapt here
-    path = plot_kf(res, lo, hi, tmp_path / report.kf_figure_name("high-speed"), "K_f")
-    assert path.name == "fig_kf_high-speed.png"
-    data = path.read_bytes()
+    path = plot_kf(res, lo, hi, tmp_path / "kf.png", "K_f")
+    assert path.read_bytes()[:8] == PNG
+    doc = report.draw_kf(res, "high-speed", tmp_path, "_x", "note")
+    assert doc["figure"] == "fig_kf_high-speed_x.png" and (doc["kf_min"], doc["kf_max"]) == (lo, hi)
+    assert doc["min_per_joint"] == kf.min(axis=0).tolist()
+    data = (tmp_path / doc["figure"]).read_bytes()
     assert data[:8] == PNG and len(data) > 10_000
+
+
+def test_draw_figure_writes_every_kind(tmp_path, robot):
+    res = run_scenario("smc", get_scenario("pick-and-place").with_(duration=0.2), robot)
+    for fig in report.figures_for("pick-and-place", "smc"):
+        name = report.draw_figure(fig, res, robot, tmp_path, "_v")
+        assert name == fig.filename("_v") and (tmp_path / name).read_bytes()[:8] == PNG
+    with pytest.raises(InputError, match="comparison"):
+        report.draw_figure(report.COMPARISON_FIGURES[0], res, robot, tmp_path)
 
 
 def test_thesis_conditions_produce_the_thesis_transients():
