@@ -261,6 +261,56 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_robustness(args: argparse.Namespace) -> int:
+    out = check_output_dir(args.out, "--out")
+    from .robustness import run_campaign
+
+    say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    campaign = run_campaign(
+        args.robot, args.budget, args.seed, workers=args.workers, progress=say or False
+    )
+    written = campaign.write(out)
+    t = campaign.table
+    print(
+        f"{len(t)} runs ({int(t['diverged'].sum())} diverged) in {campaign.wall_time:.1f} s "
+        f"on {campaign.executor}; wrote {', '.join(str(p) for p in written.values())}"
+    )
+    return 0
+
+
+def _robustness_parser(sub) -> None:
+    from .robustness import BUDGETS
+
+    p = sub.add_parser(
+        "robustness",
+        help="run the robustness campaign and the adaptation study; table, heat maps, summary",
+        description="Run every controller over families of references, disturbances, "
+        "payloads, model errors and initial offsets (batched sweeps), and the AFSMC adaptation "
+        "study; write campaign.parquet (a row per run), heat maps (controller x disturbance "
+        "scale x payload) and summary.md (numbers computed from the table) into --out.",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder, created")
+    p.add_argument(
+        "--budget",
+        choices=tuple(BUDGETS),
+        default="small",
+        help="tiny (tests, seconds), small (a few minutes), full (the study to cite); "
+        "default %(default)s",
+    )
+    p.add_argument(
+        "--robot", default="thesis", metavar="NAME|PATH.urdf", help="the arm (default thesis)"
+    )
+    p.add_argument("--seed", type=_seed, default=0, help="seed of the model-error draws and PSO")
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help='run the chunks on a Dask LocalCluster of N processes (pip install "armfuzzy[dask]")',
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_robustness)
+
+
 def _executor_options(p: argparse.ArgumentParser, what: str) -> None:
     """``--workers N | --scheduler ADDRESS`` (and ``--timeout``) of ``sweep`` and ``tune``."""
     group = p.add_mutually_exclusive_group()
@@ -632,6 +682,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_cmd_reproduce)
     _sweep_parser(sub)
+    _robustness_parser(sub)
     return parser
 
 

@@ -100,6 +100,9 @@ PARAMETERS = (
 )
 #: The parameters that change the reference, which one batched simulation shares.
 REFERENCE_PARAMETERS = ("reference_amplitude", "reference_speed")
+#: Scenario names beginning with this are the robustness campaign's variants (an impulse, a
+#: sinusoidal disturbance, a tool mass, an initial offset): see robustness.parse_variant.
+VARIANT_PREFIX = "campaign/"
 #: Indices of :data:`armfuzzy.metrics.INDICES`, plus the worst joint's limit fractions.
 LIMIT_INDICES = ("saturation_fraction", "position_violation", "velocity_violation")
 DEFAULT_INDICES = ("itae", "iae", "rmse", "peak_error", "settling_time", "chattering")
@@ -198,7 +201,8 @@ class Study:
     robot : str
         A robot name (:func:`armfuzzy.robots.names`) or a URDF path (every worker must see it).
     scenario : str
-        A scenario name (:data:`~armfuzzy.scenarios.SCENARIOS`).
+        A scenario name (:data:`~armfuzzy.scenarios.SCENARIOS`), or a campaign variant
+        ``campaign/...`` (:func:`armfuzzy.robustness.parse_variant`).
     grid : mapping of str to sequence of float
         Grid values of :data:`PARAMETERS`; every combination is run.
     random : mapping of str to (low, high)
@@ -265,7 +269,14 @@ class Study:
         if len(set(controllers)) != len(controllers):
             raise _fail("controllers", f"names a controller twice: {list(controllers)}")
         put("controllers", tuple(controllers))
-        if not isinstance(self.scenario, str) or self.scenario not in SCENARIOS:
+        if isinstance(self.scenario, str) and self.scenario.startswith(VARIANT_PREFIX):
+            from .robustness import parse_variant
+
+            try:
+                parse_variant(self.scenario)
+            except InputError as exc:
+                raise _fail("scenario", str(exc)) from None
+        elif not isinstance(self.scenario, str) or self.scenario not in SCENARIOS:
             raise _fail(
                 "scenario", f"unknown scenario {self.scenario!r}; valid: {', '.join(SCENARIOS)}"
             )
@@ -708,6 +719,11 @@ def _load_robot(spec: str):
 def _scenario(robot: str, name: str, duration: float | None):
     from .scenarios import get_scenario
 
+    if name.startswith(VARIANT_PREFIX):
+        # Built from the name alone, so a Dask worker rebuilds the same scenario.
+        from .robustness import variant_scenario
+
+        return variant_scenario(name, _load_robot(robot), duration)
     sc = get_scenario(name, _load_robot(robot))
     return sc if duration is None else sc.with_(duration=duration)
 

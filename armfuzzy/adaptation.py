@@ -1,0 +1,557 @@
+"""The adaptation question with data: does AFSMC's supervisor K_f(e, ė) beat FSMC's fixed K_f?
+
+Three pieces of evidence, run by :func:`run_adaptation` (part of every
+:func:`~armfuzzy.robustness.run_campaign`):
+
+1. **K_f in the campaign**: every AFSMC run of the campaign carries ``kf_min_seen``,
+   ``kf_max_seen`` and ``kf_range_used`` (:mod:`armfuzzy.robustness`).
+2. **Supervisor sweep**: the default supervisor's inputs live on ±0.01 rad and ±0.01 rad/s while
+   the loop's errors are ~1e-3, so it barely moves. Here its input universes are set to
+   ``factor`` times the peak |e| and |ė| the default AFSMC actually sees on Disturbance I
+   (``reference_errors``), for each rule preset (:mod:`armfuzzy.rules`) and gain range
+   ``[kf_min, kf_max]``, and run on Disturbance I x ``disturbance_scales`` and on a mass change
+   x ``mass_scales``; against FSMC with fixed gains K_f spread over the same range
+   (:data:`FIXED_GAINS`, ends and middle included: an adaptive gain should beat every fixed gain
+   it could have chosen in its range, not only one). The best AFSMC is the best of
+   ``len(factors) + 1`` universes x presets per range, the best FSMC of :data:`FIXED_GAINS`
+   gains: a selection that favours AFSMC, if anything.
+3. **PSO with equal budgets**: K_p, K_i, K_d of AFSMC and of FSMC tuned by the same PSO (same
+   swarm, iterations, bounds and seed) on Disturbance I.
+
+:func:`verdict` states where AFSMC beats FSMC and by how much, or that it does nowhere, from
+those tables; :func:`summary_section` writes it into the campaign's ``summary.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+
+#: Relative ITAE difference below which two controllers count as equal.
+TIE = 0.01
+#: The default supervisor input universe (rad, rad/s): rules.SUPERVISOR_INPUT_RANGE.
+DEFAULT_UNIVERSE = 0.01
+CONDITIONS = ("disturbance-1", "campaign/mass-change")
+#: FSMC comparators: this many fixed gains evenly over each range, ends and middle included.
+FIXED_GAINS = 5
+
+
+@dataclass(frozen=True)
+class AdaptationBudget:
+    """Sizes of the adaptation study.
+
+    Parameters
+    ----------
+    duration : float s, optional
+        Run length (default: each scenario's own).
+    factors : sequence of float
+        Supervisor input universes as multiples of the errors the loop sees.
+    presets : sequence of str
+        Rule presets (:data:`armfuzzy.rules.AFSMC_RULE_PRESETS`).
+    gain_ranges : sequence of (float, float) N m
+        ``(kf_min, kf_max)`` ranges.
+    disturbance_scales : sequence of float
+        Disturbance I scales (one batched run per configuration).
+    mass_scales : sequence of float
+        Plant mass scales in the T/3 ... 2T/3 window.
+    pso_particles, pso_iters : int
+        PSO budget, the same for AFSMC and FSMC (0 iterations: no PSO).
+    """
+
+    duration: float | None = None
+    factors: Sequence[float] = (0.5, 1.0, 3.0)
+    presets: Sequence[str] = ("amer2011", "symmetric")
+    gain_ranges: Sequence[tuple[float, float]] = ((4000.0, 7500.0),)
+    disturbance_scales: Sequence[float] = (1.0, 10.0, 100.0)
+    mass_scales: Sequence[float] = (1.5, 5.0, 10.0)
+    pso_particles: int = 6
+    pso_iters: int = 4
+
+
+@dataclass
+class AdaptationStudy:
+    """What :func:`run_adaptation` measured.
+
+    Attributes
+    ----------
+    sweep : pandas.DataFrame
+        A row per run of the supervisor sweep: ``controller``, ``universe_e`` [rad],
+        ``universe_edot`` [rad/s] (NaN for FSMC), ``factor`` (NaN: the default universe),
+        ``preset``, ``kf_min``, ``kf_max`` [N m] (the range), ``kf`` [N m] (FSMC's fixed gain),
+        ``condition``, ``scale``, ``itae``, ``peak_error``, ``kf_min_seen``, ``kf_max_seen``,
+        ``kf_range_used``, ``diverged``.
+    pso : pandas.DataFrame
+        A row per controller: ``best_itae``, ``particles``, ``iters``, ``seed``, the tuned gains.
+    reference_errors : dict
+        ``peak_e`` [rad] and ``peak_edot`` [rad/s] of the default AFSMC on Disturbance I.
+    wall_time : float s
+    """
+
+    sweep: Any
+    pso: Any
+    reference_errors: dict[str, float]
+    wall_time: float
+    budget: AdaptationBudget = field(default_factory=AdaptationBudget)
+
+    def write(self, out: Path) -> dict[str, Path]:
+        """Write ``adaptation.parquet`` and ``pso.parquet`` into ``out``.
+
+        Parameters
+        ----------
+        out : Path
+            An existing folder.
+        """
+        paths = {
+            "adaptation.parquet": out / "adaptation.parquet",
+            "pso.parquet": out / "pso.parquet",
+        }
+        self.sweep.to_parquet(paths["adaptation.parquet"], index=False)
+        self.pso.to_parquet(paths["pso.parquet"], index=False)
+        return paths
+
+
+def _supervisor(preset: str, lo: float, hi: float, ue: float | None, ued: float | None):
+    from .rules import afsmc_supervisor
+
+    if ue is None or ued is None:
+        return afsmc_supervisor(preset, gain_range=(lo, hi))
+    # The system's inputs are scale x e on the default ±0.01 universe: universe 0.01 / scale.
+    return afsmc_supervisor(
+        preset,
+        gain_range=(lo, hi),
+        scale_e=DEFAULT_UNIVERSE / ue,
+        scale_edot=DEFAULT_UNIVERSE / ued,
+    )
+
+
+def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
+    """One configuration on one condition: one batched simulation over ``cfg["scales"]``.
+
+    Runs on a worker: ``cfg`` holds only names and numbers (robot, controller, condition,
+    scales, duration, preset, kf_min, kf_max, kf, universe_e, universe_edot).
+
+    Parameters
+    ----------
+    cfg : dict
+
+    Returns
+    -------
+    dict of str to (B,) arrays
+        ``itae``, ``peak_error``, ``kf_min_seen``, ``kf_max_seen``, ``kf_range_used``,
+        ``diverged``, ``peak_edot``.
+    """
+    import warnings
+
+    from .controllers import make_controller
+    from .errors import ArmfuzzyWarning
+    from .metrics import itae, peak_error
+    from .simulate import simulate
+    from .sweep import _load_robot, _scenario
+
+    robot = _load_robot(cfg["robot"]).copy()
+    sc = _scenario(cfg["robot"], cfg["condition"], cfg["duration"])
+    n = robot.n
+    scales = np.asarray(cfg["scales"], dtype=float)
+    if scales.size == 1:  # a batch of one takes another dynamics path: keep every run batched
+        scales = np.repeat(scales, 2)
+    B = scales.size
+    if cfg["controller"] == "afsmc":
+        lo, hi = cfg["kf_min"], cfg["kf_max"]
+        sup = _supervisor(cfg["preset"], lo, hi, cfg["universe_e"], cfg["universe_edot"])
+        gains = {"supervisor": sup, "kf_min": lo, "kf_max": hi}
+        record = ("e", "edot", "K_f")
+    else:
+        gains = {"kf": cfg["kf"]}
+        record = ("e", "edot")
+    ctrl = make_controller(cfg["controller"], robot, sc.reference, gains)
+    disturbance = mass = None
+    if sc.disturbance is not None:
+        base = sc.disturbance
+        col = scales[:, None] * np.ones((1, n))
+        disturbance = lambda t: col * np.asarray(base(t), dtype=float)  # noqa: E731
+    if sc.mass_scale is not None:
+        window = sc.mass_scale
+        inside = scales[:, None] * np.ones((1, n))
+        outside = np.ones((B, n))
+        mass = lambda t: inside if window.start <= t < window.stop else outside  # noqa: E731
+    q0, v0 = sc.initial_state(n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ArmfuzzyWarning)
+        res = simulate(
+            robot,
+            ctrl,
+            sc.duration,
+            np.tile(q0, (B, 1)),
+            np.tile(v0, (B, 1)),
+            disturbance=disturbance,
+            mass_scale=mass,
+            record=record,
+            on_diverge="freeze",
+        )
+    out = {
+        "itae": np.asarray(itae(res), dtype=float),
+        "peak_error": np.asarray(peak_error(res), dtype=float),
+        "peak_edot": np.abs(res.signal("edot")).max(axis=(0, 2)),
+        "diverged": np.asarray(res.diverged, dtype=bool),
+    }
+    if cfg["controller"] == "afsmc":
+        kf = res.signal("K_f")
+        out["kf_min_seen"] = kf.min(axis=(0, 2))
+        out["kf_max_seen"] = kf.max(axis=(0, 2))
+        out["kf_range_used"] = ((kf.max(axis=0) - kf.min(axis=0)) / (hi - lo)).max(axis=-1)
+    else:
+        out.update({k: np.full(B, np.nan) for k in ("kf_min_seen", "kf_max_seen", "kf_range_used")})
+    m = len(cfg["scales"])
+    return {k: v[:m] for k, v in out.items()}
+
+
+def _configs(robot: str, b: AdaptationBudget, ref: dict[str, float]) -> list[dict[str, Any]]:
+    base = {"robot": robot, "duration": b.duration}
+    configs = []
+    scales = {
+        "disturbance-1": tuple(b.disturbance_scales),
+        "campaign/mass-change": tuple(b.mass_scales),
+    }
+    for lo, hi in b.gain_ranges:
+        for preset in b.presets:
+            universes = [(None, None, math.nan)] + [
+                (f * ref["peak_e"], f * ref["peak_edot"], float(f)) for f in b.factors
+            ]
+            for ue, ued, factor in universes:
+                for cond in CONDITIONS:
+                    configs.append(
+                        {
+                            **base,
+                            "controller": "afsmc",
+                            "condition": cond,
+                            "scales": scales[cond],
+                            "preset": preset,
+                            "kf_min": float(lo),
+                            "kf_max": float(hi),
+                            "kf": math.nan,
+                            "universe_e": ue,
+                            "universe_edot": ued,
+                            "factor": factor,
+                        }
+                    )
+        for kf in np.linspace(lo, hi, FIXED_GAINS):
+            for cond in CONDITIONS:
+                configs.append(
+                    {
+                        **base,
+                        "controller": "fsmc",
+                        "condition": cond,
+                        "scales": scales[cond],
+                        "preset": "",
+                        "kf_min": float(lo),
+                        "kf_max": float(hi),
+                        "kf": float(kf),
+                        "universe_e": None,
+                        "universe_edot": None,
+                        "factor": math.nan,
+                    }
+                )
+    return configs
+
+
+def run_adaptation(
+    robot: str = "thesis",
+    budget: AdaptationBudget | None = None,
+    seed: int = 0,
+    *,
+    executor=None,
+    say: Callable[[str], None] | None = None,
+) -> AdaptationStudy:
+    """Run the supervisor sweep and the equal-budget PSO (see the module docstring).
+
+    Parameters
+    ----------
+    robot : str
+        A robot name or URDF path.
+    budget : AdaptationBudget, optional
+        Default :class:`AdaptationBudget` ().
+    seed : int
+        PSO seed (the same for both controllers).
+    executor : executor, optional
+        Of :mod:`armfuzzy._executors` (not closed here); default in-process.
+    say : callable, optional
+        Receives a progress line per step.
+
+    Returns
+    -------
+    AdaptationStudy
+    """
+    import pandas as pd
+
+    from ._executors import InProcessExecutor
+    from .sweep import _load_robot, _scenario
+    from .tuning import tune
+
+    b = AdaptationBudget() if budget is None else budget
+    for preset in b.presets:
+        from .rules import AFSMC_RULE_PRESETS
+
+        if preset not in AFSMC_RULE_PRESETS:
+            raise InputError(f"unknown supervisor preset {preset!r}; valid: {AFSMC_RULE_PRESETS}")
+    say = say or (lambda line: None)
+    ex = executor if executor is not None else InProcessExecutor()
+    start = time.perf_counter()
+    probe = {
+        "robot": robot,
+        "duration": b.duration,
+        "controller": "afsmc",
+        "condition": "disturbance-1",
+        "scales": (1.0,),
+        "preset": "amer2011",
+        "kf_min": 4000.0,
+        "kf_max": 7500.0,
+        "universe_e": None,
+        "universe_edot": None,
+    }
+    first = evaluate_config(probe)
+    ref = {"peak_e": float(first["peak_error"][0]), "peak_edot": float(first["peak_edot"][0])}
+    say(
+        f"adaptation: default AFSMC on Disturbance I sees |e| <= {ref['peak_e']:.3g} rad, "
+        f"|edot| <= {ref['peak_edot']:.3g} rad/s (supervisor universe {DEFAULT_UNIVERSE})"
+    )
+    configs = _configs(robot, b, ref)
+    rows = []
+    for i, value in ex.map_unordered(evaluate_config, configs):
+        if isinstance(value, BaseException):
+            raise value
+        cfg = configs[i]
+        for k, scale in enumerate(cfg["scales"]):
+            rows.append(
+                {
+                    "config": i,
+                    "controller": cfg["controller"],
+                    "universe_e": np.nan if cfg["universe_e"] is None else cfg["universe_e"],
+                    "universe_edot": np.nan
+                    if cfg["universe_edot"] is None
+                    else cfg["universe_edot"],
+                    "factor": cfg["factor"],
+                    "preset": cfg["preset"],
+                    "kf_min": cfg["kf_min"],
+                    "kf_max": cfg["kf_max"],
+                    "kf": cfg["kf"],
+                    "condition": cfg["condition"],
+                    "scale": float(scale),
+                    **{
+                        key: (bool(v[k]) if key == "diverged" else float(v[k]))
+                        for key, v in value.items()
+                        if key != "peak_edot"
+                    },
+                }
+            )
+    sweep = pd.DataFrame(rows).sort_values(["config", "scale"], ignore_index=True)
+    say(f"adaptation: supervisor sweep, {len(sweep)} runs in {len(configs)} simulations")
+    pso_rows = []
+    if b.pso_iters > 0:
+        model = _load_robot(robot)
+        sc = _scenario(robot, "disturbance-1", b.duration)
+        for name in ("afsmc", "fsmc"):
+            r = tune(
+                name,
+                sc,
+                model,
+                n_particles=b.pso_particles,
+                iters=b.pso_iters,
+                seed=seed,
+                executor=executor,
+            )
+            gains = {
+                f"{g}": float(np.mean(np.asarray(r.best_gains[g], dtype=float)))
+                for g in ("kp", "ki", "kd")
+            }
+            pso_rows.append(
+                {
+                    "controller": name,
+                    "best_itae": float(r.best_cost),
+                    "particles": b.pso_particles,
+                    "iters": b.pso_iters,
+                    "seed": seed,
+                    **{f"mean_{g}": v for g, v in gains.items()},
+                }
+            )
+            say(f"adaptation: PSO {name} best ITAE {r.best_cost:.4g}")
+    pso = pd.DataFrame(
+        pso_rows,
+        columns=[
+            "controller",
+            "best_itae",
+            "particles",
+            "iters",
+            "seed",
+            "mean_kp",
+            "mean_ki",
+            "mean_kd",
+        ],
+    )
+    return AdaptationStudy(sweep, pso, ref, time.perf_counter() - start, b)
+
+
+# ------------------------------------------------------------------------------ the verdict
+def best_against_fixed(sweep):
+    """Per condition and scale: the best AFSMC configuration against the best fixed-gain FSMC
+    of the same gain range, and against FSMC at the middle of it.
+
+    Parameters
+    ----------
+    sweep : pandas.DataFrame
+        :attr:`AdaptationStudy.sweep`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``condition``, ``scale``, ``kf_min``, ``kf_max``, ``afsmc_best`` (ITAE), its ``factor``
+        and ``preset``, ``fsmc_best`` and its ``kf``, ``fsmc_mid``, ``ratio_best``
+        (afsmc_best / fsmc_best), ``ratio_mid``.
+    """
+    import pandas as pd
+
+    ok = sweep[~sweep["diverged"]]
+    out = []
+    for (cond, scale, lo, hi), sub in ok.groupby(
+        ["condition", "scale", "kf_min", "kf_max"], sort=False
+    ):
+        a = sub[sub["controller"] == "afsmc"]
+        f = sub[sub["controller"] == "fsmc"]
+        if a.empty or f.empty:
+            continue
+        ai, fi = a["itae"].idxmin(), f["itae"].idxmin()
+        mid = f[np.isclose(f["kf"], 0.5 * (lo + hi))]["itae"]
+        out.append(
+            {
+                "condition": cond,
+                "scale": scale,
+                "kf_min": lo,
+                "kf_max": hi,
+                "afsmc_best": a.loc[ai, "itae"],
+                "factor": a.loc[ai, "factor"],
+                "preset": a.loc[ai, "preset"],
+                "fsmc_best": f.loc[fi, "itae"],
+                "fsmc_kf": f.loc[fi, "kf"],
+                "fsmc_mid": float(mid.iloc[0]) if len(mid) else math.nan,
+            }
+        )
+    frame = pd.DataFrame(out)
+    if len(frame):
+        frame["ratio_best"] = frame["afsmc_best"] / frame["fsmc_best"]
+        frame["ratio_mid"] = frame["afsmc_best"] / frame["fsmc_mid"]
+    return frame
+
+
+def verdict(campaign) -> str:
+    """Where AFSMC beats FSMC (ITAE lower by more than :data:`TIE`) and by how much, or that it
+    does nowhere: one paragraph, every number from the campaign's and the study's tables.
+
+    Parameters
+    ----------
+    campaign : armfuzzy.robustness.Campaign
+    """
+    from .robustness import paired_ratio
+
+    parts = []
+    p = paired_ratio(campaign.table).dropna(subset=["ratio"])
+    wins = p[p["ratio"] < 1 - TIE]
+    if len(p):
+        if len(wins):
+            w = wins.loc[wins["ratio"].idxmin()]
+            parts.append(
+                f"In the campaign (default gains) AFSMC has a lower ITAE than FSMC in "
+                f"{len(wins)} of {len(p)} paired conditions (families: "
+                f"{', '.join(sorted(wins['family'].unique()))}), at best by "
+                f"{100 * (1 - w['ratio']):.1f} % ({w['family']}, {w['scenario']}, disturbance "
+                f"x{w['disturbance_scale']:g}, plant masses x{w['payload_scale']:g}, model error "
+                f"x{w['model_error']:.3g}: ITAE {w['afsmc']:.4g} vs {w['fsmc']:.4g}); it is worse "
+                f"by more than {100 * TIE:g} % in {int((p['ratio'] > 1 + TIE).sum())}."
+            )
+        else:
+            parts.append(
+                f"In the campaign (default gains) AFSMC's ITAE is nowhere lower than FSMC's by "
+                f"more than {100 * TIE:g} % ({len(p)} paired conditions; ratio AFSMC/FSMC "
+                f"{p['ratio'].min():.3f} ... {p['ratio'].max():.3f})."
+            )
+    a = campaign.adaptation
+    if a is not None and len(a.sweep):
+        bf = best_against_fixed(a.sweep)
+        if len(bf):
+            beat_best = bf[bf["ratio_best"] < 1 - TIE]
+            beat_mid = bf[bf["ratio_mid"] < 1 - TIE]
+            text = (
+                f"Supervisor sweep (universes x{', x'.join(f'{f:g}' for f in a.budget.factors)} "
+                f"of the errors the loop sees, presets {', '.join(a.budget.presets)}, "
+                f"{len(a.budget.gain_ranges)} gain range(s)): the best AFSMC beats the best "
+                f"fixed-gain FSMC of its range in {len(beat_best)} of {len(bf)} conditions"
+            )
+            if len(beat_best):
+                w = beat_best.loc[beat_best["ratio_best"].idxmin()]
+                text += (
+                    f", at best by {100 * (1 - w['ratio_best']):.1f} % ({w['condition']} "
+                    f"x{w['scale']:g}, range {w['kf_min']:g}-{w['kf_max']:g} N m)"
+                )
+            text += (
+                f"; it beats FSMC at the middle of its range in {len(beat_mid)} of {len(bf)} "
+                f"(ratio best AFSMC / mid FSMC {bf['ratio_mid'].min():.3f} ... "
+                f"{bf['ratio_mid'].max():.3f})."
+            )
+            parts.append(text)
+    if a is not None and len(a.pso) == 2:
+        pa = float(a.pso.loc[a.pso["controller"] == "afsmc", "best_itae"].iloc[0])
+        pf = float(a.pso.loc[a.pso["controller"] == "fsmc", "best_itae"].iloc[0])
+        ratio = pa / pf
+        word = (
+            "lower" if ratio < 1 - TIE else ("higher" if ratio > 1 + TIE else "equal (within 1 %)")
+        )
+        parts.append(
+            f"PSO with equal budgets ({int(a.pso['particles'].iloc[0])} particles x "
+            f"{int(a.pso['iters'].iloc[0])} iterations, seed {int(a.pso['seed'].iloc[0])}) on "
+            f"Disturbance I: tuned AFSMC ITAE {pa:.4g} vs FSMC {pf:.4g} "
+            f"(ratio {ratio:.3f}: {word})."
+        )
+    return " ".join(parts)
+
+
+def summary_section(campaign) -> str:
+    """The adaptation part of ``summary.md``: the supervisor sweep's comparison, the PSO and
+    the verdict.
+
+    Parameters
+    ----------
+    campaign : armfuzzy.robustness.Campaign
+    """
+    a = campaign.adaptation
+    ref = a.reference_errors
+    lines = [
+        "## The adaptation question",
+        "",
+        f"The default AFSMC on Disturbance I sees |e| <= {ref['peak_e']:.3g} rad and "
+        f"|edot| <= {ref['peak_edot']:.3g} rad/s against a supervisor universe of "
+        f"+-{DEFAULT_UNIVERSE:g}; the sweep sets the universe to multiples of these.",
+        "",
+    ]
+    bf = best_against_fixed(a.sweep)
+    if len(bf):
+        lines += [
+            "| condition | scale | K_f range [N m] | best AFSMC ITAE | its universe factor, "
+            "preset | best fixed FSMC ITAE (K_f) | FSMC mid-range ITAE | best AFSMC / best FSMC |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for _, r in bf.iterrows():
+            factor = "default" if math.isnan(r["factor"]) else f"x{r['factor']:g}"
+            lines.append(
+                f"| {r['condition']} | {r['scale']:g} | {r['kf_min']:g}-{r['kf_max']:g} | "
+                f"{r['afsmc_best']:.4g} | {factor}, {r['preset']} | {r['fsmc_best']:.4g} "
+                f"({r['fsmc_kf']:g}) | {r['fsmc_mid']:.4g} | {r['ratio_best']:.3f} |"
+            )
+        lines.append("")
+    lines += ["**Verdict.** " + verdict(campaign), ""]
+    return "\n".join(lines)

@@ -1,0 +1,317 @@
+"""The robustness campaign (armfuzzy.robustness) and the adaptation study (armfuzzy.adaptation)
+at the tiny budget: the table, its reproducibility, the summary's numbers, the heat maps, K_f."""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+pd = pytest.importorskip("pandas")
+pytest.importorskip("pyarrow")
+
+import armfuzzy.sweep  # noqa: E402
+from armfuzzy.cli import main  # noqa: E402
+from armfuzzy.errors import InputError  # noqa: E402
+from armfuzzy.robustness import (  # noqa: E402
+    BUDGETS,
+    CAMPAIGN_CONTROLLERS,
+    COLUMNS,
+    FAMILIES,
+    n_runs,
+    parse_variant,
+    recovery_time,
+    run_campaign,
+    supervisor_gains,
+    variant_scenario,
+)
+
+HEAT = ("disturbance-payload",)
+
+
+@pytest.fixture(scope="module")
+def heat_campaign(tmp_path_factory):
+    """The heat-map family alone at the tiny budget (a few seconds): the fast end-to-end run."""
+    c = run_campaign(budget="tiny", families=HEAT, adaptation=False)
+    out = tmp_path_factory.mktemp("heat")
+    return c, c.write(out)
+
+
+@pytest.fixture(scope="module")
+def tiny_campaign(tmp_path_factory):
+    """Every family and the adaptation study at the tiny budget."""
+    c = run_campaign(budget="tiny")
+    out = tmp_path_factory.mktemp("tiny")
+    return c, c.write(out)
+
+
+def test_table_columns_rows_and_controllers(heat_campaign):
+    c, _ = heat_campaign
+    t = c.table
+    assert list(t.columns) == list(COLUMNS)
+    b = BUDGETS["tiny"]
+    assert len(t) == n_runs("tiny", families=HEAT)
+    assert len(t) == len(CAMPAIGN_CONTROLLERS) * len(b.disturbance_scales) * len(b.payload_scales)
+    assert list(dict.fromkeys(t["controller"])) == list(CAMPAIGN_CONTROLLERS)
+    assert t["run_id"].tolist() == list(range(len(t)))
+    assert (t["status"] == "ok").all()
+    # Every grid point once per controller.
+    for _, sub in t.groupby("controller"):
+        pairs = set(zip(sub["disturbance_scale"], sub["payload_scale"]))
+        assert len(pairs) == len(sub) == len(b.disturbance_scales) * len(b.payload_scales)
+    assert np.isfinite(t["itae"]).all() and (t["itae"] > 0).all()
+
+
+def test_heavier_plant_and_disturbance_raise_the_error(heat_campaign):
+    """The indices respond to what the campaign varies (a table of constants would pass the
+    shape checks)."""
+    t = heat_campaign[0].table
+    for name, sub in t.groupby("controller"):
+        light = sub[(sub["payload_scale"] == 1.0) & (sub["disturbance_scale"] == 0.0)]
+        heavy = sub[(sub["payload_scale"] == 5.0) & (sub["disturbance_scale"] == 0.0)]
+        assert float(heavy["itae"].iloc[0]) > float(light["itae"].iloc[0]), name
+
+
+def test_heat_maps_written(heat_campaign):
+    _, written = heat_campaign
+    for name in ("heatmap_itae.png", "heatmap_peak_error.png"):
+        data = written[name].read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    back = pd.read_parquet(written["campaign.parquet"])
+    pd.testing.assert_frame_equal(back, heat_campaign[0].table)
+
+
+def _summary_rows(text: str) -> dict[str, list[str]]:
+    """The per-controller table of summary.md: controller -> its cells."""
+    block = text.split("## Per controller")[1].split("\n## ")[0]
+    rows = {}
+    for line in block.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 10 and cells[0] in CAMPAIGN_CONTROLLERS:
+            rows[cells[0]] = cells[1:]
+    return rows
+
+
+def _close(cell: str, value: float) -> bool:
+    if cell == "nan":
+        return math.isnan(value)
+    if cell == "inf":
+        return value == math.inf
+    return math.isclose(float(cell), value, rel_tol=6e-4, abs_tol=0.0)
+
+
+def _check_summary(c, text: str) -> None:
+    rows = _summary_rows(text)
+    assert set(rows) == set(c.table["controller"])
+    head = re.search(r"^(\d+) runs \((\d+) diverged", text, re.M)
+    assert head and int(head.group(1)) == len(c.table)
+    assert int(head.group(2)) == int(c.table["diverged"].sum())
+    for name, cells in rows.items():
+        sub = c.table[c.table["controller"] == name]
+        ok = sub[sub["status"] == "ok"]
+        itae = np.sort(ok["itae"].to_numpy())
+        rec = ok["recovery_time"].dropna().to_numpy()
+        expected = [
+            len(sub),
+            int(sub["diverged"].sum()),
+            itae[0],
+            float(np.median(itae)),
+            itae[-1],
+            ok["peak_error"].max(),
+            float(np.median(ok["chattering"])),
+            ok["saturation_fraction"].max(),
+            rec.max() if rec.size else math.nan,
+        ]
+        assert int(cells[0]) == expected[0] and int(cells[1]) == expected[1]
+        for cell, value in zip(cells[2:], expected[2:]):
+            assert _close(cell, float(value)), (name, cell, value)
+
+
+def test_summary_numbers_equal_the_table(heat_campaign):
+    c, written = heat_campaign
+    _check_summary(c, written["summary.md"].read_text())
+
+
+def test_same_seed_same_table_other_seed_other_draws():
+    kw = {"budget": "tiny", "families": ("model-error",), "controllers": ("smc", "pid")}
+    a = run_campaign(seed=0, adaptation=False, **kw).table
+    b = run_campaign(seed=0, adaptation=False, **kw).table
+    c = run_campaign(seed=1, adaptation=False, **kw).table
+    pd.testing.assert_frame_equal(a, b)
+    assert not np.allclose(a["model_error"], c["model_error"])
+    assert not np.allclose(a["itae"], c["itae"])
+    # Common random numbers: every controller meets the same plants.
+    me = a.groupby("controller")["model_error"].apply(tuple)
+    assert me["smc"] == me["pid"]
+    assert ((a["model_error"] >= 0.5) & (a["model_error"] <= 1.5)).all()
+
+
+def test_supervisor_gains_are_the_recorded_k_f():
+    """K_f recomputed from e and v (what the campaign does with its series) equals the gain
+    the controller applied, tick by tick."""
+    from armfuzzy.controllers import make_controller
+    from armfuzzy.robots import load
+    from armfuzzy.simulate import simulate
+
+    robot = load("thesis")
+    sc = variant_scenario("campaign/impulse", robot, 0.6)
+    ctrl = make_controller("afsmc", robot, sc.reference)
+    q0, v0 = sc.initial_state(robot.n)
+    res = simulate(
+        robot, ctrl, sc.duration, np.tile(q0, (2, 1)), np.tile(v0, (2, 1)),
+        disturbance=sc.disturbance, record=("e", "v_d", "K_f"),
+    )  # fmt: skip
+    kf = supervisor_gains(ctrl, res.signal("e"), res.signal("v_d") - res.v)
+    np.testing.assert_allclose(kf, res.signal("K_f"), rtol=1e-12)
+    assert np.ptp(res.signal("K_f")) > 100  # the impulse moves it: the check is not vacuous
+
+
+def test_k_f_stays_in_the_supervisor_range(heat_campaign):
+    t = heat_campaign[0].table
+    a = t[t["controller"] == "afsmc"]
+    lo, hi = 4000.0, 7500.0  # the default kf_min, kf_max
+    assert a["kf_min_seen"].notna().all()
+    assert (a["kf_min_seen"] >= lo - 1e-9).all() and (a["kf_max_seen"] <= hi + 1e-9).all()
+    assert (a["kf_min_seen"] <= a["kf_max_seen"]).all()
+    used = (a["kf_max_seen"] - a["kf_min_seen"]) / (hi - lo)
+    assert (a["kf_range_used"] >= used - 1e-12).all() and (a["kf_range_used"] <= 1).all()
+    assert t[t["controller"] != "afsmc"][["kf_min_seen", "kf_range_used"]].isna().all().all()
+
+
+def test_recovery_time_against_a_hand_made_error():
+    t = np.arange(0.0, 6.0, 0.001)
+    e = np.full((t.size, 2, 3), 1e-4)
+    e[(t >= 2.0) & (t < 4.5), 0, 1] = 0.05  # still off 0.5 s after the payload left at 4 s
+    e[t >= 5.0, 1, 2] = 0.05  # off again from 5 s to the end: never recovered
+    r = recovery_time(t, e, 2.0, 4.0)
+    assert r[0] == pytest.approx(0.5, abs=2e-3)
+    assert r[1] == math.inf
+    calm = recovery_time(t, np.full((t.size, 1, 3), 1e-4), 2.0, 4.0)
+    assert calm[0] == 0.0
+
+
+@pytest.mark.parametrize(
+    "name, fragment",
+    [
+        ("campaign/wobble", "unknown campaign scenario"),
+        ("campaign/tool-mass", "needs a number"),
+        ("campaign/tool-mass/-1", "mass >= 0"),
+        ("campaign/impulse/3", "takes no value"),
+    ],
+)
+def test_bad_variant_names(name, fragment):
+    with pytest.raises(InputError, match=fragment):
+        parse_variant(name)
+    with pytest.raises(InputError, match="scenario"):
+        armfuzzy.sweep.Study(controllers=("smc",), scenario=name)
+
+
+def test_bad_campaign_input_before_any_run(monkeypatch):
+    def forbidden(*args, **kwargs):
+        raise AssertionError("work started before the input was checked")
+
+    monkeypatch.setattr(armfuzzy.sweep, "run_study", forbidden)
+    with pytest.raises(InputError, match="unknown budget 'huge'"):
+        run_campaign(budget="huge")
+    with pytest.raises(InputError, match="unknown family 'wind'"):
+        run_campaign(budget="tiny", families=("wind",))
+    with pytest.raises(InputError, match="unknown controller"):
+        run_campaign(budget="tiny", controllers=("smc", "lqr"), adaptation=False)
+    with pytest.raises(InputError, match="afsmc and fsmc"):
+        run_campaign(budget="tiny", controllers=("smc",))
+    # The sensor-noise axis exists but refuses a level until simulate(realism=...) lands.
+    with pytest.raises(InputError, match="sensor noise"):
+        run_campaign(budget=replace(BUDGETS["tiny"], noise=(0.0, 0.01)))
+
+
+def _cli(argv, capsys):
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize(
+    "extra, fragment",
+    [
+        (["--budget", "huge"], "invalid choice: 'huge'"),
+        (["--robot", "nope"], "unknown robot 'nope'"),
+        (["--seed", "-1"], "--seed"),
+        (["--workers", "0"], "--workers"),
+    ],
+)
+def test_cli_bad_input_is_one_line(extra, fragment, tmp_path, capsys, monkeypatch):
+    def forbidden(*args, **kwargs):
+        raise AssertionError("work started before the input was checked")
+
+    monkeypatch.setattr(armfuzzy.sweep, "run_study", forbidden)
+    code, _, err = _cli(["robustness", "--out", tmp_path / "o", *extra], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, err
+    assert lines[0].startswith("armfuzzy: error: ") and fragment in lines[0], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_cli_out_is_a_file(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(armfuzzy.sweep, "run_study", None)
+    f = tmp_path / "file"
+    f.write_text("")
+    code, _, err = _cli(["robustness", "--out", f / "x", "--budget", "tiny"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "is a file, not a folder" in err
+
+
+@pytest.mark.slow
+def test_tiny_campaign_every_family(tiny_campaign):
+    c, written = tiny_campaign
+    t = c.table
+    assert list(dict.fromkeys(t["family"])) == list(FAMILIES)
+    assert len(t) == n_runs("tiny")
+    for fam, sub in t.groupby("family"):
+        assert set(sub["controller"]) == set(CAMPAIGN_CONTROLLERS), fam
+    # Recovery time exactly where a payload comes and goes.
+    windowed = t["family"].isin(["mass-change", "tool-mass"])
+    assert t.loc[windowed, "recovery_time"].notna().all()
+    assert t.loc[~windowed, "recovery_time"].isna().all()
+    off = t[t["family"] == "initial-offset"]
+    assert np.allclose(off["peak_error"], off["initial_offset"], rtol=0.05)
+    _check_summary(c, written["summary.md"].read_text())
+
+
+@pytest.mark.slow
+def test_tiny_adaptation_study(tiny_campaign):
+    c, written = tiny_campaign
+    a = c.adaptation
+    s = a.sweep
+    af = s[s["controller"] == "afsmc"]
+    assert (af["kf_min_seen"] >= af["kf_min"] - 1e-9).all()
+    assert (af["kf_max_seen"] <= af["kf_max"] + 1e-9).all()
+    # The scaled universe is the default AFSMC's own error level: it must move K_f more than
+    # the default +-0.01 universe does on the same mild disturbance.
+    mild = af[(af["condition"] == "disturbance-1") & (af["scale"] == 1.0)]
+    default = mild[mild["factor"].isna()]["kf_range_used"].iloc[0]
+    scaled = mild[mild["factor"] == 1.0]["kf_range_used"].iloc[0]
+    assert scaled > default
+    assert set(a.pso["controller"]) == {"afsmc", "fsmc"}
+    text = written["summary.md"].read_text()
+    assert "**Verdict.**" in text and "PSO with equal budgets" in text
+    # The PSO numbers in the verdict are the table's.
+    for name in ("afsmc", "fsmc"):
+        best = float(a.pso.loc[a.pso["controller"] == name, "best_itae"].iloc[0])
+        assert f"{best:.4g}" in text
+    assert written["adaptation.parquet"].is_file() and written["pso.parquet"].is_file()
+
+
+@pytest.mark.slow
+def test_cli_tiny_run(tmp_path, capsys):
+    code, out, err = _cli(["robustness", "--out", tmp_path, "--budget", "tiny"], capsys)
+    assert code == 0, err
+    assert "runs" in out and "summary.md" in out
+    assert "[1/" in err  # progress lines
+    t = pd.read_parquet(tmp_path / "campaign.parquet")
+    assert len(t) == n_runs("tiny")
+    assert (tmp_path / "heatmap_itae.png").is_file()
