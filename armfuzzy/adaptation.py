@@ -93,6 +93,8 @@ class AdaptationStudy:
     reference_errors : dict
         ``peak_e`` [rad] and ``peak_edot`` [rad/s] of the default AFSMC on Disturbance I.
     wall_time : float s
+    budget : AdaptationBudget
+        What was run.
     """
 
     sweep: Any
@@ -449,6 +451,50 @@ def best_against_fixed(sweep):
     return frame
 
 
+def best_overall(sweep):
+    """Per condition and scale: the best AFSMC of every configuration tried (universe, preset,
+    range) against the best FSMC of every fixed gain tried.
+
+    Parameters
+    ----------
+    sweep : pandas.DataFrame
+        :attr:`AdaptationStudy.sweep`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``condition``, ``scale``, ``afsmc_best`` with its ``factor``, ``preset``, ``kf_min``,
+        ``kf_max``; ``fsmc_best`` with its ``kf``; ``ratio`` (afsmc_best / fsmc_best).
+    """
+    import pandas as pd
+
+    ok = sweep[~sweep["diverged"]]
+    out = []
+    for (cond, scale), sub in ok.groupby(["condition", "scale"], sort=False):
+        a = sub[sub["controller"] == "afsmc"]
+        f = sub[sub["controller"] == "fsmc"]
+        if a.empty or f.empty:
+            continue
+        ai, fi = a["itae"].idxmin(), f["itae"].idxmin()
+        out.append(
+            {
+                "condition": cond,
+                "scale": scale,
+                "afsmc_best": a.loc[ai, "itae"],
+                "factor": a.loc[ai, "factor"],
+                "preset": a.loc[ai, "preset"],
+                "kf_min": a.loc[ai, "kf_min"],
+                "kf_max": a.loc[ai, "kf_max"],
+                "fsmc_best": f.loc[fi, "itae"],
+                "kf": f.loc[fi, "kf"],
+            }
+        )
+    frame = pd.DataFrame(out)
+    if len(frame):
+        frame["ratio"] = frame["afsmc_best"] / frame["fsmc_best"]
+    return frame
+
+
 def verdict(campaign) -> str:
     """Where AFSMC beats FSMC (ITAE lower by more than :data:`TIE`) and by how much, or that it
     does nowhere: one paragraph, every number from the campaign's and the study's tables.
@@ -501,8 +547,35 @@ def verdict(campaign) -> str:
             text += (
                 f"; it beats FSMC at the middle of its range in {len(beat_mid)} of {len(bf)} "
                 f"(ratio best AFSMC / mid FSMC {bf['ratio_mid'].min():.3f} ... "
-                f"{bf['ratio_mid'].max():.3f})."
+                f"{bf['ratio_mid'].max():.3f})"
             )
+            bo = best_overall(a.sweep)
+            n_af = a.sweep.loc[a.sweep["controller"] == "afsmc", "config"].nunique() // len(
+                CONDITIONS
+            )
+            n_gains = a.sweep.loc[a.sweep["controller"] == "fsmc", "kf"].nunique()
+            wins = bo[bo["ratio"] < 1 - TIE]
+            losses = bo[bo["ratio"] > 1 + TIE]
+            text += (
+                f". Best of all {n_af} AFSMC configurations against the best of all {n_gains} "
+                f"fixed FSMC gains, per condition: AFSMC wins in {len(wins)} of {len(bo)}"
+            )
+            if len(wins):
+                w = wins.loc[wins["ratio"].idxmin()]
+                text += (
+                    f", at best by {100 * (1 - w['ratio']):.1f} % ({w['condition']} "
+                    f"x{w['scale']:g}: ITAE {w['afsmc_best']:.4g} with K_f in "
+                    f"{w['kf_min']:g}-{w['kf_max']:g} N m vs {w['fsmc_best']:.4g} at "
+                    f"K_f = {w['kf']:g})"
+                )
+            if len(losses):
+                w = losses.loc[losses["ratio"].idxmax()]
+                text += (
+                    f"; loses in {len(losses)}, at worst by {100 * (w['ratio'] - 1):.1f} % "
+                    f"({w['condition']} x{w['scale']:g}: {w['afsmc_best']:.4g} vs "
+                    f"{w['fsmc_best']:.4g} at K_f = {w['kf']:g})"
+                )
+            text += "."
             parts.append(text)
     if a is not None and len(a.pso) == 2:
         pa = float(a.pso.loc[a.pso["controller"] == "afsmc", "best_itae"].iloc[0])
@@ -551,6 +624,23 @@ def summary_section(campaign) -> str:
                 f"| {r['condition']} | {r['scale']:g} | {r['kf_min']:g}-{r['kf_max']:g} | "
                 f"{r['afsmc_best']:.4g} | {factor}, {r['preset']} | {r['fsmc_best']:.4g} "
                 f"({r['fsmc_kf']:g}) | {r['fsmc_mid']:.4g} | {r['ratio_best']:.3f} |"
+            )
+        lines.append("")
+    bo = best_overall(a.sweep)
+    if len(bo):
+        lines += [
+            "Best of everything tried, per condition:",
+            "",
+            "| condition | scale | best AFSMC ITAE | its K_f range, universe factor, preset | "
+            "best FSMC ITAE | its K_f [N m] | AFSMC / FSMC |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for _, r in bo.iterrows():
+            factor = "default" if math.isnan(r["factor"]) else f"x{r['factor']:g}"
+            lines.append(
+                f"| {r['condition']} | {r['scale']:g} | {r['afsmc_best']:.4g} | "
+                f"{r['kf_min']:g}-{r['kf_max']:g}, {factor}, {r['preset']} | "
+                f"{r['fsmc_best']:.4g} | {r['kf']:g} | {r['ratio']:.3f} |"
             )
         lines.append("")
     lines += ["**Verdict.** " + verdict(campaign), ""]

@@ -692,7 +692,13 @@ def run_campaign(
         Before any run: an unknown budget, family, controller or robot, a bad seed, a
         sensor-noise level other than 0 (not available yet).
     """
-    import pandas as pd
+    try:
+        import pandas as pd
+    except ImportError as exc:
+        raise InputError(
+            f"the robustness campaign writes its table with pandas, which is not installed "
+            f'({exc}); install it with: pip install "armfuzzy[robustness]"'
+        ) from None
 
     from ._executors import make_executor
     from .sweep import _load_robot, run_study, series_dir

@@ -132,7 +132,25 @@ def _check_summary(c, text: str) -> None:
 
 def test_summary_numbers_equal_the_table(heat_campaign):
     c, written = heat_campaign
-    _check_summary(c, written["summary.md"].read_text())
+    text = written["summary.md"].read_text()
+    _check_summary(c, text)
+    # The AFSMC-FSMC line, against a pairing done here by hand.
+    t = c.table
+    keys = ["disturbance_scale", "payload_scale"]
+    a = t[t["controller"] == "afsmc"].set_index(keys)["itae"]
+    f = t[t["controller"] == "fsmc"].set_index(keys)["itae"]
+    ratio = (a / f).to_numpy()
+    m = re.search(
+        r"Paired conditions: (\d+); AFSMC ITAE lower by more than 1 %: (\d+); higher by more "
+        r"than 1 %: (\d+); ratio AFSMC/FSMC min (\S+), median (\S+), max (\S+)\.",
+        text,
+    )
+    assert m, text
+    assert int(m.group(1)) == ratio.size
+    assert int(m.group(2)) == int((ratio < 0.99).sum())
+    assert int(m.group(3)) == int((ratio > 1.01).sum())
+    for cell, value in zip(m.groups()[3:], (ratio.min(), np.median(ratio), ratio.max())):
+        assert _close(cell, value), (cell, value)
 
 
 def test_same_seed_same_table_other_seed_other_draws():
@@ -315,3 +333,17 @@ def test_cli_tiny_run(tmp_path, capsys):
     t = pd.read_parquet(tmp_path / "campaign.parquet")
     assert len(t) == n_runs("tiny")
     assert (tmp_path / "heatmap_itae.png").is_file()
+
+
+@pytest.mark.slow
+def test_dask_workers_give_the_same_table():
+    pytest.importorskip("dask.distributed")
+    kw = {
+        "budget": "tiny",
+        "families": ("model-error", "tool-mass"),
+        "controllers": ("afsmc", "pid"),
+        "adaptation": False,
+    }
+    here = run_campaign(**kw).table
+    there = run_campaign(workers=2, **kw).table
+    pd.testing.assert_frame_equal(here, there)
