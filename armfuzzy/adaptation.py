@@ -10,11 +10,11 @@ Three pieces of evidence, run by :func:`run_adaptation` (part of every
    ``factor`` times the peak |e| and |ė| the default AFSMC actually sees on Disturbance I
    (``reference_errors``), for each rule preset (:mod:`armfuzzy.rules`) and gain range
    ``[kf_min, kf_max]``, and run on Disturbance I x ``disturbance_scales`` and on a mass change
-   x ``mass_scales``; against FSMC with fixed gains K_f spread over the same range
-   (:data:`FIXED_GAINS`, ends and middle included: an adaptive gain should beat every fixed gain
-   it could have chosen in its range, not only one). The best AFSMC is the best of
-   ``len(factors) + 1`` universes x presets per range, the best FSMC of :data:`FIXED_GAINS`
-   gains: a selection that favours AFSMC, if anything.
+   x ``mass_scales``; against FSMC with ``fixed_gains`` fixed gains K_f spread over the same
+   range (ends and middle included: an adaptive gain should beat every fixed gain it could have
+   chosen in its range, not only one). The best AFSMC is the best of ``len(factors) + 1``
+   universes x presets per range, the best FSMC of ``fixed_gains`` gains: a selection that
+   favours AFSMC, if anything.
 3. **PSO with equal budgets**: K_p, K_i, K_d of AFSMC and of FSMC tuned by the same PSO (same
    swarm, iterations, bounds and seed) on Disturbance I.
 
@@ -40,8 +40,6 @@ TIE = 0.01
 #: The default supervisor input universe (rad, rad/s): rules.SUPERVISOR_INPUT_RANGE.
 DEFAULT_UNIVERSE = 0.01
 CONDITIONS = ("disturbance-1", "campaign/mass-change")
-#: FSMC comparators: this many fixed gains evenly over each range, ends and middle included.
-FIXED_GAINS = 5
 
 
 @dataclass(frozen=True)
@@ -64,6 +62,8 @@ class AdaptationBudget:
         Plant mass scales in the T/3 ... 2T/3 window.
     pso_particles, pso_iters : int
         PSO budget, the same for AFSMC and FSMC (0 iterations: no PSO).
+    fixed_gains : int
+        FSMC comparators: this many fixed gains evenly over each range, ends included (>= 2).
     """
 
     duration: float | None = None
@@ -74,6 +74,7 @@ class AdaptationBudget:
     mass_scales: Sequence[float] = (1.5, 5.0, 10.0)
     pso_particles: int = 6
     pso_iters: int = 4
+    fixed_gains: int = 5
 
 
 @dataclass
@@ -244,7 +245,7 @@ def _configs(robot: str, b: AdaptationBudget, ref: dict[str, float]) -> list[dic
                             "factor": factor,
                         }
                     )
-        for kf in np.linspace(lo, hi, FIXED_GAINS):
+        for kf in np.linspace(lo, hi, b.fixed_gains):
             for cond in CONDITIONS:
                 configs.append(
                     {
@@ -303,6 +304,8 @@ def run_adaptation(
 
         if preset not in AFSMC_RULE_PRESETS:
             raise InputError(f"unknown supervisor preset {preset!r}; valid: {AFSMC_RULE_PRESETS}")
+    if isinstance(b.fixed_gains, bool) or not isinstance(b.fixed_gains, int) or b.fixed_gains < 2:
+        raise InputError(f"fixed_gains must be an integer >= 2, got {b.fixed_gains!r}")
     say = say or (lambda line: None)
     ex = executor if executor is not None else InProcessExecutor()
     start = time.perf_counter()

@@ -301,7 +301,7 @@ class Budget:
 BUDGETS: dict[str, Budget] = {
     "tiny": Budget(
         "tiny",
-        duration=1.5,
+        duration=1.0,
         disturbance_scales=(0.0, 10.0),
         payload_scales=(1.0, 5.0),
         mass_change_scales=(5.0,),
@@ -313,7 +313,7 @@ BUDGETS: dict[str, Budget] = {
         tool_masses=(10.0,),
         offsets=(0.2,),
         adaptation={
-            "duration": 1.5,
+            "duration": 1.0,
             "factors": (1.0,),
             "presets": ("amer2011",),
             "gain_ranges": ((4000.0, 7500.0),),
@@ -321,6 +321,7 @@ BUDGETS: dict[str, Budget] = {
             "mass_scales": (5.0,),
             "pso_particles": 3,
             "pso_iters": 2,
+            "fixed_gains": 3,
         },
     ),
     "small": Budget(

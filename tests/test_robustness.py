@@ -194,8 +194,11 @@ def test_k_f_stays_in_the_supervisor_range(heat_campaign):
     assert a["kf_min_seen"].notna().all()
     assert (a["kf_min_seen"] >= lo - 1e-9).all() and (a["kf_max_seen"] <= hi + 1e-9).all()
     assert (a["kf_min_seen"] <= a["kf_max_seen"]).all()
+    # The fraction is the joint that swept most of its own range: no more than the sweep over
+    # every joint together, and more than nothing on the disturbed runs.
     used = (a["kf_max_seen"] - a["kf_min_seen"]) / (hi - lo)
-    assert (a["kf_range_used"] >= used - 1e-12).all() and (a["kf_range_used"] <= 1).all()
+    assert (a["kf_range_used"] >= 0).all() and (a["kf_range_used"] <= used + 1e-12).all()
+    assert (a.loc[a["disturbance_scale"] > 0, "kf_range_used"] > 0.01).all()
     assert t[t["controller"] != "afsmc"][["kf_min_seen", "kf_range_used"]].isna().all().all()
 
 
