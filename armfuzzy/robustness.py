@@ -17,12 +17,19 @@ model-error         Disturbance I with the plant's masses and inertias x ``model
 sinusoid            the reference ``q_d(0) + a (q_d(s t) - q_d(0))``: on the high-speed
                     reference, a sinusoid of amplitude ``a`` rad and frequency ``s / 2`` Hz
 rest-to-rest        the minimum-jerk rest-to-rest moves, excursion x ``reference_amplitude``
-step                Disturbance II (a step on every joint for 2-4 s) x ``disturbance_scale``
+step                Disturbance II (a step on every joint, 2-4 s of 6 s on the thesis arm)
+                    x ``disturbance_scale``
 impulse             ``campaign/impulse``: 10x Disturbance I's peak for 10 ms at T/3
 sine-disturbance    ``campaign/sine-disturbance``: Disturbance I's peak x sin(2 pi 2 Hz t)
 tool-mass           ``campaign/tool-mass/KG``: a point mass at the tool frame for T/3 ... 2T/3
 initial-offset      ``campaign/initial-offset/RAD``: q(0) = q_d(0) + RAD on every joint
 =================== =========================================================================
+
+Besides the sweep's parameters (1 where a family does not vary one), each row names its
+``family``, ``scenario``, ``disturbance`` (the waveform ``disturbance_scale`` multiplies:
+``disturbance-1``, ``step``, ``impulse``, ``sine``, or ``none`` with the scale 0), ``tool_mass``
+[kg], ``initial_offset`` [rad] and ``sensor_noise``. ``payload_scale`` is a whole-run plant mass
+scale in disturbance-payload and the in-window one in mass-change.
 
 Indices: ITAE, RMSE, peak error, settling time, chattering (the sweep's), the saturation
 fraction (samples with a commanded torque above the effort limit, worst joint), ``diverged``,
