@@ -4,7 +4,7 @@ Data path: URDF -> :class:`RobotModel` -> controller -> :func:`simulate` ->
 :class:`SimulationResult` -> indices, plots, HTML.
 """
 
-from . import metrics, robots, scenarios
+from . import metrics, realism, robots, scenarios
 from .controllers import (
     AFSMC,
     FSMC,
@@ -31,6 +31,15 @@ from .errors import (
 from .experiment import compare, run_scenario
 from .model import RobotModel, load_robot
 from .payload import Payload
+from .realism import (
+    Actuator,
+    Delay,
+    Encoder,
+    JointFriction,
+    Realism,
+    SensorNoise,
+    VelocityEstimator,
+)
 from .result import JointLimits, SimulationResult
 from .simulate import OpenLoop, TorqueSource, simulate
 from .urdf import check_meshes, check_urdf, default_urdf_path
@@ -50,6 +59,13 @@ def __getattr__(name: str):
 __all__ = [
     "AFSMC",
     "CONTROLLERS",
+    "Actuator",
+    "Delay",
+    "Encoder",
+    "JointFriction",
+    "Realism",
+    "SensorNoise",
+    "VelocityEstimator",
     "FSMC",
     "PID",
     "REGISTRY",
@@ -79,6 +95,7 @@ __all__ = [
     "load_robot",
     "make_controller",
     "metrics",
+    "realism",
     "register",
     "robots",
     "run_scenario",

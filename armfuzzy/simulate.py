@@ -31,7 +31,7 @@ import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -44,6 +44,9 @@ from .errors import ArmfuzzyError, ArmfuzzyWarning, InputError, SimulationDiverg
 from .model import RobotModel
 from .payload import Payload
 from .result import JointLimits, SimulationResult
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .realism import Realism
 
 #: Disturbance torque ``tau_d(t) -> scalar, (n,) or (B, n)`` N m, or a mass-scale schedule
 #: ``(t) -> scale`` (a float, or an array of those shapes).
@@ -651,6 +654,7 @@ def simulate(
     on_diverge: str = "raise",
     memory_budget: float = MEMORY_BUDGET,
     meta: dict | None = None,
+    realism: Realism | None = None,
 ) -> SimulationResult:
     """Simulate ``controller`` driving ``plant`` for ``duration`` seconds.
 
@@ -708,6 +712,12 @@ def simulate(
         with the estimate and what to change.
     meta : dict, optional
         Provenance stored in ``result.meta`` (scenario name, gains, ...).
+    realism : Realism, optional
+        Friction, actuator dynamics, sensors and delay (:mod:`armfuzzy.realism`); the
+        controller then sees the measured state and the plant the actuator's torque, and the
+        result adds ``signals["q_measured"]``, ``["v_measured"]``, ``["tau_setpoint"]`` and
+        ``["tau_command"]`` (``result.tau`` is the applied torque). None (default): the ideal
+        plant, exactly as without this argument.
 
     Returns
     -------
@@ -755,6 +765,29 @@ def simulate(
         saturating=saturating,
         placeholder=plant.is_thesis_arm,
     )
+    if isinstance(record, str):
+        raise InputError(f"record must be a sequence of signal names, not the string {record!r}")
+    # ---- realism: its own loop (armfuzzy/realism.py); the ideal loop below is untouched.
+    if realism is not None:
+        from .realism import Realism as _Realism
+        from .realism import _simulate_with_realism
+
+        if not isinstance(realism, _Realism):
+            raise InputError(f"realism must be an armfuzzy.Realism, got {type(realism).__name__}")
+        return _simulate_with_realism(
+            realism,
+            run,
+            plant,
+            controller,
+            disturbance=disturbance,
+            mass_scale=mass_scale,
+            payload=payload,
+            saturating=saturating,
+            limits=limits,
+            keep=None if record is None else {str(name) for name in record},
+            meta=meta,
+        )
+    # ---- end realism
     dist = _Disturbance(disturbance, (B, n))
     schedule = _MassSchedule(mass_scale, plant, B)
     target = schedule.target

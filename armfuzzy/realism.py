@@ -1,0 +1,913 @@
+"""What a real arm adds to the ideal plant: friction, actuators, sensors, delay.
+
+Every effect is a small frozen object with per-joint parameters in SI units (a scalar applies to
+every joint, an ``(n,)`` array gives each joint its own), checked when it is made; a
+:class:`Realism` bundles any combination and :func:`~armfuzzy.simulate.simulate` takes it as
+``realism=``. Without it (the default) the simulation is the ideal one, bit for bit.
+
+Signal path of one control tick ``t_k = k dt`` (true state ``q, v``)::
+
+    q, v --[Encoder]--[SensorNoise]--[VelocityEstimator]--> q_m, v_m --> controller --> tau_c
+    tau_c --[Delay k ticks]--[Actuator.torque_step]--[effort saturation]--> u   (the setpoint)
+    u --[Actuator.time_constant: first-order lag]--> tau_a(t) --> plant (+ JointFriction,
+                                                               + Actuator armature)
+
+=====================  ==================================================================
+:class:`JointFriction` plant only: ``tau_f(v) = b v + (F_c + (F_s - F_c) exp(-(v/v_st)^2))
+                       tanh(v / v_s)`` opposes the motion at every RK4 stage (the
+                       controller's nominal model does not know it)
+:class:`Actuator`      armature ``J_r N^2`` added to the plant's mass matrix (Pinocchio
+                       ``model.armature``; the controller's model does not know it); the
+                       torque quantised to ``torque_step``; the current loop as a first-order
+                       lag ``T dtau_a/dt = u - tau_a``, integrated exactly: within a tick
+                       ``tau_a(t_k + s) = u + (tau_a(t_k) - u) exp(-s / T)``, evaluated at the
+                       RK4 stage times
+:class:`Encoder`       ``q_m = r round(q / r)``, ``r = 2 pi / counts_per_rev``: error at most
+                       half a count
+:class:`SensorNoise`   Gaussian noise of standard deviation ``q_std`` [rad] / ``v_std``
+                       [rad/s] added to the measured position / velocity
+:class:`VelocityEstimator`  the velocity from the measured positions, as drives do: backward
+                       difference ``(q_m,k - q_m,k-1) / dt``, then (``cutoff_hz``) a
+                       first-order low-pass ``y_k = y_k-1 + beta (x_k - y_k-1)``,
+                       ``beta = 1 - exp(-2 pi f_c dt)``; without it the velocity is measured
+                       (true ``v`` plus noise)
+:class:`Delay`         measurement-to-torque delay of whole control ticks: the setpoint at
+                       tick k is the command computed at tick k - d
+=====================  ==================================================================
+
+Initial conditions: the run starts as if the loop had been running on its first command: the
+delay line is filled with it and the lag starts settled on the first setpoint; the velocity
+estimator starts at the true initial velocity.
+
+Randomness comes only from the explicit ``seed`` of :class:`Realism`: an int, a
+``numpy.random.Generator``, or one of those per member of a batch. A single seed (int) is
+shared by every member of a batch (common random numbers: every particle of a tuning swarm sees
+the same noise); a sequence of B seeds makes a Monte-Carlo batch whose member i is exactly the
+run with seed ``seeds[i]`` alone. Each member draws its noise from its own generator, in blocks
+of :data:`NOISE_BLOCK` ticks (a fixed size, so a member's noise never depends on the batch).
+
+The result records the true signals (``q``, ``v``), the measured ones (``signals["q_measured"]``,
+``signals["v_measured"]``), the controller's command (``signals["tau_command"]``), the setpoint
+after delay, quantisation and saturation (``signals["tau_setpoint"]``) and, as ``result.tau``,
+the torque the actuator applies at each tick ``tau_a(t_k)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._jit import njit
+from ._rk4_kernel import combine as rk4_combine
+from ._rk4_kernel import stage as rk4_stage
+from ._validation import _short, as_float_array, nonnegative_float
+from .errors import InputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .model import RobotModel
+
+#: Ticks of noise each member draws at a time (fixed: a member's stream never depends on B).
+NOISE_BLOCK = 256
+
+PerJoint = float | ArrayLike
+
+
+def _per_joint(value: object, name: str, unit: str, *, positive: bool = False) -> np.ndarray:
+    """A scalar or ``(n,)`` parameter: finite and >= 0 (> 0 with ``positive``), as a float array
+    of ndim 0 or 1; the joint count is checked when the plant is known (:meth:`Realism.bind`)."""
+    arr = as_float_array(value, name)
+    if arr.ndim > 1:
+        raise InputError(
+            f"{name} must be a scalar or (n,) per joint [{unit}], got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be finite [{unit}], got {_short(value)}")
+    if positive and np.any(arr <= 0):
+        raise InputError(f"{name} must be > 0 [{unit}], got {_short(value)}")
+    if np.any(arr < 0):
+        raise InputError(f"{name} must be >= 0 [{unit}], got {_short(value)}")
+    return arr.copy()
+
+
+def _for_plant(arr: np.ndarray, n: int, name: str) -> np.ndarray:
+    """``arr`` (scalar or (n,)) as an ``(n,)`` array for a plant of ``n`` joints."""
+    if arr.ndim == 1 and arr.shape != (n,):
+        raise InputError(
+            f"{name} has shape {arr.shape}; the plant has {n} joints: need () or ({n},)"
+        )
+    return np.broadcast_to(arr, (n,)).astype(float).copy()
+
+
+# --------------------------------------------------------------------------------- effects
+@dataclass(frozen=True, eq=False)
+class JointFriction:
+    """Joint friction in the plant: viscous plus Coulomb with a smooth zero crossing.
+
+    ``tau_f(v) = viscous v + (coulomb + (static - coulomb) exp(-(v / stribeck_velocity)^2))
+    tanh(v / smoothing_velocity)`` [N m] opposes the joint velocity; it dissipates energy for
+    every velocity (``v tau_f(v) >= 0``).
+
+    Parameters
+    ----------
+    viscous : float or (n,) N m s/rad
+        Viscous coefficient b >= 0.
+    coulomb : float or (n,) N m
+        Coulomb (kinetic) friction F_c >= 0.
+    smoothing_velocity : float or (n,) rad/s
+        Width v_s > 0 of the tanh zero crossing (a smooth stand-in for sign(v)).
+    static : float or (n,) N m, optional
+        Breakaway friction F_s >= 0 (the Stribeck peak at low speed); default ``coulomb``
+        (no Stribeck effect).
+    stribeck_velocity : float or (n,) rad/s
+        Speed v_st > 0 over which friction falls from ``static`` to ``coulomb``.
+    """
+
+    viscous: PerJoint = 0.0
+    coulomb: PerJoint = 0.0
+    smoothing_velocity: PerJoint = 1e-2
+    static: PerJoint | None = None
+    stribeck_velocity: PerJoint = 0.1
+
+    def __post_init__(self):
+        put = object.__setattr__
+        put(self, "viscous", _per_joint(self.viscous, "JointFriction.viscous", "N m s/rad"))
+        put(self, "coulomb", _per_joint(self.coulomb, "JointFriction.coulomb", "N m"))
+        put(
+            self,
+            "smoothing_velocity",
+            _per_joint(
+                self.smoothing_velocity, "JointFriction.smoothing_velocity", "rad/s", positive=True
+            ),
+        )
+        static = self.coulomb if self.static is None else self.static
+        put(self, "static", _per_joint(static, "JointFriction.static", "N m"))
+        put(
+            self,
+            "stribeck_velocity",
+            _per_joint(
+                self.stribeck_velocity, "JointFriction.stribeck_velocity", "rad/s", positive=True
+            ),
+        )
+
+    @property
+    def active(self) -> bool:
+        """False when every coefficient is zero (the plant is then left untouched)."""
+        return bool(np.any(self.viscous) or np.any(self.coulomb) or np.any(self.static))
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """The friction torque ``tau_f(v)`` [N m] for velocities ``v`` ``(..., n)`` rad/s.
+
+        Parameters
+        ----------
+        v : (..., n) rad/s
+            Joint velocities.
+        """
+        v = np.asarray(v, dtype=float)
+        stribeck = self.coulomb + (self.static - self.coulomb) * np.exp(
+            -((v / self.stribeck_velocity) ** 2)
+        )
+        return self.viscous * v + stribeck * np.tanh(v / self.smoothing_velocity)
+
+
+@dataclass(frozen=True, eq=False)
+class Actuator:
+    """The drive between the controller and the joint: rotor inertia, gear, current loop,
+    torque resolution.
+
+    Parameters
+    ----------
+    rotor_inertia : float or (n,) kg m²
+        Motor rotor inertia J_r >= 0 (motor side); the joint sees the armature ``J_r N²``.
+    gear_ratio : float or (n,)
+        Gear reduction N > 0 (motor turns per joint turn).
+    time_constant : float or (n,) s
+        Current-loop time constant T >= 0 of the first-order torque lag (0: instantaneous).
+    torque_step : float or (n,) N m
+        Torque resolution at the joint (the command's quantisation step), >= 0 (0: none).
+    """
+
+    rotor_inertia: PerJoint = 0.0
+    gear_ratio: PerJoint = 1.0
+    time_constant: PerJoint = 0.0
+    torque_step: PerJoint = 0.0
+
+    def __post_init__(self):
+        put = object.__setattr__
+        inertia = _per_joint(self.rotor_inertia, "Actuator.rotor_inertia", "kg m^2")
+        put(self, "rotor_inertia", inertia)
+        put(
+            self,
+            "gear_ratio",
+            _per_joint(self.gear_ratio, "Actuator.gear_ratio", "-", positive=True),
+        )
+        put(self, "time_constant", _per_joint(self.time_constant, "Actuator.time_constant", "s"))
+        put(self, "torque_step", _per_joint(self.torque_step, "Actuator.torque_step", "N m"))
+
+    @property
+    def armature(self) -> np.ndarray:
+        """Reflected rotor inertia ``J_r N²`` [kg m²], scalar or ``(n,)``."""
+        return self.rotor_inertia * self.gear_ratio**2
+
+
+@dataclass(frozen=True, eq=False)
+class Encoder:
+    """Position encoder: the measured angle is the true one rounded to a whole count.
+
+    Parameters
+    ----------
+    counts_per_rev : int or (n,) ints
+        Counts per revolution (> 0, whole numbers); the resolution is ``2 pi / counts`` rad
+        (for a prismatic joint, read "per revolution" as "per 2 pi metres").
+    """
+
+    counts_per_rev: PerJoint = 2**17
+
+    def __post_init__(self):
+        counts = _per_joint(self.counts_per_rev, "Encoder.counts_per_rev", "counts", positive=True)
+        if np.any(counts != np.round(counts)):
+            raise InputError(
+                f"Encoder.counts_per_rev must be whole numbers of counts, got "
+                f"{_short(self.counts_per_rev)}"
+            )
+        object.__setattr__(self, "counts_per_rev", counts)
+
+    @property
+    def resolution(self) -> np.ndarray:
+        """One count [rad], scalar or ``(n,)``."""
+        return 2.0 * np.pi / self.counts_per_rev
+
+
+@dataclass(frozen=True, eq=False)
+class SensorNoise:
+    """Gaussian measurement noise, independent per joint and tick.
+
+    Parameters
+    ----------
+    q_std : float or (n,) rad
+        Standard deviation of the noise on the measured position (>= 0).
+    v_std : float or (n,) rad/s
+        Standard deviation of the noise on the measured (or estimated) velocity (>= 0).
+    """
+
+    q_std: PerJoint = 0.0
+    v_std: PerJoint = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "q_std", _per_joint(self.q_std, "SensorNoise.q_std", "rad"))
+        object.__setattr__(self, "v_std", _per_joint(self.v_std, "SensorNoise.v_std", "rad/s"))
+
+    @property
+    def active(self) -> bool:
+        """False when both levels are zero everywhere (no random numbers are drawn then)."""
+        return bool(np.any(self.q_std) or np.any(self.v_std))
+
+
+@dataclass(frozen=True, eq=False)
+class VelocityEstimator:
+    """Velocity from the measured positions: backward difference, then an optional low-pass.
+
+    Parameters
+    ----------
+    cutoff_hz : float Hz, optional
+        Cutoff f_c > 0 of the first-order low-pass after the difference
+        (``beta = 1 - exp(-2 pi f_c dt)``); None: the raw backward difference.
+    """
+
+    cutoff_hz: float | None = None
+
+    def __post_init__(self):
+        if self.cutoff_hz is not None:
+            value = nonnegative_float(self.cutoff_hz, "VelocityEstimator.cutoff_hz", "Hz")
+            if value == 0:
+                raise InputError("VelocityEstimator.cutoff_hz must be > 0 Hz (None: no filter)")
+            object.__setattr__(self, "cutoff_hz", value)
+
+    def beta(self, dt: float) -> float:
+        """The filter's gain per tick (1: no filter).
+
+        Parameters
+        ----------
+        dt : float s
+            Control period.
+        """
+        if self.cutoff_hz is None:
+            return 1.0
+        return 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * dt)
+
+
+@dataclass(frozen=True, eq=False)
+class Delay:
+    """Measurement-to-torque delay of whole control ticks.
+
+    Parameters
+    ----------
+    ticks : int, optional
+        Delay d >= 0 in control periods.
+    seconds : float s, optional
+        The delay in seconds instead; it must be a whole number of the run's ``dt`` (checked by
+        :func:`~armfuzzy.simulate.simulate`). Give one of ``ticks`` and ``seconds``.
+    """
+
+    ticks: int | None = None
+    seconds: float | None = None
+
+    def __post_init__(self):
+        if (self.ticks is None) == (self.seconds is None):
+            raise InputError(
+                f"Delay needs exactly one of ticks and seconds, got ticks={self.ticks!r}, "
+                f"seconds={self.seconds!r}"
+            )
+        if self.ticks is not None:
+            t = self.ticks
+            if (
+                isinstance(t, bool)
+                or not isinstance(t, int | float | np.integer | np.floating)
+                or not np.isfinite(t)
+                or t < 0
+                or int(t) != t
+            ):
+                raise InputError(f"Delay.ticks must be a whole number of ticks >= 0, got {t!r}")
+            object.__setattr__(self, "ticks", int(t))
+        else:
+            object.__setattr__(
+                self, "seconds", nonnegative_float(self.seconds, "Delay.seconds", "s")
+            )
+
+    def in_ticks(self, dt: float) -> int:
+        """The delay in control periods of ``dt``; a delay in seconds that is not a whole number
+        of ticks is an :class:`InputError`.
+
+        Parameters
+        ----------
+        dt : float s
+            Control period.
+        """
+        if self.ticks is not None:
+            return self.ticks
+        assert self.seconds is not None
+        ratio = self.seconds / dt
+        ticks = int(round(ratio))
+        if abs(ticks - ratio) > 1e-9 * max(1.0, ratio):
+            raise InputError(
+                f"Delay.seconds = {self.seconds} s is not a whole number of control periods "
+                f"dt = {dt} s ({ratio:.6g} ticks)"
+            )
+        return ticks
+
+
+Seed = int | np.random.Generator | Sequence[int | np.random.Generator]
+
+
+@dataclass(frozen=True, eq=False)
+class Realism:
+    """A combination of plant, actuator and sensor effects for :func:`~armfuzzy.simulate.simulate`.
+
+    Parameters
+    ----------
+    friction : JointFriction, optional
+    actuator : Actuator, optional
+    encoder : Encoder, optional
+    noise : SensorNoise, optional
+    velocity : VelocityEstimator, optional
+        None: the velocity is measured (true velocity plus ``noise.v_std``).
+    delay : Delay, optional
+    seed : int, numpy.random.Generator or a sequence of them, optional
+        The noise's only source of randomness (default 0; None is refused: a run's noise is
+        always reproducible from its arguments). One int is shared by every member
+        of a batch; a sequence gives member i its own (exactly the run with ``seed[i]`` alone).
+        A Generator is consumed by the run (a second run with it draws new numbers).
+
+    Examples
+    --------
+    >>> realism = Realism(friction=JointFriction(viscous=0.5, coulomb=2.0),
+    ...                   encoder=Encoder(2**17), delay=Delay(ticks=1), seed=7)
+    """
+
+    friction: JointFriction | None = None
+    actuator: Actuator | None = None
+    encoder: Encoder | None = None
+    noise: SensorNoise | None = None
+    velocity: VelocityEstimator | None = None
+    delay: Delay | None = None
+    seed: Seed = 0
+
+    def __post_init__(self):
+        for name, kind in (
+            ("friction", JointFriction),
+            ("actuator", Actuator),
+            ("encoder", Encoder),
+            ("noise", SensorNoise),
+            ("velocity", VelocityEstimator),
+            ("delay", Delay),
+        ):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, kind):
+                raise InputError(
+                    f"Realism.{name} must be an armfuzzy.realism.{kind.__name__} or None, got "
+                    f"{_short(value)}"
+                )
+        _check_seed(self.seed)
+
+    def with_(self, **changes) -> Realism:
+        """A copy with some effects (or the seed) replaced; ``None`` switches an effect off.
+
+        Parameters
+        ----------
+        **changes
+            ``friction``, ``actuator``, ``encoder``, ``noise``, ``velocity``, ``delay``,
+            ``seed``.
+        """
+        valid = ("friction", "actuator", "encoder", "noise", "velocity", "delay", "seed")
+        unknown = sorted(set(changes) - set(valid))
+        if unknown:
+            raise InputError(f"unknown Realism fields {unknown}; valid: {', '.join(valid)}")
+        values = {name: getattr(self, name) for name in valid}
+        values.update(changes)
+        return Realism(**values)
+
+    @property
+    def effects(self) -> tuple[str, ...]:
+        """Names of the effects switched on (not None)."""
+        return tuple(
+            name
+            for name in ("friction", "actuator", "encoder", "noise", "velocity", "delay")
+            if getattr(self, name) is not None
+        )
+
+    def describe(self) -> dict[str, object]:
+        """The effects and their parameters as plain data (for ``result.meta``)."""
+        out: dict[str, object] = {}
+        for name in self.effects:
+            obj = getattr(self, name)
+            out[name] = {
+                key: (val.tolist() if isinstance(val, np.ndarray) else val)
+                for key, val in obj.__dict__.items()
+            }
+        seed = self.seed
+        out["seed"] = seed if isinstance(seed, int) else repr(seed)
+        if isinstance(seed, Sequence) and not isinstance(seed, str):
+            out["seed"] = [s if isinstance(s, int) else repr(s) for s in seed]
+        return out
+
+    def bind(self, n: int, batch: int, dt: float) -> _Bound:
+        """Check the effects against a plant of ``n`` joints, a batch of ``batch`` arms and the
+        control period ``dt``; the per-run machinery (parameters as ``(n,)`` arrays, the
+        members' generators). Called by :func:`~armfuzzy.simulate.simulate`.
+
+        Parameters
+        ----------
+        n : int
+            Joints of the plant.
+        batch : int
+            Arms simulated together.
+        dt : float s
+            Control period.
+        """
+        return _Bound(self, n, batch, dt)
+
+
+def _check_seed(seed: object) -> None:
+    def one(s: object) -> bool:
+        return isinstance(s, np.random.Generator) or (
+            isinstance(s, int | np.integer) and not isinstance(s, bool) and s >= 0
+        )
+
+    if one(seed):
+        return
+    if isinstance(seed, Sequence) and not isinstance(seed, str) and len(seed) > 0:
+        if all(one(s) for s in seed):
+            return
+    raise InputError(
+        "Realism.seed must be an int >= 0, a numpy.random.Generator, or a non-empty sequence of "
+        f"those (one per batch member), got {_short(seed)}"
+    )
+
+
+# ------------------------------------------------------------------------------ kernels
+@njit(cache=True, nogil=True)
+def _measure(q, v, par, noise, row, prev, est, beta, dt, flags):
+    """The measured ``(q_m, v_m)`` ``(B, n)``; updates the estimator state ``prev, est`` in
+    place. ``par`` rows: encoder resolution, q_std, v_std; ``noise[row]`` ``(B, 2, n)`` this
+    tick's standard normal draws for q and v; ``flags``: encoder, noise, estimate (see the
+    module docstring)."""
+    encoder, noisy, estimate = flags[0], flags[1], flags[2]
+    qm = np.empty_like(q)
+    vm = np.empty_like(v)
+    inv_dt = 1.0 / dt
+    for i in range(q.shape[0]):
+        for j in range(q.shape[1]):
+            x = q[i, j]
+            if encoder:
+                x = par[0, j] * np.floor(x / par[0, j] + 0.5)
+            if noisy:
+                x = x + par[1, j] * noise[row, i, 0, j]
+            qm[i, j] = x
+            if estimate:
+                y = est[i, j] + beta * ((x - prev[i, j]) * inv_dt - est[i, j])
+                prev[i, j] = x
+                est[i, j] = y
+            else:
+                y = v[i, j]
+            if noisy:
+                y = y + par[2, j] * noise[row, i, 1, j]
+            vm[i, j] = y
+    return qm, vm
+
+
+@njit(cache=True, nogil=True)
+def _actuate(tau, line, slot, par, applied, flags):
+    """One tick of the torque path for ``(B, n)`` arrays: the setpoint u (delay line ``line``
+    ``(d, B, n)`` read and written at ``slot`` in place, quantisation, saturation) and, for the
+    lag, ``(tau_a now, tau_a - u, tau_a at the next tick)``. ``par`` rows: torque step, effort
+    limit, exp(-dt / T); ``flags``: delay, quantise, saturate, lag."""
+    delay, quantise, saturate, lag = flags[0], flags[1], flags[2], flags[3]
+    u = np.empty_like(tau)
+    dev = np.empty_like(tau)
+    nxt = np.empty_like(tau)
+    for i in range(tau.shape[0]):
+        for j in range(tau.shape[1]):
+            x = tau[i, j]
+            if delay:
+                y = line[slot, i, j]
+                line[slot, i, j] = x
+                x = y
+            step = par[0, j]
+            if quantise and step > 0:
+                x = step * np.floor(x / step + 0.5)
+            if saturate:
+                e = par[1, j]
+                # NaN passes through (every comparison is false): the guard still sees it.
+                if x > e:
+                    x = e
+                elif x < -e:
+                    x = -e
+            u[i, j] = x
+            if lag:
+                d = applied[i, j] - x
+                dev[i, j] = d
+                nxt[i, j] = x + d * par[2, j]
+            else:
+                dev[i, j] = 0.0
+                nxt[i, j] = x
+    return u, dev, nxt
+
+
+@njit(cache=True, nogil=True)
+def _stage_with_input(q, v, vk, ak, c, w, dev, f, fr, lag, friction):
+    """:func:`armfuzzy._rk4_kernel.stage` ``(q + c vk, v + c ak)`` and that stage's plant
+    torque :func:`_stage_input` in one call."""
+    qo = np.empty_like(q)
+    vo = np.empty_like(v)
+    out = np.empty_like(w)
+    for i in range(q.shape[0]):
+        for j in range(q.shape[1]):
+            qo[i, j] = q[i, j] + c * vk[i, j]
+            s = v[i, j] + c * ak[i, j]
+            vo[i, j] = s
+            x = w[i, j]
+            if lag:
+                x = x + dev[i, j] * f[j]
+            if friction:
+                r = s / fr[4, j]
+                level = fr[1, j] + (fr[2, j] - fr[1, j]) * math.exp(-r * r)
+                x = x - (fr[0, j] * s + level * math.tanh(s / fr[3, j]))
+            out[i, j] = x
+    return qo, vo, out
+
+
+@njit(cache=True, nogil=True)
+def _stage_input(w, dev, f, v, fr, lag, friction):
+    """The plant's stage torque ``w + dev f - tau_f(v)`` (lag offset ``dev exp(-s/T)``, friction
+    rows of ``fr``: viscous, coulomb, static, smoothing and Stribeck velocities)."""
+    out = np.empty_like(w)
+    for i in range(w.shape[0]):
+        for j in range(w.shape[1]):
+            x = w[i, j]
+            if lag:
+                x = x + dev[i, j] * f[j]
+            if friction:
+                s = v[i, j]
+                r = s / fr[4, j]
+                level = fr[1, j] + (fr[2, j] - fr[1, j]) * math.exp(-r * r)
+                x = x - (fr[0, j] * s + level * math.tanh(s / fr[3, j]))
+            out[i, j] = x
+    return out
+
+
+# ---------------------------------------------------------------------------- the run
+class _Bound:
+    """A :class:`Realism` fitted to one run: per-joint ``(n,)`` parameters and per-member noise
+    generators. Holds the run's mutable effect states (delay line, lag, estimator, noise)."""
+
+    def __init__(self, realism: Realism, n: int, batch: int, dt: float):
+        self.realism = realism
+        self.n, self.B, self.dt = n, batch, dt
+        zeros = np.zeros(n)
+        fr = realism.friction
+        self.friction = fr is not None and fr.active
+        keys = ("viscous", "coulomb", "static", "smoothing_velocity", "stribeck_velocity")
+        self.fr = np.ones((5, n))
+        if fr is not None:
+            self.fr = np.array([_for_plant(getattr(fr, k), n, f"JointFriction.{k}") for k in keys])
+        act = realism.actuator
+        self.armature, T, tau_step = zeros, zeros, zeros
+        if act is not None:
+            self.armature = _for_plant(np.asarray(act.armature), n, "Actuator armature")
+            T = _for_plant(act.time_constant, n, "Actuator.time_constant")
+            tau_step = _for_plant(act.torque_step, n, "Actuator.torque_step")
+        self.T = T
+        self.lag = bool(np.any(T > 0))
+        self.quantise = bool(np.any(tau_step > 0))
+        self._tau_step = tau_step
+        enc = realism.encoder
+        self.encoder = enc is not None
+        noise = realism.noise
+        self.noisy = noise is not None and noise.active
+        self._sense_par = np.array(
+            [
+                _for_plant(enc.resolution, n, "Encoder.counts_per_rev") if enc else np.ones(n),
+                _for_plant(noise.q_std, n, "SensorNoise.q_std") if noise else zeros,
+                _for_plant(noise.v_std, n, "SensorNoise.v_std") if noise else zeros,
+            ]
+        )
+        self.estimate = realism.velocity is not None
+        self.beta = realism.velocity.beta(dt) if realism.velocity is not None else 1.0
+        self.delay = realism.delay.in_ticks(dt) if realism.delay is not None else 0
+        self.sensing = self.encoder or self.noisy or self.estimate
+        self.generators = self._generators(realism.seed) if self.noisy else []
+        self._block = np.zeros((0,))
+        self._block_index = -1
+
+    def _generators(self, seed: Seed) -> list[np.random.Generator]:
+        if isinstance(seed, Sequence) and not isinstance(seed, str):
+            if len(seed) != self.B:
+                raise InputError(
+                    f"Realism.seed has {len(seed)} seeds for a batch of {self.B} arms: give one "
+                    "per member (or one int shared by all)"
+                )
+            seeds = list(seed)
+        elif isinstance(seed, np.random.Generator):
+            if self.B != 1:
+                raise InputError(
+                    f"Realism.seed is one Generator for a batch of {self.B} arms: give one per "
+                    "member (a sequence) or an int shared by all"
+                )
+            seeds = [seed]
+        else:
+            seeds = [seed] * self.B
+        return [
+            s if isinstance(s, np.random.Generator) else np.random.default_rng(s) for s in seeds
+        ]
+
+    # ---------------------------------------------------------------- plant
+    def prepare_plant(self, plant: RobotModel) -> None:
+        """Add the armature to the (already copied) plant's Pinocchio model."""
+        if np.any(self.armature):
+            plant.model.armature = plant.model.armature + self.armature
+            plant.data = plant.model.createData()
+            plant._pool_cache = None
+
+    # --------------------------------------------------------------- sensors
+    def _noise_row(self, k: int) -> int:
+        """The row of the current noise block ``(K, B, 2, n)`` that holds tick k's draws
+        (ticks come in order; a new block is drawn every NOISE_BLOCK ticks)."""
+        block = k // NOISE_BLOCK
+        if block != self._block_index:
+            self._block = np.stack(
+                [g.standard_normal((NOISE_BLOCK, 2, self.n)) for g in self.generators], axis=1
+            )
+            self._block_index = block
+        return k - block * NOISE_BLOCK
+
+    def start_sensors(self, q0: np.ndarray, v0: np.ndarray) -> None:
+        """Estimator state at t = 0: settled at the true initial velocity."""
+        self._prev = q0.copy()
+        self._est = v0.copy()
+        self._block = np.zeros((1, *q0.shape[:1], 2, q0.shape[1]))
+        self._flags = np.array([self.encoder, self.noisy, False])
+
+    def measure(self, k: int, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The measured ``(q_m, v_m)`` ``(B, n)`` at tick k from the true state."""
+        row = self._noise_row(k) if self.noisy else 0
+        qm, vm = _measure(
+            q,
+            v,
+            self._sense_par,
+            self._block,
+            row,
+            self._prev,
+            self._est,
+            self.beta,
+            self.dt,
+            self._flags,
+        )
+        if k == 0:
+            # The estimator starts settled at the true velocity: no difference at tick 0.
+            self._prev[:] = qm
+            self._flags = np.array([self.encoder, self.noisy, self.estimate])
+        return qm, vm
+
+    # ------------------------------------------------------------- actuators
+    def start_actuators(self, tau0: np.ndarray, effort: np.ndarray, saturating: bool) -> None:
+        """Delay line filled with the first command; the lag settled on the first setpoint."""
+        self._line = np.repeat(tau0[None], max(self.delay, 1), axis=0)
+        self._slot = 0
+        decay = np.exp(-self.dt / np.where(self.T > 0, self.T, 1.0))
+        decay[self.T == 0] = 0.0
+        self._act_par = np.array([self._tau_step, effort, decay])
+        self._flags_act = np.array([self.delay > 0, self.quantise, saturating, self.lag])
+        first = np.array([False, self.quantise, saturating, False])
+        self._applied, _, _ = _actuate(tau0, self._line, 0, self._act_par, tau0, first)
+
+    def actuate(self, tau_c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(u, tau_a, tau_a - u)``: this tick's setpoint (after delay, quantisation and
+        saturation), the torque the actuator applies at the tick's start and the lag's offset;
+        the lag state moves on to the next tick."""
+        applied = self._applied
+        u, dev, self._applied = _actuate(
+            tau_c, self._line, self._slot, self._act_par, applied, self._flags_act
+        )
+        if self.delay:
+            self._slot = (self._slot + 1) % self.delay
+        return u, (applied if self.lag else u), dev
+
+    def stage_factors(self, h: float, substeps: int) -> list[np.ndarray]:
+        """``exp(-s / T)`` ``(n,)`` at the stage offsets ``s = m h / 2``, m = 0 .. 2 substeps."""
+        T = np.where(self.T > 0, self.T, 1.0)
+        out = []
+        for m in range(2 * substeps + 1):
+            f = np.exp(-(0.5 * m * h) / T)
+            f[self.T == 0] = 0.0
+            out.append(f)
+        return out
+
+    def freeze(self, active: np.ndarray) -> None:
+        """Frozen (diverged) members apply no torque from now on."""
+        self._applied = np.where(active[:, None], self._applied, 0.0)
+
+
+def _integrate_tick(aba, bound, dist, q, v, u, dev, factors, d0, t, h, substeps, q_bound, v_bound):
+    """One control period of RK4 substeps (as :func:`armfuzzy.simulate._integrate_tick`, the
+    same operations in the same order) with, at each stage, the actuator torque
+    ``u + dev exp(-s/T)`` (when the current loop lags) less the friction at the stage's
+    velocity (when there is friction). Without either, exactly the ideal tick."""
+    half_h = 0.5 * h
+    ok = True
+    lag, friction = bound.lag, bound.friction
+    stage_hook = lag or friction
+    fr = bound.fr
+    f1 = f2 = f3 = fr[0]  # unused without a lag
+    for j in range(substeps):
+        ts = t + j * h
+        if dist.is_zero:
+            u1 = u2 = u3 = u
+        else:
+            u1 = u + (d0 if j == 0 else dist(ts))
+            u2 = u + dist(ts + half_h)
+            u3 = u + dist(ts + h)
+        if stage_hook:
+            if lag:
+                f1, f2, f3 = factors[2 * j], factors[2 * j + 1], factors[2 * j + 2]
+            a1 = aba(q, v, _stage_input(u1, dev, f1, v, fr, lag, friction))
+            q2, v2, w2 = _stage_with_input(q, v, v, a1, half_h, u2, dev, f2, fr, lag, friction)
+            a2 = aba(q2, v2, w2)
+            q3, v3, w3 = _stage_with_input(q, v, v2, a2, half_h, u2, dev, f2, fr, lag, friction)
+            a3 = aba(q3, v3, w3)
+            q4, v4, w4 = _stage_with_input(q, v, v3, a3, h, u3, dev, f3, fr, lag, friction)
+            a4 = aba(q4, v4, w4)
+        else:
+            a1 = aba(q, v, u1)
+            q2, v2 = rk4_stage(q, v, v, a1, half_h)
+            a2 = aba(q2, v2, u2)
+            q3, v3 = rk4_stage(q, v, v2, a2, half_h)
+            a3 = aba(q3, v3, u2)
+            q4, v4 = rk4_stage(q, v, v3, a3, h)
+            a4 = aba(q4, v4, u3)
+        q, v, ok_j = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound)
+        ok = ok and ok_j
+        if not ok:
+            break
+    return q, v, ok
+
+
+def _simulate_with_realism(
+    realism: Realism,
+    run,
+    plant,
+    controller,
+    *,
+    disturbance,
+    mass_scale,
+    payload,
+    saturating: bool,
+    limits,
+    keep: set[str] | None,
+    meta: dict | None,
+):
+    """The loop of :func:`~armfuzzy.simulate.simulate` with the effects of ``realism`` (see the
+    module docstring): the same validation, recording, divergence handling and result; called
+    by ``simulate`` after it has checked its arguments and copied the plant."""
+    from .result import SimulationResult
+    from .simulate import (
+        _controller_step,
+        _Disturbance,
+        _DivergenceGuard,
+        _MassSchedule,
+        _Recorder,
+        _warn_limits,
+    )
+
+    B, n = run.q0.shape
+    bound = realism.bind(n, B, run.dt)
+    bound.prepare_plant(plant)  # before the mass schedule copies it per member
+    dist = _Disturbance(disturbance, (B, n))
+    schedule = _MassSchedule(mass_scale, plant, B)
+    target = schedule.target
+    aba = target._aba
+    guard = _DivergenceGuard(run)
+    q, v = run.q0, run.v0
+    shape = (B, n)
+    h = run.dt / run.substeps
+    q_bound, v_bound = run.position_bound, run.velocity_bound
+    factors = bound.stage_factors(h, run.substeps) if bound.lag else []
+
+    if payload is not None:
+        target.set_payload_active(payload.active(0.0))
+    bound.start_sensors(q, v)
+    qm, vm = bound.measure(0, q, v) if bound.sensing else (q, v)
+    state = controller.initial_state(0.0, qm.copy(), vm.copy())
+    tau_c, next_state, signals = _controller_step(controller, 0.0, qm, vm, state, shape)
+    bound.start_actuators(tau_c, limits.effort, saturating)
+    extra = {"q_measured": qm, "v_measured": vm, "tau_setpoint": tau_c}
+    recorder = _Recorder(run, n, not dist.is_zero, {**signals, **extra}, state, keep, command=True)
+    every = run.record_every
+
+    for k in range(run.n_ticks + 1):
+        t = k * run.dt
+        if k > 0:
+            schedule.apply(t)
+            if payload is not None:
+                target.set_payload_active(payload.active(t))
+            qm, vm = bound.measure(k, q, v) if bound.sensing else (q, v)
+            tau_c, next_state, signals = _controller_step(controller, t, qm, vm, state, shape)
+        if guard.any_frozen:
+            tau_c = np.where(guard.active[:, None], tau_c, 0.0)
+        u, applied, dev = bound.actuate(tau_c)
+        dist.tick_values.clear()
+        d0 = dist(t)
+        if k < run.n_ticks:
+            q_new, v_new, ok = _integrate_tick(
+                aba, bound, dist, q, v, u, dev, factors, d0, t, h, run.substeps, q_bound, v_bound
+            )
+            if not ok:
+                guard.handle(t, ~guard.healthy(q_new, v_new), u, dist, q, v, q_new, v_new)
+            if guard.any_frozen:
+                q_new = np.where(guard.active[:, None], q_new, q)
+                v_new = np.where(guard.active[:, None], v_new, 0.0)
+                next_state = {
+                    key: np.where(guard.active.reshape(-1, *([1] * (val.ndim - 1))), val, 0.0)
+                    if np.ndim(val) >= 1 and np.shape(val)[0] == B
+                    else val
+                    for key, val in next_state.items()
+                }
+        else:
+            q_new, v_new = q, v
+            if not math.isfinite(float(np.sum(tau_c))):
+                guard.handle(t, ~np.isfinite(tau_c).all(axis=1), tau_c, dist, q, v, q, v)
+        if k % every == 0:
+            sig = {**signals, "q_measured": qm, "v_measured": vm, "tau_setpoint": u}
+            recorder.record(k // every, t, q, v, applied, d0, sig, state, tau_c)
+        if guard.any_frozen:
+            bound.freeze(guard.active)
+        q, v, state = q_new, v_new, next_state
+
+    guard.final_scan(recorder.arrays(), recorder.t)
+    sl = slice(None) if run.batched else 0
+    info = {
+        "controller": getattr(controller, "name", type(controller).__name__),
+        **(meta or {}),
+        "realism": realism.describe(),
+    }
+    if guard.events:
+        info["divergence"] = guard.events
+    if payload is not None:
+        info["payload"] = payload.describe()
+    _warn_limits(plant, limits, recorder, guard.active)
+    return SimulationResult(
+        t=recorder.t,
+        q=recorder.q[:, sl],
+        v=recorder.v[:, sl],
+        tau=recorder.tau[:, sl],
+        tau_d=recorder.tau_d[:, sl],
+        signals={key: buf[:, sl] for key, buf in recorder.signals.items()},
+        dt=run.dt,
+        substeps=run.substeps,
+        diverged=guard.diverged if run.batched else np.asarray(guard.diverged[0]),
+        meta=info,
+        limits=limits,
+    )

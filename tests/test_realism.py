@@ -1,0 +1,337 @@
+"""Realism effects (issue 10): each one against a closed form or an independent computation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from armfuzzy import InputError, OpenLoop, RobotModel, simulate
+from armfuzzy.experiment import run_scenario
+from armfuzzy.realism import (
+    Actuator,
+    Delay,
+    Encoder,
+    JointFriction,
+    Realism,
+    SensorNoise,
+    VelocityEstimator,
+)
+from armfuzzy.scenarios import get_scenario
+
+ZERO = OpenLoop(np.zeros(3))
+
+
+def _pendulum(mass: float = 2.0, length: float = 0.5, inertia: float = 0.01) -> RobotModel:
+    """One revolute joint about y carrying a point-like body ``length`` below the axis."""
+    model = pin.Model()
+    j = model.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "swing")
+    body = pin.Inertia(mass, np.array([0.0, 0.0, -length]), np.eye(3) * inertia)
+    model.appendBodyToJoint(j, body, pin.SE3.Identity())
+    model.addFrame(pin.Frame("tool", j, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
+    model.effortLimit = np.array([1e4])
+    model.velocityLimit = np.array([1e3])
+    model.lowerPositionLimit = np.array([-10.0])
+    model.upperPositionLimit = np.array([10.0])
+    return RobotModel(model)
+
+
+# ------------------------------------------------------------------------------ friction
+def test_friction_makes_the_energy_of_an_unactuated_arm_fall_monotonically(robot):
+    realism = Realism(friction=JointFriction(viscous=[4.0, 2.0, 1.0], coulomb=[6.0, 3.0, 1.0]))
+    res = simulate(
+        robot, ZERO, 2.0, np.array([0.3, -0.4, 0.8]), np.array([1.0, -2.0, 3.0]), realism=realism
+    )
+    energy = robot.energy(res.q, res.v)
+    steps = np.diff(energy)
+    assert energy[-1] < 0.5 * energy[0] or energy[0] - energy[-1] > 10.0
+    # RK4 on the conservative part errs by far less than this per tick (checked without friction).
+    assert steps.max() <= 1e-9 * np.abs(energy).max()
+    free = simulate(robot, ZERO, 2.0, np.array([0.3, -0.4, 0.8]), np.array([1.0, -2.0, 3.0]))
+    free_energy = robot.energy(free.q, free.v)
+    assert np.ptp(free_energy) < 1e-3 * (energy[0] - energy[-1])
+
+
+def test_viscous_friction_matches_the_damped_linearised_pendulum():
+    m, length, ic, b = 2.0, 0.5, 0.01, 1.0
+    arm = _pendulum(m, length, ic)
+    g = 9.81
+    inertia = ic + m * length**2
+    k = m * g * length
+    theta0 = 1e-3
+    res = simulate(
+        arm,
+        OpenLoop(np.zeros(1)),
+        3.0,
+        np.array([theta0]),
+        realism=Realism(friction=JointFriction(viscous=b)),
+    )
+    zeta_w = b / (2 * inertia)
+    wd = np.sqrt(k / inertia - zeta_w**2)
+    t = res.t
+    expected = theta0 * np.exp(-zeta_w * t) * (np.cos(wd * t) + zeta_w / wd * np.sin(wd * t))
+    # sin(theta) = theta - theta^3/6: the linearisation errs by ~theta0^3 / 6 ~ 2e-10 rad.
+    np.testing.assert_allclose(res.q[:, 0], expected, atol=1e-8)
+    assert np.abs(res.q[-300:, 0]).max() < 0.1 * theta0  # it did decay
+
+
+def test_coulomb_friction_law_and_zero_crossing():
+    fr = JointFriction(
+        viscous=0.5, coulomb=2.0, smoothing_velocity=1e-3, static=3.0, stribeck_velocity=0.05
+    )
+    v = np.array([-2.0, -1e-2, 0.0, 1e-2, 2.0])
+    tau = fr.torque(v[:, None])[:, 0]
+    expected = 0.5 * v + (2.0 + np.exp(-((v / 0.05) ** 2))) * np.tanh(v / 1e-3)
+    np.testing.assert_allclose(tau, expected, rtol=1e-15)
+    assert tau[2] == 0.0 and np.all(v * tau >= 0)  # dissipative at every speed
+
+
+# ------------------------------------------------------------------------------ armature
+def test_armature_adds_to_the_plant_mass_matrix_only(robot):
+    act = Actuator(rotor_inertia=[2e-4, 1e-4, 5e-5], gear_ratio=[100.0, 120.0, 80.0])
+    arm = np.array([2e-4 * 100**2, 1e-4 * 120**2, 5e-5 * 80**2])
+    np.testing.assert_allclose(act.armature, arm)
+    plant = robot.copy()
+    Realism(actuator=act).bind(3, 1, 1e-3).prepare_plant(plant)
+    q = np.array([0.2, -0.7, 1.1])
+    crba = pin.crba(robot.model, robot.model.createData(), q)
+    np.testing.assert_allclose(plant.mass(q), crba + np.diag(arm), rtol=1e-14, atol=1e-12)
+    assert not np.any(robot.model.armature)  # the caller's (and controller's) model is untouched
+    # The simulated plant is that one: an ideal run on a plant given the armature by hand.
+    by_hand = robot.copy()
+    by_hand.model.armature = arm
+    by_hand.data = by_hand.model.createData()
+    tau = OpenLoop(lambda t, q, v: np.array([50.0, -20.0, 5.0]) * np.cos(5 * t))
+    ideal = simulate(by_hand, tau, 0.3, q)
+    real = simulate(robot, tau, 0.3, q, realism=Realism(actuator=act))
+    np.testing.assert_array_equal(real.q, ideal.q)
+
+
+# -------------------------------------------------------------------------------- lag
+def test_torque_lag_step_response_is_the_first_order_one(robot):
+    T, t1 = 2e-3, 0.05
+    step = np.array([30.0, -10.0, 4.0])
+    ctrl = OpenLoop(lambda t, q, v: step if t >= t1 - 1e-12 else np.zeros(3))
+    q0 = np.array([0.1, 0.2, 0.3])
+    res = simulate(robot, ctrl, 0.1, q0, realism=Realism(actuator=Actuator(time_constant=T)))
+    after = np.clip(res.t - t1, 0.0, None)[:, None]
+    expected = step * (1.0 - np.exp(-after / T))
+    np.testing.assert_allclose(res.tau, expected, rtol=0, atol=1e-6)
+    assert np.all(res.signals["tau_setpoint"][res.t >= t1] == step)
+
+    # Within the tick the plant feels the exponential at the RK4 stage times: the same torque
+    # as an ideal run's disturbance (evaluated at those times) moves it the same way.
+    def lagged(t: float) -> np.ndarray:
+        return step * (1.0 - np.exp(-max(t - t1, 0.0) / T))
+
+    ideal = simulate(robot, ZERO, 0.1, q0, disturbance=lagged)
+    np.testing.assert_allclose(res.q, ideal.q, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(res.v, ideal.v, rtol=0, atol=1e-9)
+
+
+# ---------------------------------------------------------------------------- encoders
+def test_encoder_error_is_at_most_half_a_count(robot):
+    counts = np.array([2**12, 2**10, 5000])
+    res = run_scenario(
+        "pid",
+        get_scenario("high-speed", robot).with_(duration=1.0),
+        robot,
+        realism=Realism(encoder=Encoder(counts)),
+    )
+    half = np.pi / counts
+    err = np.abs(res.signals["q_measured"] - res.q)
+    assert np.all(err <= half * (1 + 1e-9))
+    assert np.all(err.max(axis=0) > 0.9 * half)  # the bound is reached, not loose
+    # Whole counts: every measured angle is a multiple of the resolution.
+    ratio = res.signals["q_measured"] / (2 * half)
+    np.testing.assert_allclose(ratio, np.round(ratio), atol=1e-6)
+
+
+def test_velocity_estimator_recovers_a_constant_velocity():
+    dt, counts = 1e-3, 2**17
+    res = 2 * np.pi / counts
+    w = np.array([[7 * res / dt, -3 * res / dt, 0.0]])  # whole counts per tick
+    bound = Realism(encoder=Encoder(counts), velocity=VelocityEstimator(cutoff_hz=50.0)).bind(
+        3, 1, dt
+    )
+    q0 = np.array([[0.25, -1.0, 0.5]])
+    bound.start_sensors(q0, np.zeros((1, 3)))
+    for k in range(2000):
+        _, vm = bound.measure(k, q0 + w * k * dt, w)
+    np.testing.assert_allclose(vm, w, rtol=1e-10, atol=1e-9)
+    # Not a whole number of counts per tick: the raw difference is off by at most one count per
+    # tick, and its average over whole periods of the pattern is exact.
+    raw = Realism(encoder=Encoder(counts), velocity=VelocityEstimator()).bind(3, 1, dt)
+    w2 = np.array([[2.5 * res / dt, 0.1, -0.37]])
+    raw.start_sensors(q0, w2)
+    est = np.array([raw.measure(k, q0 + w2 * k * dt, w2)[1][0] for k in range(4001)])
+    assert np.all(np.abs(est - w2) <= res / dt * (1 + 1e-6))
+    np.testing.assert_allclose(est[1:].mean(axis=0), w2[0], atol=2 * res / dt / 4000)
+
+
+# ------------------------------------------------------------------------------- delay
+@pytest.mark.parametrize("delay", [Delay(ticks=3), Delay(seconds=0.002)])
+def test_delay_shifts_the_torque_by_whole_ticks(robot, delay):
+    ctrl = OpenLoop(lambda t, q, v: np.array([40.0, 20.0, -5.0]) * np.sin(30 * t) + 10 * t)
+    q0 = np.array([0.1, 0.2, 0.3])
+    plain = simulate(robot, ctrl, 0.2, q0)
+    late = simulate(robot, ctrl, 0.2, q0, realism=Realism(delay=delay))
+    d = delay.in_ticks(1e-3)
+    np.testing.assert_array_equal(late.tau[d:], plain.tau[:-d])
+    np.testing.assert_array_equal(late.tau[:d], np.tile(plain.tau[0], (d, 1)))
+    np.testing.assert_array_equal(late.tau_command, plain.tau)
+
+
+# ------------------------------------------------------------------------------- noise
+def test_noise_statistics(robot):
+    q_std, v_std = np.array([1e-3, 2e-3, 5e-4]), np.array([0.01, 0.03, 0.02])
+    res = simulate(
+        robot, ZERO, 5.0, np.zeros(3), realism=Realism(noise=SensorNoise(q_std, v_std), seed=11)
+    )
+    for meas, true, std in (
+        (res.signals["q_measured"], res.q, q_std),
+        (res.signals["v_measured"], res.v, v_std),
+    ):
+        noise = meas - true
+        n = noise.shape[0]  # 5001 samples
+        assert np.all(np.abs(noise.mean(axis=0)) < 4 * std / np.sqrt(n))
+        # The sample std's relative standard error is 1/sqrt(2n) = 1 %; 4 of them.
+        np.testing.assert_allclose(noise.std(axis=0), std, rtol=0.04)
+        # Independent ticks: the lag-1 correlation is within 4/sqrt(n) of 0.
+        corr = [np.corrcoef(noise[1:, j], noise[:-1, j])[0, 1] for j in range(3)]
+        assert np.all(np.abs(corr) < 4 / np.sqrt(n))
+
+
+NOISY = Realism(
+    noise=SensorNoise(2e-4, 0.02),
+    encoder=Encoder(2**16),
+    velocity=VelocityEstimator(200.0),
+    delay=Delay(ticks=1),
+    actuator=Actuator(time_constant=2e-3),
+    friction=JointFriction(1.0, 2.0),
+)
+
+
+def _pid_run(robot, realism, q0=None):
+    sc = get_scenario("high-speed", robot).with_(duration=0.5)
+    from armfuzzy.controllers import make_controller
+
+    ctrl = make_controller("pid", robot, sc.reference)
+    q0 = np.zeros(3) if q0 is None else q0
+    return simulate(robot, ctrl, sc.duration, q0, realism=realism)
+
+
+def test_same_seed_same_run_other_seed_other_run(robot):
+    a = _pid_run(robot, NOISY.with_(seed=5))
+    b = _pid_run(robot, NOISY.with_(seed=5))
+    c = _pid_run(robot, NOISY.with_(seed=6))
+    for key in ("q", "v", "tau"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
+    np.testing.assert_array_equal(a.signals["q_measured"], b.signals["q_measured"])
+    assert not np.array_equal(a.q, c.q)
+    assert np.abs(a.signals["q_measured"] - c.signals["q_measured"]).max() > 1e-4
+    # A Generator is consumed: the same one twice gives two different runs.
+    gen = np.random.default_rng(5)
+    first = _pid_run(robot, NOISY.with_(seed=gen))
+    np.testing.assert_array_equal(first.q, a.q)
+    assert not np.array_equal(_pid_run(robot, NOISY.with_(seed=gen)).q, a.q)
+
+
+def test_a_batch_of_seeds_is_the_separate_runs(robot):
+    seeds = [3, 17, 4]
+    batch = _pid_run(robot, NOISY.with_(seed=seeds), q0=np.zeros((3, 3)))
+    for i, s in enumerate(seeds):
+        alone = _pid_run(robot, NOISY.with_(seed=s))
+        # A batch of one takes Pinocchio's single-arm ABA, which rounds differently (~1e-15).
+        np.testing.assert_allclose(batch.q[:, i], alone.q, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(batch.tau[:, i], alone.tau, rtol=1e-9, atol=1e-9)
+    # Within the batched path, a member's run does not depend on its neighbours: exact.
+    swapped = _pid_run(robot, NOISY.with_(seed=[17, 3, 9]), q0=np.zeros((3, 3)))
+    for key in ("q", "v", "tau"):
+        np.testing.assert_array_equal(getattr(swapped, key)[:, 0], getattr(batch, key)[:, 1])
+        np.testing.assert_array_equal(getattr(swapped, key)[:, 1], getattr(batch, key)[:, 0])
+    # One int is shared by every member (common random numbers).
+    shared = _pid_run(robot, NOISY.with_(seed=3), q0=np.zeros((2, 3)))
+    np.testing.assert_array_equal(shared.q[:, 0], shared.q[:, 1])
+
+
+# ------------------------------------------------------------------------ ideal = ideal
+@pytest.mark.parametrize(
+    "realism",
+    [
+        Realism(),
+        Realism(
+            friction=JointFriction(),
+            actuator=Actuator(),
+            noise=SensorNoise(),
+            delay=Delay(ticks=0),
+            velocity=None,
+        ),
+    ],
+    ids=["empty", "all-zero"],
+)
+def test_a_realism_that_adds_nothing_is_the_ideal_run_bit_for_bit(robot, realism):
+    sc = get_scenario("disturbance-1", robot).with_(duration=0.5)
+    ideal = run_scenario("afsmc", sc, robot)
+    also_ideal = run_scenario("afsmc", sc, robot, realism=None)
+    real = run_scenario("afsmc", sc, robot, realism=realism)
+    for key in ("q", "v", "tau", "tau_d"):
+        np.testing.assert_array_equal(getattr(also_ideal, key), getattr(ideal, key))
+        np.testing.assert_array_equal(getattr(real, key), getattr(ideal, key))
+    for key, value in ideal.signals.items():
+        np.testing.assert_array_equal(real.signals[key], value)
+    np.testing.assert_array_equal(real.signals["q_measured"], ideal.q)
+    assert "realism" in real.meta and "realism" not in ideal.meta
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    ("make", "words"),
+    [
+        (lambda: JointFriction(viscous=-1.0), ["JointFriction.viscous", "-1.0"]),
+        (lambda: JointFriction(coulomb=[1.0, -2.0, 0.0]), ["JointFriction.coulomb", "-2.0"]),
+        (lambda: JointFriction(smoothing_velocity=0.0), ["smoothing_velocity", "> 0"]),
+        (lambda: Actuator(time_constant=-1e-3), ["Actuator.time_constant", "-0.001"]),
+        (lambda: Actuator(gear_ratio=0.0), ["Actuator.gear_ratio"]),
+        (lambda: Actuator(torque_step=np.nan), ["Actuator.torque_step", "finite"]),
+        (lambda: Encoder(-4096), ["Encoder.counts_per_rev", "-4096"]),
+        (lambda: Encoder(1000.5), ["Encoder.counts_per_rev", "whole"]),
+        (lambda: Delay(ticks=1.5), ["Delay.ticks", "1.5"]),
+        (lambda: Delay(ticks=-1), ["Delay.ticks", "-1"]),
+        (lambda: Delay(), ["exactly one"]),
+        (lambda: SensorNoise(q_std=np.zeros((2, 3))), ["SensorNoise.q_std", "(2, 3)"]),
+        (lambda: SensorNoise(v_std=-0.1), ["SensorNoise.v_std", "-0.1"]),
+        (lambda: VelocityEstimator(cutoff_hz=0.0), ["cutoff_hz"]),
+        (lambda: Realism(friction=1.0), ["Realism.friction", "JointFriction"]),
+        (lambda: Realism(seed="abc"), ["Realism.seed", "abc"]),
+        (lambda: Realism(seed=None), ["Realism.seed", "None"]),
+        (lambda: Realism().with_(colour=1), ["colour"]),
+    ],
+)
+def test_bad_effect_parameters_are_refused_with_their_name_and_value(make, words):
+    with pytest.raises(InputError) as info:
+        make()
+    for word in words:
+        assert word in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("realism", "words"),
+    [
+        (Realism(delay=Delay(seconds=1.5e-3)), ["Delay.seconds", "0.0015", "whole number"]),
+        (Realism(noise=SensorNoise(q_std=[1e-3, 1e-3])), ["SensorNoise.q_std", "(2,)", "3 joints"]),
+        (Realism(friction=JointFriction(viscous=[1, 2, 3, 4])), ["JointFriction.viscous", "(4,)"]),
+        (Realism(noise=SensorNoise(1e-3), seed=[1, 2]), ["2 seeds", "batch of 3"]),
+        (Realism(noise=SensorNoise(1e-3), seed=np.random.default_rng(0)), ["Generator", "3"]),
+    ],
+)
+def test_effects_that_do_not_fit_the_run_are_refused_before_it(robot, realism, words):
+    with pytest.raises(InputError) as info:
+        simulate(robot, ZERO, 0.01, np.zeros((3, 3)), realism=realism)
+    for word in words:
+        assert word in str(info.value)
+
+
+def test_realism_must_be_a_realism(robot):
+    with pytest.raises(InputError, match="realism must be an armfuzzy.Realism"):
+        simulate(robot, ZERO, 0.01, np.zeros(3), realism={"friction": 1.0})
