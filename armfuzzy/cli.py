@@ -109,6 +109,43 @@ def _robot(args: argparse.Namespace):
     return load(args.robot)
 
 
+_EFFECTS = ("friction", "actuator", "encoder", "noise", "velocity", "delay")
+
+
+def _scenario_with_effects(args: argparse.Namespace, robot):
+    """The scenario of ``--scenario`` with the realism of ``--effects`` and ``--seed``."""
+    from .scenarios import get_scenario, realistic_effects
+
+    sc = get_scenario(args.scenario, robot)
+    if args.effects is not None:
+        names = [e.strip() for e in args.effects.split(",") if e.strip()]
+        if names in (["all"], ["none"]):
+            names = list(_EFFECTS) if names == ["all"] else []
+        unknown = sorted(set(names) - set(_EFFECTS))
+        if unknown or not args.effects.strip():
+            raise InputError(
+                f"--effects {args.effects!r}: unknown {unknown}; give a comma-separated list of "
+                f"{', '.join(_EFFECTS)}, or all, or none"
+            )
+        full = sc.realism if sc.realism is not None else realistic_effects(robot)
+        kept = full.with_(**{e: None for e in _EFFECTS if e not in names})
+        sc = sc.with_(realism=kept if names else None)
+    if args.seed is not None:
+        if sc.realism is None:
+            raise InputError(
+                "--seed sets the sensor noise of the realism effects: use --scenario realistic "
+                "or --effects"
+            )
+        sc = sc.with_(realism=sc.realism.with_(seed=args.seed))
+    return sc
+
+
+def _effects_doc(sc) -> dict:
+    if sc.realism is None:
+        return {"effects": [], "seed": None}
+    return {"effects": list(sc.realism.effects), "seed": sc.realism.seed}
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .experiment import run_scenario
     from .metrics import compute_indices
@@ -116,9 +153,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     plot = _figure_path(args.plot, f"{args.controller}_{args.scenario}.png", "--plot")
     gains = _single_gains(args.gains, args.controller)
     robot = _robot(args)
-    res = run_scenario(
-        args.controller, args.scenario, robot, gains=gains, dt=args.dt, substeps=args.substeps
-    )
+    sc = _scenario_with_effects(args, robot)
+    res = run_scenario(args.controller, sc, robot, gains=gains, dt=args.dt, substeps=args.substeps)
     indices = compute_indices(res)
     if plot is not None:
         from .plotting import plot_comparison
@@ -129,6 +165,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             "controller": args.controller,
             "scenario": args.scenario,
             "robot": args.robot,
+            **_effects_doc(sc),
             "indices": indices,
         }
         if plot is not None:
@@ -136,6 +173,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(dumps(doc))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s, {args.substeps} RK4 substep(s)")
+        if sc.realism is not None:
+            print(f"effects: {', '.join(sc.realism.effects)} (seed {sc.realism.seed})")
         print(_indices_table({args.controller: indices}))
         if plot is not None:
             print(f"figure: {plot}")
@@ -154,16 +193,17 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .plotting import plot_comparison
 
     robot = _robot(args)
-    results = compare(
-        args.scenario, CONTROLLERS, robot, gains=gains, dt=args.dt, substeps=args.substeps
-    )
+    sc = _scenario_with_effects(args, robot)
+    results = compare(sc, CONTROLLERS, robot, gains=gains, dt=args.dt, substeps=args.substeps)
     indices = {name: compute_indices(res) for name, res in results.items()}
     plot_comparison(results, plot, f"all controllers, {args.scenario}")
     if args.json:
-        doc = {"scenario": args.scenario, "robot": args.robot, "indices": indices}
-        print(dumps({**doc, "plot": str(plot)}))
+        doc = {"scenario": args.scenario, "robot": args.robot, **_effects_doc(sc)}
+        print(dumps({**doc, "indices": indices, "plot": str(plot)}))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s")
+        if sc.realism is not None:
+            print(f"effects: {', '.join(sc.realism.effects)} (seed {sc.realism.seed})")
         print(_indices_table(indices))
         print(f"figure: {plot}")
     return 0
@@ -485,6 +525,20 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument(
             "--substeps", type=_positive_int, default=1, help="RK4 steps per control period"
+        )
+        p.add_argument(
+            "--effects",
+            metavar="LIST",
+            help="realism effects to switch on, comma-separated from "
+            f"{','.join(_EFFECTS)}; or all, or none (default: the scenario's: all for "
+            "realistic, none for the others). On another scenario they are the robot's "
+            "realistic values (scenarios.realistic_effects)",
+        )
+        p.add_argument(
+            "--seed",
+            type=_seed,
+            default=None,
+            help="seed of the sensor noise (default 0; needs realistic or --effects)",
         )
         p.add_argument("--json", action="store_true", help=_JSON_HELP)
 

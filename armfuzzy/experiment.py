@@ -27,7 +27,8 @@ def run_scenario(
     """Simulate ``controller`` (one of :data:`~armfuzzy.controllers.CONTROLLERS`) on ``scenario``.
 
     ``robot`` is the controller's nominal model (default: the thesis arm); ``plant`` the true robot
-    (default: the same model; the scenario's mass schedule and disturbance act on it only).
+    (default: the same model; the scenario's mass schedule, disturbance and realism act on it
+    only; a ``realism=`` keyword replaces the scenario's, None for the ideal plant).
     ``gains`` update the controller's defaults. Extra keyword arguments go to :func:`simulate`.
     """
     robot = robot if robot is not None else RobotModel()
@@ -45,6 +46,7 @@ def run_scenario(
         disturbance=sc.disturbance,
         mass_scale=sc.mass_scale,
         payload=sc.payload,
+        realism=simulate_kwargs.pop("realism", sc.realism),
         meta={"scenario": sc.name, "gains": dict(gains or {})},
         **simulate_kwargs,
     )

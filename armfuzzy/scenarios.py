@@ -1,8 +1,15 @@
 """Scenarios as data: reference, duration, initial state, disturbance, plant changes.
 
-Every scenario is defined for any robot: :func:`scenarios_for` (``robot`` → dict of all six) and
+Every scenario is defined for any robot: :func:`scenarios_for` (``robot`` → dict of all seven) and
 :func:`get_scenario` (one by name). :data:`THESIS_SCENARIOS` are the five the thesis runs (what
-its reproduction iterates); :data:`SCENARIOS` adds ``rest-to-rest`` (what the CLI offers).
+its reproduction iterates); :data:`SCENARIOS` adds ``rest-to-rest`` and ``realistic`` (what the
+CLI offers).
+
+``realistic`` (every robot with a model; a thesis-like int arm only for 3 joints) is
+``disturbance-1`` on a plant with friction, actuator dynamics, a quantised and noisy encoder, an
+estimated velocity and a 1 ms delay (:mod:`armfuzzy.realism`), at the documented plausible values
+of :func:`realistic_effects`, sized from the robot; the noise seed is
+``scenario.realism.seed`` (``sc.with_(realism=sc.realism.with_(seed=N))``).
 
 On the thesis arm (``robot.is_thesis_arm``, or an ``int`` number of joints) the five thesis
 scenarios are exactly the thesis's:
@@ -92,6 +99,15 @@ import numpy as np
 from ._validation import choice, positive_float, positive_int
 from .errors import InputError
 from .payload import Payload
+from .realism import (
+    Actuator,
+    Delay,
+    Encoder,
+    JointFriction,
+    Realism,
+    SensorNoise,
+    VelocityEstimator,
+)
 from .trajectories import (
     HIGH_SPEED_PEAK_RATE,
     PICK_AND_PLACE_PEAK_RATE,
@@ -110,7 +126,7 @@ REACHING_FRACTION = 0.1
 
 THESIS_SCENARIOS = ("high-speed", "pick-and-place", "disturbance-1", "disturbance-2", "payload")
 #: Every built-in scenario (what the CLI offers).
-SCENARIOS = (*THESIS_SCENARIOS, "rest-to-rest")
+SCENARIOS = (*THESIS_SCENARIOS, "rest-to-rest", "realistic")
 
 #: Sizing rules for arms other than the thesis arm (see the module docstring).
 VELOCITY_FRACTION = 0.5  # peak reference speed / velocity limit
@@ -147,6 +163,9 @@ class Scenario:
         every joint), or None
     mass_scale : callable ``t -> scalar or (n,)`` plant inertia scale, or None
     description : str
+    realism : Realism or None
+        Friction, actuators, sensors and delay of the plant (:mod:`armfuzzy.realism`); None:
+        the ideal plant (every scenario but ``realistic``).
     payload : Payload or None
         A point mass carried by the plant (never by the controller's nominal model) on a frame
         for a time window, or None (every built-in scenario). For example a 2 kg tool::
@@ -165,6 +184,7 @@ class Scenario:
     mass_scale: Callable[[float], float | np.ndarray] | None = None
     description: str = ""
     payload: Payload | None = None
+    realism: Realism | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str):
@@ -186,6 +206,10 @@ class Scenario:
             raise InputError(
                 f"scenario payload must be an armfuzzy.payload.Payload or None, got "
                 f"{self.payload!r}"
+            )
+        if self.realism is not None and not isinstance(self.realism, Realism):
+            raise InputError(
+                f"scenario realism must be an armfuzzy.Realism or None, got {self.realism!r}"
             )
 
     def initial_state(self, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -633,6 +657,111 @@ def _sized_scenarios(robot) -> dict[str, Scenario]:
     }
 
 
+# ------------------------------------------------------------------ realistic
+#: Values of the ``realistic`` scenario's effects (see :func:`realistic_effects`).
+ENCODER_COUNTS = 2**17  # counts per revolution: a 17-bit absolute encoder
+POSITION_NOISE_COUNTS = 1.0  # std of the position noise, in encoder counts
+VELOCITY_FILTER_HZ = 200.0  # low-pass after the backward difference
+CONTROL_DELAY = 1e-3  # s, measurement to torque
+CURRENT_LOOP_TIME_CONSTANT = 2e-3  # s
+GEAR_RATIO = 100.0
+ARMATURE_FRACTION = 0.1  # reflected rotor inertia / the joint's smallest effective inertia
+TORQUE_BITS = 16  # torque command resolution over +- the rating
+COULOMB_FRACTION = 0.02  # Coulomb friction / rating
+STATIC_FRACTION = 0.03  # breakaway friction / rating
+VISCOUS_FRACTION = 0.02  # viscous torque at the reference's peak speed / rating
+SMOOTHING_VELOCITY = 1e-2  # rad/s, tanh zero crossing of the Coulomb friction
+STRIBECK_VELOCITY = 0.1  # rad/s
+
+
+def realistic_effects(
+    robot, seed: int = 0, reference: Reference | None = None, duration: float | None = None
+) -> Realism:
+    """Plausible friction, actuator, sensor and delay values for ``robot`` (the ``realistic``
+    scenario's), sized per joint from a torque rating R_j:
+
+    =================  ==============================================================
+    encoder            2^17 counts per revolution (4.8e-5 rad), Gaussian position noise
+                       of one count (std), velocity from the backward difference of the
+                       measured positions through a 200 Hz first-order low-pass
+    delay              1 ms (one tick at dt = 1 ms), measurement to torque
+    current loop       first-order lag, time constant 2 ms
+    torque resolution  16 bits over ±R_j: step 2 R_j / 2^16
+    armature           gear ratio 100, rotor inertia such that the reflected inertia
+                       ``J_r N^2`` is 10 % of the joint's smallest effective inertia
+                       on the reference (the URDF has no rotor inertias)
+    friction           Coulomb 2 % of R_j, breakaway (Stribeck) 3 % falling to it over
+                       0.1 rad/s, viscous 2 % of R_j at the reference's peak speed,
+                       tanh zero crossing 0.01 rad/s
+    =================  ==============================================================
+
+    R_j is the usable torque the disturbance scenarios are sized from (the effort limit, capped
+    by the joint's inertia, see ``_effort_rating``). On the thesis arm, whose effort limit is a
+    placeholder (10 kN m), R_j is twice the joint's largest gravity torque on the reference
+    (the torque a drive sized for this arm would need just to hold and swing it): 2 x (425,
+    181, 40) N m on the high-speed reference, so Coulomb friction of 17, 7.2, 1.6 N m.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        The arm.
+    seed : int
+        The noise seed (see :class:`~armfuzzy.realism.Realism`).
+    reference : Reference, optional
+        The motion the values are sized on (default: the robot's high-speed reference).
+    duration : float s, optional
+        How long ``reference`` runs (default: that of the high-speed scenario).
+    """
+    if not hasattr(robot, "mass"):
+        raise InputError(
+            f"realistic effects are sized from a RobotModel's dynamics, got {robot!r:.60}"
+        )
+    if reference is None or duration is None:
+        high_speed_scenario = scenarios_for(robot)["high-speed"]
+        reference = reference or high_speed_scenario.reference
+        duration = duration or high_speed_scenario.duration
+    t = np.linspace(0.0, positive_float(duration, "duration", "s"), 121)
+    q, v, _ = reference.sample(t)
+    configs = [q[k] for k in range(0, q.shape[0], 10)]
+    peak_speed = np.maximum(np.abs(v).max(axis=0), 1e-3)
+    if getattr(robot, "is_thesis_arm", False):
+        rating = 2.0 * np.max([np.abs(robot.gravity(c)) for c in configs], axis=0)
+    else:
+        rating = _effort_rating(robot, home_configuration(robot), _room(robot))
+    inertia = effective_inertia([robot.mass(c) for c in configs])
+    counts = ENCODER_COUNTS
+    return Realism(
+        friction=JointFriction(
+            viscous=VISCOUS_FRACTION * rating / peak_speed,
+            coulomb=COULOMB_FRACTION * rating,
+            smoothing_velocity=SMOOTHING_VELOCITY,
+            static=STATIC_FRACTION * rating,
+            stribeck_velocity=STRIBECK_VELOCITY,
+        ),
+        actuator=Actuator(
+            rotor_inertia=ARMATURE_FRACTION * inertia / GEAR_RATIO**2,
+            gear_ratio=GEAR_RATIO,
+            time_constant=CURRENT_LOOP_TIME_CONSTANT,
+            torque_step=2.0 * rating / 2**TORQUE_BITS,
+        ),
+        encoder=Encoder(counts),
+        noise=SensorNoise(q_std=POSITION_NOISE_COUNTS * 2 * math.pi / counts),
+        velocity=VelocityEstimator(VELOCITY_FILTER_HZ),
+        delay=Delay(seconds=CONTROL_DELAY),
+        seed=seed,
+    )
+
+
+def _realistic(robot, base: Scenario) -> Scenario:
+    return base.with_(
+        name="realistic",
+        realism=realistic_effects(robot, reference=base.reference, duration=base.duration),
+        description=f"{base.description}; with friction, actuators (armature, 2 ms current "
+        "loop, 16-bit torque), a 2^17-count encoder with one count of noise, velocity by "
+        "backward difference + 200 Hz low-pass, 1 ms delay (scenarios.realistic_effects)",
+    )
+
+
 # ------------------------------------------------------------------ public lookup
 def _is_int(x: object) -> bool:
     return isinstance(x, int | np.integer) and not isinstance(x, bool)
@@ -655,6 +784,9 @@ def scenarios_for(robot) -> dict[str, Scenario]:
         scenarios["rest-to-rest"] = _sized_rest_to_rest(
             limits, home_configuration(limits), _room(limits)
         )
+        model = robot if not _is_int(robot) else (_thesis_model() if n == 3 else None)
+        if model is not None:  # a thesis-like int arm of n != 3 joints has no dynamics to size
+            scenarios["realistic"] = _realistic(model, scenarios["disturbance-1"])
         return scenarios
     for attr in ("n", "position_lower", "position_upper", "velocity_limit", "effort_limit"):
         if not hasattr(robot, attr):
@@ -662,7 +794,16 @@ def scenarios_for(robot) -> dict[str, Scenario]:
                 f"scenarios need a RobotModel or a number of joints, got {type(robot).__name__} "
                 f"{robot!r:.60}"
             )
-    return _sized_scenarios(robot)
+    scenarios = _sized_scenarios(robot)
+    if hasattr(robot, "mass"):
+        scenarios["realistic"] = _realistic(robot, scenarios["disturbance-1"])
+    return scenarios
+
+
+def _thesis_model():
+    from .model import RobotModel
+
+    return RobotModel()
 
 
 def get_scenario(name: str, robot_or_n_joints=3) -> Scenario:
@@ -682,4 +823,9 @@ def get_scenario(name: str, robot_or_n_joints=3) -> Scenario:
         n = positive_int(robot_or_n_joints, "n_joints")
         if name in THESIS_SCENARIOS:  # no rest-to-rest sizing needed
             return thesis_scenarios(n)[name]
+        if name == "realistic" and n != 3:
+            raise InputError(
+                f"the realistic scenario is sized from a robot's dynamics: pass a RobotModel, "
+                f"not {n} joints (an int means the 3-joint thesis arm)"
+            )
     return scenarios_for(robot_or_n_joints)[name]

@@ -892,6 +892,7 @@ def _simulate_chunk(chunk: _Chunk) -> dict[str, np.ndarray]:
             disturbance=_disturbance_function(sc, sim, n),
             mass_scale=_mass_function(sc, sim, n),
             payload=sc.payload,
+            realism=sc.realism,
             record=("e",),
             on_diverge="freeze",
         )

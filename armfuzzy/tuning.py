@@ -233,6 +233,7 @@ def evaluate_swarm(
         disturbance=scenario.disturbance,
         mass_scale=scenario.mass_scale,
         payload=scenario.payload,
+        realism=scenario.realism,
         record=("e",),
         on_diverge="freeze",
     )

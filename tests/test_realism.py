@@ -335,3 +335,98 @@ def test_effects_that_do_not_fit_the_run_are_refused_before_it(robot, realism, w
 def test_realism_must_be_a_realism(robot):
     with pytest.raises(InputError, match="realism must be an armfuzzy.Realism"):
         simulate(robot, ZERO, 0.01, np.zeros(3), realism={"friction": 1.0})
+
+
+# ------------------------------------------------------------------- the realistic scenario
+@pytest.mark.parametrize("name", ["thesis", "ur5", "panda"])
+def test_realistic_scenario_is_disturbance_1_with_every_effect_sized_from_the_robot(name):
+    from armfuzzy.robots import load
+    from armfuzzy.scenarios import scenarios_for
+
+    arm = load(name)
+    every = scenarios_for(arm)
+    sc, d1 = every["realistic"], every["disturbance-1"]
+    assert sc.reference is d1.reference and sc.duration == d1.duration
+    assert sc.disturbance is d1.disturbance and sc.q0 is d1.q0
+    r = sc.realism
+    assert r.effects == ("friction", "actuator", "encoder", "noise", "velocity", "delay")
+    assert np.all(r.encoder.counts_per_rev == 2**17) and r.delay.in_ticks(1e-3) == 1
+    assert np.all(r.actuator.time_constant == 2e-3) and r.velocity.cutoff_hz == 200.0
+    np.testing.assert_allclose(r.noise.q_std, 2 * np.pi / 2**17)
+    t = np.linspace(0, sc.duration, 121)
+    q, v, _ = sc.reference.sample(t)
+    if arm.is_thesis_arm:
+        # The placeholder effort limit is not used: twice the largest gravity torque is.
+        rating = 2 * np.max([np.abs(arm.gravity(x)) for x in q[::10]], axis=0)
+        np.testing.assert_allclose(r.friction.coulomb, 0.02 * rating)
+        assert np.all(r.friction.coulomb > 1.0) and np.all(r.friction.coulomb < 20.0)
+    else:
+        assert np.all(r.friction.coulomb <= 0.02 * arm.effort_limit * (1 + 1e-12))
+        assert np.all(r.friction.coulomb > 0)
+    np.testing.assert_allclose(
+        r.friction.viscous * np.abs(v).max(axis=0), r.friction.coulomb, rtol=1e-12
+    )
+    masses = [arm.mass(x) for x in q[::10]]
+    eff = np.min([1 / np.diag(np.linalg.inv(m)) for m in masses], axis=0)
+    np.testing.assert_allclose(r.actuator.armature, 0.1 * eff, rtol=1e-12)
+
+
+def test_realistic_scenario_needs_a_model_for_other_joint_counts():
+    from armfuzzy.scenarios import scenarios_for
+
+    with pytest.raises(InputError, match="RobotModel"):
+        get_scenario("realistic", 4)
+    assert "realistic" not in scenarios_for(4) and "realistic" in scenarios_for(3)
+
+
+@pytest.mark.parametrize("controller", ["smc", "fsmc", "afsmc", "asmc", "pid", "ctc"])
+def test_every_controller_runs_the_realistic_scenario(robot, controller):
+    sc = get_scenario("realistic", robot).with_(duration=1.0)
+    res = run_scenario(controller, sc, robot)
+    assert np.all(np.isfinite(res.tau)) and float(np.abs(res.e).max()) < 0.05
+    assert res.meta["realism"]["delay"]["seconds"] == 1e-3
+
+
+def test_cli_realistic_seed(capsys):
+    import json
+
+    from armfuzzy.cli import main
+
+    argv = ["simulate", "--controller", "fsmc", "--scenario", "realistic", "--json", "--seed"]
+    assert main([*argv, "7"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["seed"] == 7 and len(doc["effects"]) == 6 and doc["indices"]["itae"] > 0
+    ideal_argv = ["simulate", "--controller", "fsmc", "--scenario", "high-speed"]
+    assert main([*ideal_argv, "--seed", "1"]) == 2
+    assert "--seed" in capsys.readouterr().err
+    assert main([*argv[:-1], "--effects", "friction,wind"]) == 2
+    assert "wind" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_cli_realistic_seed_and_effects(capsys):
+    import json
+
+    from armfuzzy.cli import main
+
+    def run(*extra):
+        argv = ["simulate", "--controller", "fsmc", "--scenario", "realistic", "--json"]
+        assert main([*argv, *extra]) == 0
+        return json.loads(capsys.readouterr().out)
+
+    a, b, c = run("--seed", "4"), run("--seed", "4"), run("--seed", "5")
+    assert a == b and a["seed"] == 4 and len(a["effects"]) == 6
+    assert a["indices"]["itae"] != c["indices"]["itae"]
+    none = run("--effects", "none")
+    assert none["effects"] == [] and none["seed"] is None
+    argv = ["simulate", "--controller", "fsmc", "--scenario", "disturbance-1", "--json"]
+    assert main(argv) == 0
+    assert json.loads(capsys.readouterr().out)["indices"] == none["indices"]
+    some = run("--effects", "friction,delay")
+    assert some["effects"] == ["friction", "delay"]
+    assert (
+        main(["simulate", "--controller", "fsmc", "--scenario", "high-speed", "--seed", "1"]) == 2
+    )
+    assert "--seed" in capsys.readouterr().err
+    assert main([*argv[:-1], "--effects", "friction,wind"]) == 2
+    assert "wind" in capsys.readouterr().err

@@ -47,12 +47,14 @@ def test_scenario_names():
         "disturbance-2",
         "payload",
     )
-    assert SCENARIOS == (*THESIS_SCENARIOS, "rest-to-rest")
+    assert SCENARIOS == (*THESIS_SCENARIOS, "rest-to-rest", "realistic")
     assert tuple(thesis_scenarios(3)) == THESIS_SCENARIOS
 
 
 def test_unknown_scenario_lists_the_valid_ones(arms):
-    valid = "high-speed, pick-and-place, disturbance-1, disturbance-2, payload, rest-to-rest"
+    valid = (
+        "high-speed, pick-and-place, disturbance-1, disturbance-2, payload, rest-to-rest, realistic"
+    )
     for where in (3, arms["ur5"]):
         with pytest.raises(InputError, match=f"unknown scenario 'moon'; valid: {valid}$"):
             get_scenario("moon", where)
