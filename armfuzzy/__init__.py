@@ -39,6 +39,8 @@ from .realism import (
     Realism,
     SensorNoise,
     VelocityEstimator,
+    compare_under_realism,
+    plot_realism_torques,
 )
 from .result import JointLimits, SimulationResult
 from .simulate import OpenLoop, TorqueSource, simulate
@@ -90,11 +92,13 @@ __all__ = [
     "check_meshes",
     "check_urdf",
     "compare",
+    "compare_under_realism",
     "default_gains",
     "default_urdf_path",
     "load_robot",
     "make_controller",
     "metrics",
+    "plot_realism_torques",
     "realism",
     "register",
     "robots",

@@ -911,3 +911,229 @@ def _simulate_with_realism(
         meta=info,
         limits=limits,
     )
+
+
+# ------------------------------------------------------------------ the thesis comparison
+#: The indices the comparison under realism reports, with their units.
+COMPARISON_INDICES = {
+    "itae": "rad s^2",
+    "chattering": "N m/s",
+    "energy": "J",
+    "time_saturated": "s",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class RealismComparison:
+    """Every controller on one scenario, ideal plant vs realistic plant (a batch of seeds).
+
+    Attributes
+    ----------
+    scenario : str
+        The realistic scenario's name (its ideal twin has the same reference, duration and
+        disturbance, without ``realism``).
+    seeds : tuple of int
+        The noise seeds of the realistic batch.
+    rows : list of dict
+        One per controller: ``controller``, and for each index of
+        :data:`COMPARISON_INDICES` ``{index}_ideal``, ``{index}_realistic`` (mean over the seeds),
+        ``{index}_realistic_std`` (their standard deviation) and ``{index}_ratio``
+        (realistic / ideal; None where the ideal value is 0).
+    ideal : dict of str to SimulationResult
+        The ideal run of each controller.
+    realistic : dict of str to SimulationResult
+        The batched realistic run of each controller (batch axis = seeds).
+    """
+
+    scenario: str
+    seeds: tuple[int, ...]
+    rows: list[dict]
+    ideal: dict
+    realistic: dict
+
+    def to_markdown(self) -> str:
+        """The table as GitHub markdown: each index ideal | realistic (mean ± std) | ratio."""
+        head = ["controller"]
+        for name, unit in COMPARISON_INDICES.items():
+            head += [f"{name} ideal [{unit}]", f"{name} realistic", "ratio"]
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for row in self.rows:
+            cells = [row["controller"].upper()]
+            for name in COMPARISON_INDICES:
+                ratio = row[f"{name}_ratio"]
+                cells += [
+                    f"{row[f'{name}_ideal']:.4g}",
+                    f"{row[f'{name}_realistic']:.4g} ± {row[f'{name}_realistic_std']:.2g}",
+                    "-" if ratio is None else f"{ratio:.3g}",
+                ]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+        lines.append(
+            f"Scenario {self.scenario}; realistic = mean ± std over {len(self.seeds)} noise "
+            f"seeds {list(self.seeds)}; time_saturated = the longest time any joint's command "
+            "is above its effort limit."
+        )
+        return "\n".join(lines) + "\n"
+
+    def to_dict(self) -> dict:
+        """The table as plain data (for JSON)."""
+        return {"scenario": self.scenario, "seeds": list(self.seeds), "rows": self.rows}
+
+
+def _indices(res) -> dict[str, np.ndarray]:
+    from . import metrics
+
+    duration = float(res.t[-1] - res.t[0])
+    saturated = metrics.limit_report(res)["saturation_fraction"].max(axis=-1) * duration
+    return {
+        "itae": metrics.itae(res),
+        "chattering": metrics.chattering(res),
+        "energy": metrics.energy(res),
+        "time_saturated": saturated,
+    }
+
+
+def compare_under_realism(
+    robot: RobotModel | None = None,
+    seeds: Sequence[int] = (0, 1, 2, 3),
+    *,
+    controllers: Sequence[str] | None = None,
+    duration: float | None = None,
+    gains: dict | None = None,
+    dt: float = 1e-3,
+) -> RealismComparison:
+    """The thesis comparison re-run under realism: every controller on the robot's
+    ``realistic`` scenario (one batched simulation of all ``seeds`` per controller) beside the
+    same scenario on the ideal plant.
+
+    Measured on the thesis arm (default gains, 6 s, seeds 0-3; ``armfuzzy reproduce`` writes
+    the table as ``realism_table.md``): the fuzzy controllers' torque is no longer smooth. With
+    perfect sensors FSMC and AFSMC chatter ~900x less than SMC (3.8e4 vs 3.4e7 N m/s); under
+    realism the velocity they switch on is a filtered difference of noisy encoder counts, and
+    their chattering rises ~40-60x (to 1.6e6-2.4e6 N m/s) while SMC's falls ~8x (4.1e6: the
+    2 ms current loop cannot follow a sign law switching every tick), leaving a 1.7-2.6x, not
+    a 900x, advantage. ITAE rises ~10x for FSMC/AFSMC (2.1e-3 -> 2.2e-2 to 2.6e-2 rad s²), only
+    ~1.5x for SMC (3.4e-2 -> 5.2e-2), whose error was already set by its switching; AFSMC
+    stays the best sliding controller. (Means over the 4 seeds; their spread is below 2 %.)
+    ``time_saturated`` on the thesis arm counts commands above its placeholder 10 kN m limit,
+    which the plant does not clip.
+
+    Parameters
+    ----------
+    robot : RobotModel, optional
+        The arm (default: the thesis arm); the controllers' model and the plant.
+    seeds : sequence of int
+        Noise seeds, simulated together as one batch per controller.
+    controllers : sequence of str, optional
+        Registered controller names (default: SMC, FSMC, AFSMC, ASMC, PID, CTC).
+    duration : float s, optional
+        Shorter runs (default: the scenario's).
+    gains : dict of str to dict, optional
+        Gains per controller name (defaults otherwise).
+    dt : float s
+        Control period.
+
+    Returns
+    -------
+    RealismComparison
+        ``.rows`` (a tidy table), ``.to_markdown()``, ``.to_dict()``, the results; draw it with
+        :func:`plot_realism_torques`.
+
+    Examples
+    --------
+    >>> cmp = compare_under_realism(seeds=range(4))          # doctest: +SKIP
+    >>> print(cmp.to_markdown()); plot_realism_torques(cmp, "torques.png")  # doctest: +SKIP
+    """
+    import warnings
+
+    from .controllers import make_controller
+    from .errors import ArmfuzzyWarning
+    from .model import RobotModel as _RobotModel
+    from .scenarios import get_scenario
+    from .simulate import simulate
+
+    robot = robot if robot is not None else _RobotModel()
+    seeds = tuple(int(s) for s in seeds)
+    if not seeds:
+        raise InputError("seeds is empty: give at least one noise seed")
+    controllers = tuple(controllers or ("smc", "fsmc", "afsmc", "asmc", "pid", "ctc"))
+    sc = get_scenario("realistic", robot)
+    if duration is not None:
+        sc = sc.with_(duration=duration)
+    assert sc.realism is not None
+    q0, v0 = sc.initial_state(robot.n)
+    B = len(seeds)
+    common = dict(dt=dt, disturbance=sc.disturbance, mass_scale=sc.mass_scale, record=("e",))
+    rows, ideal, realistic = [], {}, {}
+    for name in controllers:
+        g = (gains or {}).get(name)
+        with warnings.catch_warnings():
+            # The limit warnings would repeat per controller; time_saturated reports them.
+            warnings.simplefilter("ignore", ArmfuzzyWarning)
+            ctrl = make_controller(name, robot, sc.reference, g, dt=dt)
+            ideal[name] = simulate(robot, ctrl, sc.duration, q0, v0, **common)
+            ctrl = make_controller(name, robot, sc.reference, g, dt=dt)
+            realistic[name] = simulate(
+                robot,
+                ctrl,
+                sc.duration,
+                np.tile(q0, (B, 1)),
+                np.tile(v0, (B, 1)),
+                realism=sc.realism.with_(seed=list(seeds)),
+                on_diverge="freeze",
+                **common,
+            )
+        row: dict = {"controller": name}
+        ind_i, ind_r = _indices(ideal[name]), _indices(realistic[name])
+        for key in COMPARISON_INDICES:
+            base = float(ind_i[key])
+            vals = np.asarray(ind_r[key], dtype=float)
+            mean = float(vals.mean())
+            row[f"{key}_ideal"] = base
+            row[f"{key}_realistic"] = mean
+            row[f"{key}_realistic_std"] = float(vals.std())
+            row[f"{key}_ratio"] = mean / base if base != 0 else None
+        row["diverged"] = int(np.sum(realistic[name].diverged))
+        rows.append(row)
+    return RealismComparison(sc.name, seeds, rows, ideal, realistic)
+
+
+def plot_realism_torques(comparison: RealismComparison, path, member: int = 0):
+    """One panel per controller: each joint's applied torque under realism (seed
+    ``seeds[member]``) over the ideal run's (thin grey); returns the file's path.
+
+    Parameters
+    ----------
+    comparison : RealismComparison
+        From :func:`compare_under_realism`.
+    path : str or Path
+        The image file (format from the extension).
+    member : int
+        Which seed of the batch to draw.
+    """
+    from .plotting import JOINT_COLOURS, _save, plt
+
+    names = list(comparison.realistic)
+    cols = 2 if len(names) > 1 else 1
+    rows = math.ceil(len(names) / cols)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(6.5 * cols, 3.0 * rows + 0.6), squeeze=False, constrained_layout=True
+    )
+    for ax, name in zip(axes.ravel(), names):
+        real = comparison.realistic[name].member(member)
+        ideal = comparison.ideal[name]
+        for j in range(real.n_joints):
+            ax.plot(ideal.t, ideal.tau[:, j], color="0.6", lw=0.8)
+            ax.plot(
+                real.t, real.tau[:, j], color=JOINT_COLOURS[j % 6], lw=0.7, label=f"joint {j + 1}"
+            )
+        ax.set_title(f"{name.upper()} (seed {comparison.seeds[member]}; grey: ideal)", fontsize=9)
+        ax.set_ylabel("τ applied [N·m]")
+        ax.grid(alpha=0.3)
+    for ax in axes.ravel()[len(names) :]:
+        ax.set_visible(False)
+    axes.ravel()[0].legend(loc="upper right", fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(f"Torques under realism, {comparison.scenario}")
+    return _save(fig, path)

@@ -69,13 +69,13 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) 
     summary: dict = {"robot": {"urdf": str(robot.urdf_path), "n_joints": robot.n}}
     t0 = time.perf_counter()
 
-    _log("[1/4] open-loop model verification (thesis Fig. 3.3-3.5)", quiet)
+    _log("[1/5] open-loop model verification (thesis Fig. 3.3-3.5)", quiet)
     runs = run_open_loop_verification(robot, duration=2.0 if quick else 10.0)
     plot_open_loop({k: r.result for k, r in runs.items()}, out / "fig3_3-3_5_open_loop.png")
     summary["open_loop_verification"] = {k: r.summary() for k, r in runs.items()}
 
     _log(
-        "[2/4] fuzzy systems: membership functions and surfaces (thesis Fig. 4.5, 4.7, 4.8)", quiet
+        "[2/5] fuzzy systems: membership functions and surfaces (thesis Fig. 4.5, 4.7, 4.8)", quiet
     )
     fsmc, supervisor = fsmc_system(), afsmc_supervisor()
     plot_control_surface(fsmc, out / "fig4_5_fsmc_surface.png", "FSMC u_f(s, ṡ) (thesis Fig. 4.5)")
@@ -101,12 +101,15 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) 
     }
 
     _log(
-        "[3/4] closed loop: every controller on every scenario (thesis Fig. 5.1-5.22, Table 5.2)",
+        "[3/5] closed loop: every controller on every scenario (thesis Fig. 5.1-5.22, Table 5.2)",
         quiet,
     )
     summary["closed_loop"] = _closed_loop(robot, out, quick, quiet)
 
-    _log("[4/4] PSO tuning, thesis preset (Appendix A): AFSMC, FSMC, SMC on disturbance-1", quiet)
+    _log("[4/5] the comparison under realism: realistic scenario vs ideal plant (issue 10)", quiet)
+    summary["realism"] = _realism(robot, out, quick)
+
+    _log("[5/5] PSO tuning, thesis preset (Appendix A): AFSMC, FSMC, SMC on disturbance-1", quiet)
     summary["pso"] = _pso(robot, out, quick, quiet)
 
     summary["wall_time_s"] = round(time.perf_counter() - t0, 3)
@@ -250,6 +253,21 @@ def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict
         "sliding_order_best_first": ordering,
     }
     return summary
+
+
+def _realism(robot: RobotModel, out: Path, quick: bool) -> dict:
+    """Every controller ideal vs realistic (a batch of noise seeds): ``realism_table.md`` /
+    ``.json`` and ``fig_realism_torques.png``."""
+    from .realism import compare_under_realism, plot_realism_torques
+
+    if quick:
+        comparison = compare_under_realism(robot, seeds=(0, 1), duration=1.0)
+    else:
+        comparison = compare_under_realism(robot, seeds=(0, 1, 2, 3))
+    write_text_atomic(out / "realism_table.md", comparison.to_markdown())
+    write_text_atomic(out / "realism_table.json", dumps(comparison.to_dict()) + "\n")
+    plot_realism_torques(comparison, out / "fig_realism_torques.png")
+    return comparison.to_dict()
 
 
 def _pso(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:

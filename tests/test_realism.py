@@ -430,3 +430,55 @@ def test_cli_realistic_seed_and_effects(capsys):
     assert "--seed" in capsys.readouterr().err
     assert main([*argv[:-1], "--effects", "friction,wind"]) == 2
     assert "wind" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ comparison under realism
+def test_comparison_under_realism_is_the_batched_seeds_beside_the_ideal_runs(robot, tmp_path):
+    from armfuzzy import metrics
+    from armfuzzy.realism import COMPARISON_INDICES, compare_under_realism, plot_realism_torques
+
+    cmp = compare_under_realism(robot, seeds=(2, 9), controllers=("smc", "afsmc"), duration=0.2)
+    assert [r["controller"] for r in cmp.rows] == ["smc", "afsmc"]
+    sc = get_scenario("realistic", robot).with_(duration=0.2)
+    for row in cmp.rows:
+        name = row["controller"]
+        ideal = run_scenario(name, sc, robot, realism=None)
+        np.testing.assert_array_equal(cmp.ideal[name].q, ideal.q)
+        assert row["itae_ideal"] == float(metrics.itae(ideal))
+        per_seed = []
+        for i, seed in enumerate(cmp.seeds):
+            alone = run_scenario(name, sc.with_(realism=sc.realism.with_(seed=seed)), robot)
+            np.testing.assert_allclose(cmp.realistic[name].member(i).q, alone.q, atol=1e-10)
+            per_seed.append(float(metrics.itae(alone)))
+        assert row["itae_realistic"] == pytest.approx(np.mean(per_seed), rel=1e-6)
+        assert row["itae_realistic_std"] == pytest.approx(np.std(per_seed), rel=1e-3, abs=1e-12)
+        for key in COMPARISON_INDICES:
+            assert np.isfinite(row[f"{key}_realistic"]) and row[f"{key}_ideal"] >= 0
+    table = cmp.to_markdown()
+    assert sum(line.startswith("| ") for line in table.splitlines()) == 3  # header + 2 rows
+    assert "± " in table and "[2, 9]" in table
+    assert cmp.to_dict()["rows"] == cmp.rows
+    path = plot_realism_torques(cmp, tmp_path / "torques.png")
+    assert path.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_reproduce_writes_the_realism_table_and_figure(robot, tmp_path):
+    import json
+
+    from armfuzzy.reproduce import _realism
+
+    summary = _realism(robot, tmp_path, quick=True)
+    assert [r["controller"] for r in summary["rows"]] == [
+        "smc",
+        "fsmc",
+        "afsmc",
+        "asmc",
+        "pid",
+        "ctc",
+    ]
+    assert json.loads((tmp_path / "realism_table.json").read_text()) == json.loads(
+        json.dumps(summary)
+    )
+    assert (tmp_path / "realism_table.md").read_text().count("| AFSMC |") == 1
+    assert (tmp_path / "fig_realism_torques.png").stat().st_size > 10_000
