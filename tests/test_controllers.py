@@ -13,9 +13,13 @@ from armfuzzy import InputError, SimulationDiverged
 from armfuzzy import metrics as mx
 from armfuzzy.controllers import CONTROLLERS, SMC, make_controller
 from armfuzzy.experiment import run_scenario
-from armfuzzy.scenarios import SCENARIOS, get_scenario
+from armfuzzy.scenarios import SCENARIOS as ALL_SCENARIOS
+from armfuzzy.scenarios import get_scenario
 from armfuzzy.simulate import simulate
 from armfuzzy.trajectories import SampledReference, high_speed, pick_and_place
+
+# The ideal plant's scenarios: realism has its own bounds (tests/test_realism.py).
+SCENARIOS = tuple(s for s in ALL_SCENARIOS if s != "realistic")
 
 
 @pytest.fixture(scope="module")
