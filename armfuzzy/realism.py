@@ -490,15 +490,16 @@ def _check_seed(seed: object) -> None:
 
 # ------------------------------------------------------------------------------ kernels
 @njit(cache=True, nogil=True)
-def _measure(q, v, par, noise, row, prev, est, beta, dt, flags):
-    """The measured ``(q_m, v_m)`` ``(B, n)``; updates the estimator state ``prev, est`` in
-    place. ``par`` rows: encoder resolution, q_std, v_std; ``noise[row]`` ``(B, 2, n)`` this
-    tick's standard normal draws for q and v; ``flags``: encoder, noise, estimate (see the
-    module docstring)."""
+def _measure(q, v, par, noise, row, state, flags, qm, vm):
+    """The measured ``(q_m, v_m)`` ``(B, n)``; updates the estimator state ``state`` ``(2, B,
+    n)`` (previous measured position, estimate) in place. ``par`` rows: encoder resolution,
+    q_std, v_std, filter gain beta, 1 / dt; ``noise[row]`` ``(B, 2, n)`` this tick's standard
+    normal draws for q and v; ``flags``: encoder, noise, estimate (see the module docstring).
+    Writes ``q_m, v_m`` into ``qm, vm`` (fresh arrays from the caller: returning new arrays
+    from compiled code costs more than the arithmetic)."""
     encoder, noisy, estimate = flags[0], flags[1], flags[2]
-    qm = np.empty_like(q)
-    vm = np.empty_like(v)
-    inv_dt = 1.0 / dt
+    prev = state[0]
+    est = state[1]
     for i in range(q.shape[0]):
         for j in range(q.shape[1]):
             x = q[i, j]
@@ -508,7 +509,7 @@ def _measure(q, v, par, noise, row, prev, est, beta, dt, flags):
                 x = x + par[1, j] * noise[row, i, 0, j]
             qm[i, j] = x
             if estimate:
-                y = est[i, j] + beta * ((x - prev[i, j]) * inv_dt - est[i, j])
+                y = est[i, j] + par[3, j] * ((x - prev[i, j]) * par[4, j] - est[i, j])
                 prev[i, j] = x
                 est[i, j] = y
             else:
@@ -516,19 +517,19 @@ def _measure(q, v, par, noise, row, prev, est, beta, dt, flags):
             if noisy:
                 y = y + par[2, j] * noise[row, i, 1, j]
             vm[i, j] = y
-    return qm, vm
 
 
 @njit(cache=True, nogil=True)
-def _actuate(tau, line, slot, par, applied, flags):
+def _actuate(tau, line, slot, par, applied, v, flags, u, dev, first, now):
     """One tick of the torque path for ``(B, n)`` arrays: the setpoint u (delay line ``line``
-    ``(d, B, n)`` read and written at ``slot`` in place, quantisation, saturation) and, for the
-    lag, ``(tau_a now, tau_a - u, tau_a at the next tick)``. ``par`` rows: torque step, effort
-    limit, exp(-dt / T); ``flags``: delay, quantise, saturate, lag."""
-    delay, quantise, saturate, lag = flags[0], flags[1], flags[2], flags[3]
-    u = np.empty_like(tau)
-    dev = np.empty_like(tau)
-    nxt = np.empty_like(tau)
+    ``(d, B, n)`` read and written at ``slot`` in place, quantisation, saturation), the lag's
+    offset ``tau_a - u`` and ``tau_a`` at the next tick, and the plant's torque at the tick's
+    first RK4 stage (``tau_a`` less the friction at ``v``, without the disturbance). ``par``
+    rows: torque step, effort limit, exp(-dt / T), then the friction rows of
+    :func:`_stage_input`; ``flags``: delay, quantise, saturate, lag, friction. Writes u, the
+    offset, the first stage's torque and ``tau_a`` now into ``u, dev, first, now`` and the next
+    tick's ``tau_a`` into ``applied``, in place."""
+    delay, quantise, saturate, lag, friction = flags[0], flags[1], flags[2], flags[3], flags[4]
     for i in range(tau.shape[0]):
         for j in range(tau.shape[1]):
             x = tau[i, j]
@@ -548,22 +549,28 @@ def _actuate(tau, line, slot, par, applied, flags):
                     x = -e
             u[i, j] = x
             if lag:
-                d = applied[i, j] - x
+                a = applied[i, j]
+                d = a - x
                 dev[i, j] = d
-                nxt[i, j] = x + d * par[2, j]
+                applied[i, j] = x + d * par[2, j]
             else:
+                a = x
                 dev[i, j] = 0.0
-                nxt[i, j] = x
-    return u, dev, nxt
+                applied[i, j] = x
+            now[i, j] = a
+            if friction:
+                s = v[i, j]
+                r = s / par[7, j]
+                level = par[4, j] + (par[5, j] - par[4, j]) * math.exp(-r * r)
+                a = a - (par[3, j] * s + level * math.tanh(s / par[6, j]))
+            first[i, j] = a
 
 
 @njit(cache=True, nogil=True)
-def _stage_with_input(q, v, vk, ak, c, w, dev, f, fr, lag, friction):
+def _stage_with_input(q, v, vk, ak, c, w, dev, sp, mode, qo, vo, out):
     """:func:`armfuzzy._rk4_kernel.stage` ``(q + c vk, v + c ak)`` and that stage's plant
-    torque :func:`_stage_input` in one call."""
-    qo = np.empty_like(q)
-    vo = np.empty_like(v)
-    out = np.empty_like(w)
+    torque :func:`_stage_input`, written into ``qo, vo, out`` (per-run buffers)."""
+    lag, friction = mode & 1, mode & 2
     for i in range(q.shape[0]):
         for j in range(q.shape[1]):
             qo[i, j] = q[i, j] + c * vk[i, j]
@@ -571,30 +578,31 @@ def _stage_with_input(q, v, vk, ak, c, w, dev, f, fr, lag, friction):
             vo[i, j] = s
             x = w[i, j]
             if lag:
-                x = x + dev[i, j] * f[j]
+                x = x + dev[i, j] * sp[5, j]
             if friction:
-                r = s / fr[4, j]
-                level = fr[1, j] + (fr[2, j] - fr[1, j]) * math.exp(-r * r)
-                x = x - (fr[0, j] * s + level * math.tanh(s / fr[3, j]))
+                r = s / sp[4, j]
+                level = sp[1, j] + (sp[2, j] - sp[1, j]) * math.exp(-r * r)
+                x = x - (sp[0, j] * s + level * math.tanh(s / sp[3, j]))
             out[i, j] = x
-    return qo, vo, out
 
 
 @njit(cache=True, nogil=True)
-def _stage_input(w, dev, f, v, fr, lag, friction):
-    """The plant's stage torque ``w + dev f - tau_f(v)`` (lag offset ``dev exp(-s/T)``, friction
-    rows of ``fr``: viscous, coulomb, static, smoothing and Stribeck velocities)."""
+def _stage_input(w, dev, sp, v, mode):
+    """The plant's stage torque ``w + dev f - tau_f(v)``: ``sp`` rows are the friction's
+    (viscous, coulomb, static, smoothing and Stribeck velocities) and the lag factor
+    ``f = exp(-s/T)`` of the stage; ``mode``: 1 lag, 2 friction, 3 both."""
     out = np.empty_like(w)
+    lag, friction = mode & 1, mode & 2
     for i in range(w.shape[0]):
         for j in range(w.shape[1]):
             x = w[i, j]
             if lag:
-                x = x + dev[i, j] * f[j]
+                x = x + dev[i, j] * sp[5, j]
             if friction:
                 s = v[i, j]
-                r = s / fr[4, j]
-                level = fr[1, j] + (fr[2, j] - fr[1, j]) * math.exp(-r * r)
-                x = x - (fr[0, j] * s + level * math.tanh(s / fr[3, j]))
+                r = s / sp[4, j]
+                level = sp[1, j] + (sp[2, j] - sp[1, j]) * math.exp(-r * r)
+                x = x - (sp[0, j] * s + level * math.tanh(s / sp[3, j]))
             out[i, j] = x
     return out
 
@@ -633,15 +641,14 @@ class _Bound:
                 _for_plant(enc.resolution, n, "Encoder.counts_per_rev") if enc else np.ones(n),
                 _for_plant(noise.q_std, n, "SensorNoise.q_std") if noise else zeros,
                 _for_plant(noise.v_std, n, "SensorNoise.v_std") if noise else zeros,
+                np.full(n, realism.velocity.beta(dt) if realism.velocity is not None else 1.0),
+                np.full(n, 1.0 / dt),
             ]
         )
         self.estimate = realism.velocity is not None
-        self.beta = realism.velocity.beta(dt) if realism.velocity is not None else 1.0
         self.delay = realism.delay.in_ticks(dt) if realism.delay is not None else 0
         self.sensing = self.encoder or self.noisy or self.estimate
         self.generators = self._generators(realism.seed) if self.noisy else []
-        self._block = np.zeros((0,))
-        self._block_index = -1
 
     def _generators(self, seed: Seed) -> list[np.random.Generator]:
         if isinstance(seed, Sequence) and not isinstance(seed, str):
@@ -673,42 +680,27 @@ class _Bound:
             plant._pool_cache = None
 
     # --------------------------------------------------------------- sensors
-    def _noise_row(self, k: int) -> int:
-        """The row of the current noise block ``(K, B, 2, n)`` that holds tick k's draws
-        (ticks come in order; a new block is drawn every NOISE_BLOCK ticks)."""
-        block = k // NOISE_BLOCK
-        if block != self._block_index:
-            self._block = np.stack(
-                [g.standard_normal((NOISE_BLOCK, 2, self.n)) for g in self.generators], axis=1
-            )
-            self._block_index = block
-        return k - block * NOISE_BLOCK
-
     def start_sensors(self, q0: np.ndarray, v0: np.ndarray) -> None:
         """Estimator state at t = 0: settled at the true initial velocity."""
-        self._prev = q0.copy()
-        self._est = v0.copy()
+        self._state = np.array([q0, v0])  # previous measured position, velocity estimate
         self._block = np.zeros((1, *q0.shape[:1], 2, q0.shape[1]))
         self._flags = np.array([self.encoder, self.noisy, False])
 
     def measure(self, k: int, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The measured ``(q_m, v_m)`` ``(B, n)`` at tick k from the true state."""
-        row = self._noise_row(k) if self.noisy else 0
-        qm, vm = _measure(
-            q,
-            v,
-            self._sense_par,
-            self._block,
-            row,
-            self._prev,
-            self._est,
-            self.beta,
-            self.dt,
-            self._flags,
-        )
+        """The measured ``(q_m, v_m)`` ``(B, n)`` at tick k (k = 0, 1, 2, ... in order) from
+        the true state."""
+        row = k % NOISE_BLOCK
+        if self.noisy and row == 0:
+            # Each member's next NOISE_BLOCK ticks, from its own generator: (K, B, 2, n).
+            self._block = np.stack(
+                [g.standard_normal((NOISE_BLOCK, 2, self.n)) for g in self.generators], axis=1
+            )
+        # Fresh arrays: the controller may keep the measured state it is given.
+        qm, vm = np.empty_like(q), np.empty_like(v)
+        _measure(q, v, self._sense_par, self._block, row, self._state, self._flags, qm, vm)
         if k == 0:
             # The estimator starts settled at the true velocity: no difference at tick 0.
-            self._prev[:] = qm
+            self._state[0] = qm
             self._flags = np.array([self.encoder, self.noisy, self.estimate])
         return qm, vm
 
@@ -719,49 +711,59 @@ class _Bound:
         self._slot = 0
         decay = np.exp(-self.dt / np.where(self.T > 0, self.T, 1.0))
         decay[self.T == 0] = 0.0
-        self._act_par = np.array([self._tau_step, effort, decay])
-        self._flags_act = np.array([self.delay > 0, self.quantise, saturating, self.lag])
-        first = np.array([False, self.quantise, saturating, False])
-        self._applied, _, _ = _actuate(tau0, self._line, 0, self._act_par, tau0, first)
-
-    def actuate(self, tau_c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(u, tau_a, tau_a - u)``: this tick's setpoint (after delay, quantisation and
-        saturation), the torque the actuator applies at the tick's start and the lag's offset;
-        the lag state moves on to the next tick."""
-        applied = self._applied
-        u, dev, self._applied = _actuate(
-            tau_c, self._line, self._slot, self._act_par, applied, self._flags_act
+        self._act_par = np.vstack([self._tau_step, effort, decay, self.fr])
+        self._flags_act = np.array(
+            [self.delay > 0, self.quantise, saturating, self.lag, self.friction]
         )
+        self.torque_path = bool(self._flags_act.any())
+        first = np.array([False, self.quantise, saturating, False, False])
+        # The lag starts settled on the first setpoint (quantised and saturated, not delayed).
+        self._applied = tau0.copy()
+        self._u, self._dev, self._first, self._now = (np.empty_like(tau0) for _ in range(4))
+        _actuate(tau0, self._line, 0, self._act_par, self._applied, tau0, first,
+                 self._u, self._dev, self._first, self._now)  # fmt: skip
+
+    def actuate(self, tau_c: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(u, tau_a, tau_a - u, first)``: this tick's setpoint (after delay, quantisation
+        and saturation), the torque the actuator applies at the tick's start, the lag's offset
+        and the plant's torque at the first RK4 stage (``tau_a`` less the friction at the true
+        velocity ``v``); the lag state moves on to the next tick. The arrays are this object's
+        buffers, valid until the next call."""
+        if not self.torque_path:
+            return tau_c, tau_c, tau_c, tau_c
+        _actuate(tau_c, self._line, self._slot, self._act_par, self._applied, v,
+                 self._flags_act, self._u, self._dev, self._first, self._now)  # fmt: skip
         if self.delay:
             self._slot = (self._slot + 1) % self.delay
-        return u, (applied if self.lag else u), dev
+        return self._u, (self._now if self.lag else self._u), self._dev, self._first
 
-    def stage_factors(self, h: float, substeps: int) -> list[np.ndarray]:
-        """``exp(-s / T)`` ``(n,)`` at the stage offsets ``s = m h / 2``, m = 0 .. 2 substeps."""
+    def stage_params(self, h: float, substeps: int) -> list[np.ndarray]:
+        """Per stage offset ``s = m h / 2`` (m = 0 .. 2 substeps), the ``(6, n)`` rows of
+        :func:`_stage_input`: the friction's five, then the lag factor ``exp(-s / T)``."""
         T = np.where(self.T > 0, self.T, 1.0)
         out = []
         for m in range(2 * substeps + 1):
             f = np.exp(-(0.5 * m * h) / T)
             f[self.T == 0] = 0.0
-            out.append(f)
+            out.append(np.vstack([self.fr, f]))
         return out
 
     def freeze(self, active: np.ndarray) -> None:
         """Frozen (diverged) members apply no torque from now on."""
-        self._applied = np.where(active[:, None], self._applied, 0.0)
+        self._applied[~active] = 0.0
 
 
-def _integrate_tick(aba, bound, dist, q, v, u, dev, factors, d0, t, h, substeps, q_bound, v_bound):
+def _integrate_tick(
+    aba, mode, dist, q, v, u, dev, first, factors, buf, d0, t, h, substeps, q_bound, v_bound
+):
     """One control period of RK4 substeps (as :func:`armfuzzy.simulate._integrate_tick`, the
     same operations in the same order) with, at each stage, the actuator torque
     ``u + dev exp(-s/T)`` (when the current loop lags) less the friction at the stage's
-    velocity (when there is friction). Without either, exactly the ideal tick."""
+    velocity (when there is friction; ``first`` is the first stage's, from :func:`_actuate`).
+    ``mode``: 1 lag, 2 friction, 3 both, 0 neither: then exactly the ideal tick. ``buf``: nine
+    ``(B, n)`` arrays for the stage states and torques (consumed within the substep)."""
     half_h = 0.5 * h
     ok = True
-    lag, friction = bound.lag, bound.friction
-    stage_hook = lag or friction
-    fr = bound.fr
-    f1 = f2 = f3 = fr[0]  # unused without a lag
     for j in range(substeps):
         ts = t + j * h
         if dist.is_zero:
@@ -770,15 +772,18 @@ def _integrate_tick(aba, bound, dist, q, v, u, dev, factors, d0, t, h, substeps,
             u1 = u + (d0 if j == 0 else dist(ts))
             u2 = u + dist(ts + half_h)
             u3 = u + dist(ts + h)
-        if stage_hook:
-            if lag:
-                f1, f2, f3 = factors[2 * j], factors[2 * j + 1], factors[2 * j + 2]
-            a1 = aba(q, v, _stage_input(u1, dev, f1, v, fr, lag, friction))
-            q2, v2, w2 = _stage_with_input(q, v, v, a1, half_h, u2, dev, f2, fr, lag, friction)
+        if mode:
+            sp1, sp2, sp3 = factors[2 * j], factors[2 * j + 1], factors[2 * j + 2]
+            if j == 0:
+                a1 = aba(q, v, first if dist.is_zero else first + d0)
+            else:
+                a1 = aba(q, v, _stage_input(u1, dev, sp1, v, mode))
+            q2, v2, w2, q3, v3, w3, q4, v4, w4 = buf
+            _stage_with_input(q, v, v, a1, half_h, u2, dev, sp2, mode, q2, v2, w2)
             a2 = aba(q2, v2, w2)
-            q3, v3, w3 = _stage_with_input(q, v, v2, a2, half_h, u2, dev, f2, fr, lag, friction)
+            _stage_with_input(q, v, v2, a2, half_h, u2, dev, sp2, mode, q3, v3, w3)
             a3 = aba(q3, v3, w3)
-            q4, v4, w4 = _stage_with_input(q, v, v3, a3, h, u3, dev, f3, fr, lag, friction)
+            _stage_with_input(q, v, v3, a3, h, u3, dev, sp3, mode, q4, v4, w4)
             a4 = aba(q4, v4, w4)
         else:
             a1 = aba(q, v, u1)
@@ -834,7 +839,9 @@ def _simulate_with_realism(
     shape = (B, n)
     h = run.dt / run.substeps
     q_bound, v_bound = run.position_bound, run.velocity_bound
-    factors = bound.stage_factors(h, run.substeps) if bound.lag else []
+    mode = int(bound.lag) | 2 * int(bound.friction)
+    factors = bound.stage_params(h, run.substeps) if mode else []
+    buf = tuple(np.empty((B, n)) for _ in range(9))
 
     if payload is not None:
         target.set_payload_active(payload.active(0.0))
@@ -857,13 +864,14 @@ def _simulate_with_realism(
             tau_c, next_state, signals = _controller_step(controller, t, qm, vm, state, shape)
         if guard.any_frozen:
             tau_c = np.where(guard.active[:, None], tau_c, 0.0)
-        u, applied, dev = bound.actuate(tau_c)
+        u, applied, dev, first = bound.actuate(tau_c, v)
         dist.tick_values.clear()
         d0 = dist(t)
         if k < run.n_ticks:
             q_new, v_new, ok = _integrate_tick(
-                aba, bound, dist, q, v, u, dev, factors, d0, t, h, run.substeps, q_bound, v_bound
-            )
+                aba, mode, dist, q, v, u, dev, first, factors, buf, d0, t, h, run.substeps,
+                q_bound, v_bound,
+            )  # fmt: skip
             if not ok:
                 guard.handle(t, ~guard.healthy(q_new, v_new), u, dist, q, v, q_new, v_new)
             if guard.any_frozen:
@@ -1098,16 +1106,17 @@ def compare_under_realism(
     return RealismComparison(sc.name, seeds, rows, ideal, realistic)
 
 
-def plot_realism_torques(comparison: RealismComparison, path, member: int = 0):
+def plot_realism_torques(comparison: RealismComparison, path=None, member: int = 0):
     """One panel per controller: each joint's applied torque under realism (seed
-    ``seeds[member]``) over the ideal run's (thin grey); returns the file's path.
+    ``seeds[member]``) under the ideal run's (thin black); returns the file's path, or the
+    matplotlib Figure when ``path`` is None (for a notebook).
 
     Parameters
     ----------
     comparison : RealismComparison
         From :func:`compare_under_realism`.
-    path : str or Path
-        The image file (format from the extension).
+    path : str or Path, optional
+        The image file (format from the extension); None: return the figure, unsaved.
     member : int
         Which seed of the batch to draw.
     """
@@ -1136,4 +1145,4 @@ def plot_realism_torques(comparison: RealismComparison, path, member: int = 0):
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     fig.suptitle(f"Torques under realism, {comparison.scenario}")
-    return _save(fig, path)
+    return fig if path is None else _save(fig, path)

@@ -460,6 +460,11 @@ def test_comparison_under_realism_is_the_batched_seeds_beside_the_ideal_runs(rob
     assert cmp.to_dict()["rows"] == cmp.rows
     path = plot_realism_torques(cmp, tmp_path / "torques.png")
     assert path.stat().st_size > 10_000
+    fig = plot_realism_torques(cmp)  # no path: the figure, for a notebook
+    assert [ax.get_visible() for ax in fig.axes] == [True, True]
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
 
 
 @pytest.mark.slow
