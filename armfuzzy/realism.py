@@ -55,6 +55,7 @@ the torque the actuator applies at each tick ``tau_a(t_k)``.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -905,7 +906,11 @@ def _simulate_with_realism(
         info["divergence"] = guard.events
     if payload is not None:
         info["payload"] = payload.describe()
-    _warn_limits(plant, limits, recorder, guard.active)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        _warn_limits(plant, limits, recorder, guard.active)
+    for w in caught:  # re-issued one frame up, so they name the caller of simulate()
+        warnings.warn(w.message, w.category, stacklevel=3)
     return SimulationResult(
         t=recorder.t,
         q=recorder.q[:, sl],
@@ -1022,7 +1027,8 @@ def compare_under_realism(
     2 ms current loop cannot follow a sign law switching every tick), leaving a 1.7-2.6x, not
     a 900x, advantage. ITAE rises ~10x for FSMC/AFSMC (2.1e-3 -> 2.2e-2 to 2.6e-2 rad s²), only
     ~1.5x for SMC (3.4e-2 -> 5.2e-2), whose error was already set by its switching; AFSMC
-    stays the best sliding controller. (Means over the 4 seeds; their spread is below 2 %.)
+    stays the best sliding controller. (Means over the 4 seeds; ITAE, chattering and energy
+    vary by less than 2 % between seeds.)
     ``time_saturated`` on the thesis arm counts commands above its placeholder 10 kN m limit,
     which the plant does not clip.
 
@@ -1052,8 +1058,6 @@ def compare_under_realism(
     >>> cmp = compare_under_realism(seeds=range(4))          # doctest: +SKIP
     >>> print(cmp.to_markdown()); plot_realism_torques(cmp, "torques.png")  # doctest: +SKIP
     """
-    import warnings
-
     from .controllers import make_controller
     from .errors import ArmfuzzyWarning
     from .model import RobotModel as _RobotModel

@@ -105,6 +105,33 @@ def test_armature_adds_to_the_plant_mass_matrix_only(robot):
     ideal = simulate(by_hand, tau, 0.3, q)
     real = simulate(robot, tau, 0.3, q, realism=Realism(actuator=act))
     np.testing.assert_array_equal(real.q, ideal.q)
+    # Per-member plant copies (a (B, n) mass schedule) carry it too.
+    scale = np.array([[1.0, 1.2, 0.8], [1.5, 1.0, 1.0]])
+    qb = np.tile(q, (2, 1))
+    ideal_b = simulate(by_hand, tau, 0.3, qb, mass_scale=lambda t: scale)
+    real_b = simulate(
+        robot, tau, 0.3, qb, mass_scale=lambda t: scale, realism=Realism(actuator=act)
+    )
+    np.testing.assert_array_equal(real_b.q, ideal_b.q)
+    assert not np.array_equal(real_b.q, simulate(robot, tau, 0.3, qb, mass_scale=lambda t: scale).q)
+
+
+def test_limit_warnings_name_the_caller():
+    import warnings
+
+    from armfuzzy.robots import load
+
+    ur5 = load("ur5")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        simulate(
+            ur5,
+            OpenLoop(np.zeros(6)),
+            0.3,
+            np.linspace(-0.5, 0.5, 6),
+            realism=Realism(friction=JointFriction(viscous=0.01)),
+        )
+    assert caught and all(w.filename == __file__ for w in caught)
 
 
 # -------------------------------------------------------------------------------- lag
