@@ -765,8 +765,6 @@ def simulate(
         saturating=saturating,
         placeholder=plant.is_thesis_arm,
     )
-    if isinstance(record, str):
-        raise InputError(f"record must be a sequence of signal names, not the string {record!r}")
     # ---- realism: its own loop (armfuzzy/realism.py); the ideal loop below is untouched.
     if realism is not None:
         from .realism import Realism as _Realism
@@ -774,6 +772,8 @@ def simulate(
 
         if not isinstance(realism, _Realism):
             raise InputError(f"realism must be an armfuzzy.Realism, got {type(realism).__name__}")
+        if isinstance(record, str):
+            raise InputError(f"record must be a sequence of signal names, not {record!r}")
         return _simulate_with_realism(
             realism,
             run,
