@@ -4,7 +4,7 @@ Data path: URDF -> :class:`RobotModel` -> controller -> :func:`simulate` ->
 :class:`SimulationResult` -> indices, plots, HTML.
 """
 
-from . import metrics, robots, scenarios
+from . import metrics, realism, robots, scenarios
 from .controllers import (
     AFSMC,
     FSMC,
@@ -31,6 +31,17 @@ from .errors import (
 from .experiment import compare, run_scenario
 from .model import RobotModel, load_robot
 from .payload import Payload
+from .realism import (
+    Actuator,
+    Delay,
+    Encoder,
+    JointFriction,
+    Realism,
+    SensorNoise,
+    VelocityEstimator,
+    compare_under_realism,
+    plot_realism_torques,
+)
 from .result import JointLimits, SimulationResult
 from .simulate import OpenLoop, TorqueSource, simulate
 from .urdf import check_meshes, check_urdf, default_urdf_path
@@ -50,6 +61,13 @@ def __getattr__(name: str):
 __all__ = [
     "AFSMC",
     "CONTROLLERS",
+    "Actuator",
+    "Delay",
+    "Encoder",
+    "JointFriction",
+    "Realism",
+    "SensorNoise",
+    "VelocityEstimator",
     "FSMC",
     "PID",
     "REGISTRY",
@@ -74,11 +92,14 @@ __all__ = [
     "check_meshes",
     "check_urdf",
     "compare",
+    "compare_under_realism",
     "default_gains",
     "default_urdf_path",
     "load_robot",
     "make_controller",
     "metrics",
+    "plot_realism_torques",
+    "realism",
     "register",
     "robots",
     "run_scenario",
