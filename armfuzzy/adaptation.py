@@ -40,6 +40,9 @@ TIE = 0.01
 #: The default supervisor input universe (rad, rad/s): rules.SUPERVISOR_INPUT_RANGE.
 DEFAULT_UNIVERSE = 0.01
 CONDITIONS = ("disturbance-1", "campaign/mass-change")
+#: The thesis arm's default switching gain [N m] (K = K_f = the middle of 4000-7500): the unit of
+#: a budget's gain ranges on any other arm (see :func:`gain_scale`).
+THESIS_GAIN = 5750.0
 
 
 @dataclass(frozen=True)
@@ -55,7 +58,8 @@ class AdaptationBudget:
     presets : sequence of str
         Rule presets (:data:`armfuzzy.rules.AFSMC_RULE_PRESETS`).
     gain_ranges : sequence of (float, float) N m
-        ``(kf_min, kf_max)`` ranges.
+        ``(kf_min, kf_max)`` ranges on the thesis arm; on another arm the same multiples of
+        its default switching gain, per joint (:func:`gain_scale`).
     disturbance_scales : sequence of float
         Disturbance I scales (one batched run per configuration).
     mass_scales : sequence of float
@@ -88,7 +92,9 @@ class AdaptationStudy:
         ``universe_edot`` [rad/s] (NaN for FSMC), ``factor`` (NaN: the default universe),
         ``preset``, ``kf_min``, ``kf_max`` [N m] (the range), ``kf`` [N m] (FSMC's fixed gain),
         ``condition``, ``scale``, ``itae``, ``peak_error``, ``kf_min_seen``, ``kf_max_seen``,
-        ``kf_range_used``, ``diverged``.
+        ``kf_range_used``, ``diverged``. ``kf_min``, ``kf_max`` and ``kf`` are on the thesis
+        arm's scale: on another arm joint j ran with the value x ``gain_scale[j]``, and
+        ``kf_min_seen``, ``kf_max_seen`` are the gains it actually had [N m] (over joints).
     pso : pandas.DataFrame
         A row per controller: ``best_itae``, ``particles``, ``iters``, ``seed``, the tuned gains.
     reference_errors : dict
@@ -96,6 +102,9 @@ class AdaptationStudy:
     wall_time : float s
     budget : AdaptationBudget
         What was run.
+    gain_scale : list of float
+        Per joint, the factor from the table's thesis-scale gains to the gains run
+        (:func:`gain_scale`; 1 on every joint of the thesis arm).
     """
 
     sweep: Any
@@ -103,6 +112,7 @@ class AdaptationStudy:
     reference_errors: dict[str, float]
     wall_time: float
     budget: AdaptationBudget = field(default_factory=AdaptationBudget)
+    gain_scale: list[float] | None = None
 
     def write(self, out: Path) -> dict[str, Path]:
         """Write ``adaptation.parquet`` and ``pso.parquet`` into ``out``.
@@ -135,11 +145,47 @@ def _supervisor(preset: str, lo: float, hi: float, ue: float | None, ued: float 
     )
 
 
+def gain_scale(robot, reference) -> np.ndarray | None:
+    """Per joint, the robot's default switching gain over :data:`THESIS_GAIN` (None on the
+    thesis arm, whose gains are run as given).
+
+    The budget's ranges (4000-7500 N m, ...) are the thesis arm's; on a UR5 (150 N m joints) they
+    would saturate every joint. Their multiples of the thesis's 5750 N m are applied to the gain
+    the ``robot`` preset sizes for each joint (:mod:`armfuzzy.sizing`) instead.
+
+    Parameters
+    ----------
+    robot : RobotModel
+    reference : callable
+        The reference the defaults are sized along.
+
+    Returns
+    -------
+    (n,) or None
+    """
+    if robot.is_thesis_arm:
+        return None
+    from .controllers import make_controller
+
+    return np.asarray(make_controller("fsmc", robot, reference, {}).kf, dtype=float) / THESIS_GAIN
+
+
+def _afsmc_gains(preset: str, lo, hi, ue: float | None, ued: float | None) -> dict[str, Any]:
+    """AFSMC gains for a range ``lo``, ``hi`` (scalars or per joint) and input universes."""
+    if np.ndim(lo) == 0 or (np.unique(lo).size == 1 and np.unique(hi).size == 1):
+        lo, hi = float(np.max(lo)), float(np.max(hi))
+        return {"supervisor": _supervisor(preset, lo, hi, ue, ued), "kf_min": lo, "kf_max": hi}
+    # A per-joint range: the controller maps a unit-range preset per joint (exact: the centroid
+    # is affine in the output universe); the universes are set on that unit-range system after.
+    return {"supervisor": preset, "kf_min": lo, "kf_max": hi, "_universes": (ue, ued)}
+
+
 def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
     """One configuration on one condition: one batched simulation over ``cfg["scales"]``.
 
     Runs on a worker: ``cfg`` holds only names and numbers (robot, controller, condition,
-    scales, duration, preset, kf_min, kf_max, kf, universe_e, universe_edot).
+    scales, duration, preset, kf_min, kf_max, kf, universe_e, universe_edot). Gains are on the
+    thesis arm's scale (:func:`gain_scale`); ``kf_min`` None runs the robot's default AFSMC.
 
     Parameters
     ----------
@@ -166,15 +212,30 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
     if scales.size == 1:  # a batch of one takes another dynamics path: keep every run batched
         scales = np.repeat(scales, 2)
     B = scales.size
-    if cfg["controller"] == "afsmc":
-        lo, hi = cfg["kf_min"], cfg["kf_max"]
-        sup = _supervisor(cfg["preset"], lo, hi, cfg["universe_e"], cfg["universe_edot"])
-        gains = {"supervisor": sup, "kf_min": lo, "kf_max": hi}
+    unit = gain_scale(robot, sc.reference)
+    k = 1.0 if unit is None else unit
+    universes = None
+    if cfg["controller"] == "afsmc" and cfg.get("kf_min") is None:
+        gains: dict[str, Any] = {}
+        record = ("e", "edot", "K_f")
+    elif cfg["controller"] == "afsmc":
+        lo, hi = cfg["kf_min"] * k, cfg["kf_max"] * k
+        gains = _afsmc_gains(cfg["preset"], lo, hi, cfg["universe_e"], cfg["universe_edot"])
+        universes = gains.pop("_universes", None)
         record = ("e", "edot", "K_f")
     else:
-        gains = {"kf": cfg["kf"]}
+        gains = {"kf": cfg["kf"] * k if unit is not None else cfg["kf"]}
         record = ("e", "edot")
     ctrl = make_controller(cfg["controller"], robot, sc.reference, gains)
+    if universes is not None and universes[0] is not None:
+        from .rules import afsmc_supervisor
+
+        ctrl.supervisor = afsmc_supervisor(
+            cfg["preset"],
+            gain_range=(0.0, 1.0),
+            scale_e=DEFAULT_UNIVERSE / universes[0],
+            scale_edot=DEFAULT_UNIVERSE / universes[1],
+        )
     disturbance = mass = None
     if sc.disturbance is not None:
         base = sc.disturbance
@@ -207,9 +268,10 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
     }
     if cfg["controller"] == "afsmc":
         kf = res.signal("K_f")
+        span = ctrl.kf_max - ctrl.kf_min  # (n,): per joint on another arm
         out["kf_min_seen"] = kf.min(axis=(0, 2))
         out["kf_max_seen"] = kf.max(axis=(0, 2))
-        out["kf_range_used"] = ((kf.max(axis=0) - kf.min(axis=0)) / (hi - lo)).max(axis=-1)
+        out["kf_range_used"] = ((kf.max(axis=0) - kf.min(axis=0)) / span).max(axis=-1)
     else:
         out.update({k: np.full(B, np.nan) for k in ("kf_min_seen", "kf_max_seen", "kf_range_used")})
     m = len(cfg["scales"])
@@ -316,8 +378,8 @@ def run_adaptation(
         "condition": "disturbance-1",
         "scales": (1.0,),
         "preset": "amer2011",
-        "kf_min": 4000.0,
-        "kf_max": 7500.0,
+        "kf_min": None,  # the robot's default AFSMC (on the thesis arm 4000-7500 N m)
+        "kf_max": None,
         "universe_e": None,
         "universe_edot": None,
     }
@@ -400,7 +462,10 @@ def run_adaptation(
             "mean_kd",
         ],
     )
-    return AdaptationStudy(sweep, pso, ref, time.perf_counter() - start, b)
+    model = _load_robot(robot)
+    unit = gain_scale(model, _scenario(robot, "disturbance-1", b.duration).reference)
+    scale = [1.0] * model.n if unit is None else [float(x) for x in unit]
+    return AdaptationStudy(sweep, pso, ref, time.perf_counter() - start, b, scale)
 
 
 # ------------------------------------------------------------------------------ the verdict
@@ -614,6 +679,14 @@ def summary_section(campaign) -> str:
         f"+-{DEFAULT_UNIVERSE:g}; the sweep sets the universe to multiples of these.",
         "",
     ]
+    scale = a.gain_scale
+    if scale is not None and any(x != 1.0 for x in scale):
+        lines += [
+            f"Gains below are on the thesis arm's scale (its default K = {THESIS_GAIN:g} N m): "
+            f"on {campaign.robot} joint j ran with the value x "
+            f"({', '.join(f'{x:.4g}' for x in scale)}), its default gain / {THESIS_GAIN:g}.",
+            "",
+        ]
     bf = best_against_fixed(a.sweep)
     if len(bf):
         lines += [

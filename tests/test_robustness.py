@@ -327,15 +327,58 @@ def test_tiny_adaptation_study(tiny_campaign):
     assert written["adaptation.parquet"].is_file() and written["pso.parquet"].is_file()
 
 
+def test_adaptation_gains_are_sized_to_another_arm():
+    """On the UR5 the budget's 4000-7500 N m range runs as the same multiples of each joint's
+    own default gain (tens of N m), not as thousands of N m on 150 N m joints."""
+    from armfuzzy.adaptation import THESIS_GAIN, evaluate_config, gain_scale
+    from armfuzzy.robots import load
+    from armfuzzy.sweep import _scenario
+
+    assert gain_scale(load("thesis"), _scenario("thesis", "disturbance-1", None).reference) is None
+    ur5 = load("ur5")
+    scale = gain_scale(ur5, _scenario("ur5", "disturbance-1", 0.3).reference)
+    assert scale.shape == (6,) and (scale * THESIS_GAIN < ur5.effort_limit).all()
+    cfg = {
+        "robot": "ur5", "duration": 0.3, "controller": "afsmc", "condition": "disturbance-1",
+        "scales": (1.0, 10.0), "preset": "amer2011", "kf_min": 4000.0, "kf_max": 7500.0,
+        "universe_e": 1e-3, "universe_edot": 1e-2,
+    }  # fmt: skip
+    out = evaluate_config(cfg)
+    assert (out["kf_min_seen"] >= 4000.0 * scale.min() - 1e-9).all()
+    assert (out["kf_max_seen"] <= 7500.0 * scale.max() + 1e-9).all()
+    assert (out["kf_range_used"] > 0).all() and (out["kf_range_used"] <= 1 + 1e-12).all()
+    fixed = evaluate_config({**cfg, "controller": "fsmc", "kf": 5750.0, "preset": ""})
+    assert np.isfinite(fixed["itae"]).all() and not fixed["diverged"].any()
+
+
 @pytest.mark.slow
-def test_cli_tiny_run(tmp_path, capsys):
-    code, out, err = _cli(["robustness", "--out", tmp_path, "--budget", "tiny"], capsys)
+def test_cli_tiny_run_on_another_robot(tmp_path, capsys):
+    """``armfuzzy robustness --robot ur5 --budget tiny``: every family and controller, the
+    disturbances sized from the UR5's torques, K_f inside the UR5's own ranges."""
+    import armfuzzy as af
+    from armfuzzy.robustness import disturbance_peak
+
+    code, out, err = _cli(
+        ["robustness", "--out", tmp_path, "--budget", "tiny", "--robot", "ur5"], capsys
+    )
     assert code == 0, err
     assert "runs" in out and "summary.md" in out
     assert "[1/" in err  # progress lines
     t = pd.read_parquet(tmp_path / "campaign.parquet")
-    assert len(t) == n_runs("tiny")
+    assert len(t) == n_runs("tiny") and (t["status"] == "ok").all()
+    assert list(dict.fromkeys(t["family"])) == list(FAMILIES)
+    assert set(t["controller"]) == set(CAMPAIGN_CONTROLLERS)
     assert (tmp_path / "heatmap_itae.png").is_file()
+    ur5 = af.robots.load("ur5")
+    # Disturbance I x1 is a tenth of each joint's usable torque, not the thesis's 98 N m.
+    assert (disturbance_peak(ur5) <= 0.1 * ur5.effort_limit + 1e-9).all()
+    # The robot preset's range is [0.7, 1.3] K with K at most half the effort limit (sizing).
+    a = t[t["controller"] == "afsmc"]
+    assert (a["kf_min_seen"] > 0).all()
+    assert (a["kf_max_seen"] <= 1.3 * 0.5 * ur5.effort_limit.max() + 1e-9).all()
+    s = pd.read_parquet(tmp_path / "adaptation.parquet")
+    assert s["kf_max_seen"].max() < ur5.effort_limit.max()
+    assert "on ur5 joint j ran with the value x" in (tmp_path / "summary.md").read_text()
 
 
 @pytest.mark.slow
