@@ -38,7 +38,8 @@ SPEC_ROWS = (
     "Appendix A",
 )
 #: Sections left for work merged later: a heading and one markdown cell each.
-PLACEHOLDERS = ("Realism", "Robustness campaign / does adaptation help?")
+PLACEHOLDERS = ("Realism",)
+CAMPAIGN = "Robustness campaign / does adaptation help?"
 
 
 def _cells(path: Path) -> list[dict]:
@@ -105,6 +106,26 @@ def test_placeholders_for_later_sections():
         assert [cells[i]["cell_type"] for i in idx] == ["markdown", "markdown"], name
 
 
+def test_campaign_section_reads_its_numbers_from_the_campaign():
+    """The campaign section states the claim, runs the campaign (tiny when quick, as in CI) and
+    prints its verdict from the tables: no number of the campaign typed into the prose."""
+    cells = _cells(THESIS_NB)
+    idx = _sections(cells)[CAMPAIGN]
+    prose = "\n".join(_source(cells[i]) for i in idx if cells[i]["cell_type"] == "markdown")
+    for marker in ("**Thesis.**", "**Here.**", "**Why they differ.**"):
+        assert marker in prose, marker
+    code = "\n".join(_source(cells[i]) for i in idx if cells[i]["cell_type"] == "code")
+    assert re.search(r"run_campaign\([^)]*\"tiny\" if QUICK else \"small\"", code)
+    for call in ("verdict(campaign)", "paired_ratio(", "kf_range_used", "heatmap_"):
+        assert call in code, call
+    # The campaign's measured values (ratios, counts of wins) are printed, never typed: the
+    # prose's decimals are the thesis's (Table 5.2, figure and section numbers, the supervisor's
+    # +-0.01 universe) and the campaign's inputs (model errors x0.5 ... x1.5).
+    decimals = set(re.findall(r"\d+\.\d+", prose))
+    inputs = {"5.12", "8.25", "10.02", "5.2", "5.20", "5.22", "0.01", "0.5", "1.5"}
+    assert decimals <= inputs, decimals - inputs
+
+
 def test_fig_2_2_uses_the_controllers_surface():
     """Fig. 2.2 must use the controller's surface, not the proportional line ė = −K_p e."""
     text = "\n".join(_source(c) for c in _cells(THESIS_NB))
@@ -141,3 +162,9 @@ def test_notebook_runs_and_is_clean(path, tmp_path, monkeypatch):
             assert re.search(r"\d\.\d", out), f"{row}: its cells printed no computed number"
         for name in ("fig_kf_high-speed.png", "fig_kf_high-speed_thesis-conditions.png"):
             assert (tmp_path / "notebook-figures" / name).stat().st_size > 10_000, name
+        campaign_out = "".join(printed.get(i, "") for i in sections[CAMPAIGN])
+        assert "budget tiny: " in campaign_out and "AFSMC against FSMC" in campaign_out
+        assert "PSO with equal budgets" in campaign_out  # the verdict, from the tables
+        campaign_dir = tmp_path / "notebook-figures" / "campaign"
+        for name in ("heatmap_itae.png", "heatmap_peak_error.png", "summary.md"):
+            assert (campaign_dir / name).stat().st_size > 1_000, name
