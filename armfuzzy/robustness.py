@@ -631,8 +631,9 @@ class Campaign:
         return _summary(self) + ("\n" + summary_section(self) if self.adaptation else "")
 
     def write(self, out_dir: str | Path) -> dict[str, Path]:
-        """Write ``campaign.parquet``, the heat maps and ``summary.md`` (and the adaptation
-        study's ``adaptation.parquet``, ``pso.parquet``) into ``out_dir`` (created).
+        """Write ``campaign.parquet``, the heat maps (``heatmap_itae.png``,
+        ``heatmap_peak_error.png``, AFSMC's ``heatmap_kf.png``) and ``summary.md`` (and the
+        adaptation study's ``adaptation.parquet``, ``pso.parquet``) into ``out_dir`` (created).
 
         Parameters
         ----------
@@ -648,6 +649,7 @@ class Campaign:
         written = {"campaign.parquet": out / "campaign.parquet"}
         self.table.to_parquet(written["campaign.parquet"], index=False)
         written.update(heat_maps(self.table, out))
+        written.update(kf_heat_map(self.table, out))
         if self.adaptation is not None:
             written.update(self.adaptation.write(out))
         written["summary.md"] = write_text_atomic(out / "summary.md", self.summary_markdown())
@@ -858,6 +860,62 @@ def heat_maps(table, out: Path) -> dict[str, Path]:
     return written
 
 
+def kf_heat_map(table, out: Path) -> dict[str, Path]:
+    """AFSMC's supervisor over the disturbance-payload grid: the fraction of its K_f range it
+    swept and the lowest and highest K_f it set [N m], disturbance scale across, plant mass
+    scale up (``heatmap_kf.png``): where the adaptation acts at all.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        :attr:`Campaign.table`.
+    out : Path
+        The folder to write to.
+
+    Returns
+    -------
+    dict of str to Path
+        Nothing when the table has no AFSMC disturbance-payload rows.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    rows = table[(table["family"] == "disturbance-payload") & (table["controller"] == "afsmc")]
+    if rows.empty:
+        return {}
+    ds = np.sort(rows["disturbance_scale"].unique())
+    ps = np.sort(rows["payload_scale"].unique())
+    panels = (
+        ("kf_range_used", "fraction of [kf_min, kf_max] swept"),
+        ("kf_min_seen", "lowest K_f [N m]"),
+        ("kf_max_seen", "highest K_f [N m]"),
+    )
+    fig, axes = plt.subplots(1, 3, figsize=(13.5, 3.6), constrained_layout=True)
+    for ax, (col, label) in zip(axes, panels):
+        grid = np.full((ps.size, ds.size), np.nan)
+        for _, r in rows.iterrows():
+            grid[
+                np.searchsorted(ps, r["payload_scale"]), np.searchsorted(ds, r["disturbance_scale"])
+            ] = r[col]
+        image = ax.imshow(grid, origin="lower", aspect="auto", cmap="magma")
+        for i, j in zip(*np.nonzero(np.isfinite(grid))):
+            text = f"{grid[i, j]:.2f}" if col == "kf_range_used" else f"{grid[i, j]:.4g}"
+            ax.text(j, i, text, ha="center", va="center", color="c", fontsize=7)
+        ax.set_xticks(range(ds.size), [f"{x:g}" for x in ds])
+        ax.set_yticks(range(ps.size), [f"{x:g}" for x in ps])
+        ax.set_xlabel("Disturbance I scale")
+        ax.set_ylabel("plant mass scale")
+        ax.set_title(label)
+        fig.colorbar(image, ax=ax)
+    fig.suptitle("AFSMC supervisor K_f over disturbance x payload (blank: diverged)")
+    path = out / "heatmap_kf.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return {path.name: path}
+
+
 def _fmt(x: float) -> str:
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "nan"
@@ -1013,6 +1071,7 @@ __all__ = [
     "Campaign",
     "controller_summary",
     "heat_maps",
+    "kf_heat_map",
     "n_runs",
     "paired_ratio",
     "parse_variant",

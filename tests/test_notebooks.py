@@ -166,5 +166,5 @@ def test_notebook_runs_and_is_clean(path, tmp_path, monkeypatch):
         assert "budget tiny: " in campaign_out and "AFSMC against FSMC" in campaign_out
         assert "PSO with equal budgets" in campaign_out  # the verdict, from the tables
         campaign_dir = tmp_path / "notebook-figures" / "campaign"
-        for name in ("heatmap_itae.png", "heatmap_peak_error.png", "summary.md"):
+        for name in ("heatmap_itae.png", "heatmap_peak_error.png", "heatmap_kf.png", "summary.md"):
             assert (campaign_dir / name).stat().st_size > 1_000, name

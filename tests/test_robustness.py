@@ -77,7 +77,7 @@ def test_heavier_plant_and_disturbance_raise_the_error(heat_campaign):
 
 def test_heat_maps_written(heat_campaign):
     _, written = heat_campaign
-    for name in ("heatmap_itae.png", "heatmap_peak_error.png"):
+    for name in ("heatmap_itae.png", "heatmap_peak_error.png", "heatmap_kf.png"):
         data = written[name].read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
     back = pd.read_parquet(written["campaign.parquet"])
