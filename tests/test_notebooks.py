@@ -37,8 +37,7 @@ SPEC_ROWS = (
     "Table 5.2",
     "Appendix A",
 )
-#: Sections left for work merged later: a heading and one markdown cell each.
-PLACEHOLDERS = ("Realism",)
+REALISM = "Realism"
 CAMPAIGN = "Robustness campaign / does adaptation help?"
 
 
@@ -97,13 +96,20 @@ def test_every_thesis_figure_number_appears_in_the_text():
     assert missing == []
 
 
-def test_placeholders_for_later_sections():
+def test_realism_section_runs_the_comparison_and_types_no_result():
+    """The Realism section states the claim and prints its numbers from compare_under_realism on
+    the thesis arm and the UR5; the prose carries no measured number."""
     cells = _cells(THESIS_NB)
-    sections = _sections(cells)
-    for name in PLACEHOLDERS:
-        assert name in sections, f"no section {name!r}"
-        idx = sections[name]
-        assert [cells[i]["cell_type"] for i in idx] == ["markdown", "markdown"], name
+    idx = _sections(cells)[REALISM]
+    prose = "\n".join(_source(cells[i]) for i in idx if cells[i]["cell_type"] == "markdown")
+    for marker in ("**Thesis.**", "**Here.**", "**Why they differ.**"):
+        assert marker in prose, marker
+    code = "\n".join(_source(cells[i]) for i in idx if cells[i]["cell_type"] == "code")
+    assert code.count("compare_under_realism(") == 2 and 'load("ur5")' in code
+    assert "plot_realism_torques(" in code and re.search(r"print\(\s*f", code)
+    # decimals only the thesis's section and figure numbers; no typed ratio
+    assert set(re.findall(r"\d+\.\d+", prose)) <= {"5.2", "5.20", "5.22"}
+    assert not re.search(r"\d ?[x×]", prose), "a typed ratio"
 
 
 def test_campaign_section_reads_its_numbers_from_the_campaign():
