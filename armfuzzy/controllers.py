@@ -46,10 +46,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
+from . import _fuzzy_kernel as _fk
 from ._validation import as_float_array, choice, positive_float
 from .errors import InputError
 from .fuzzy import MamdaniSystem
@@ -190,6 +191,9 @@ class SlidingModeController:
         self.kd = _gain(kd, n, "kd", positive=True)
         self.sdot_filter = _gain(sdot_filter, n, "sdot_filter")
         self._alpha = self.dt / (self.sdot_filter + self.dt)
+        # The fused kernel's inputs, built at the first step (when every subclass has set its
+        # gains); False: this controller takes the numpy path.
+        self._plan: _Plan | Literal[False] | None = None
         with np.errstate(over="ignore"):
             self._kp_over_kd = self.kp / self.kd
             self._ki_over_kd = self.ki / self.kd
@@ -238,7 +242,35 @@ class SlidingModeController:
         self, t: float, q: np.ndarray, v: np.ndarray, state: State
     ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
         """One control tick: ``(tau (B, n) N m, next_state, signals)`` (see ``TorqueSource``);
-        signals ``q_d, v_d, e, edot, s, tau_eq`` and the switching law's own (``u_f``, ``K_f``)."""
+        signals ``q_d, v_d, e, edot, s, tau_eq`` and the switching law's own (``u_f``, ``K_f``).
+
+        SMC, FSMC and AFSMC with compiled fuzzy systems take one fused kernel call
+        (:func:`armfuzzy._fuzzy_kernel.sliding_step`), bit-identical to :meth:`numpy_step`; any
+        other case (a subclass's own switching law, a sampled or numpy fuzzy system, unusual
+        input shapes, NaN inputs) takes :meth:`numpy_step`.
+        """
+        plan = self._plan
+        if plan is None:
+            plan = self._plan = _make_plan(self)
+        if plan is not False:
+            out = _fused_step(self, plan, t, q, v, state)
+            if out is not None:
+                return out
+        return self.numpy_step(t, q, v, state)
+
+    def numpy_step(
+        self, t: float, q: np.ndarray, v: np.ndarray, state: State
+    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
+        """:meth:`step` written with numpy operations and :meth:`switching`: the reference the
+        fused kernel is tested against, and the path of every controller it does not cover.
+
+        Parameters
+        ----------
+        t : float s
+        q, v : (B, n) rad, rad/s
+        state : dict
+            As returned by :meth:`initial_state` or the previous step.
+        """
         qd, vd, ad = self.reference(t)
         e = qd - q
         ed = vd - v
@@ -508,6 +540,107 @@ class AdaptiveSMC(SlidingModeController):
         """K̂ sat(s/φ); records ``K_hat``."""
         k_hat = state["k_hat"]
         return k_hat * np.clip(s / self.boundary_layer, -1.0, 1.0), {"K_hat": k_hat}
+
+
+# ------------------------------------------------------------------ the fused sliding step
+@dataclass(frozen=True, eq=False)
+class _Plan:
+    """What :func:`armfuzzy._fuzzy_kernel.sliding_step` needs besides the tick's inputs."""
+
+    law: int
+    gains: np.ndarray  # (N_GAIN_ROWS, R, n)
+    params: np.ndarray  # pack_params(...)
+
+
+_NO_SYSTEM = _fk.pack_system([-1.0, 1.0], [-1.0, 1.0], [-1.0, 1.0], [0, 0, 0, 0], 1.0, 1.0)
+
+
+def _packed(system: MamdaniSystem) -> np.ndarray:
+    c1, c2 = system._c
+    return _fk.pack_system(c1, c2, system._co_full, system._flat_table, *system.input_scales)
+
+
+def _make_plan(ctrl: SlidingModeController) -> _Plan | Literal[False]:
+    """The fused kernel's inputs for ``ctrl``, or False when its step is not SMC's, FSMC's or
+    AFSMC's law as written here (a subclass's own law, a non-compiled fuzzy system)."""
+    cls = type(ctrl)
+    if not _fk.HAVE_NUMBA or cls.equivalent_control is not SlidingModeController.equivalent_control:
+        return False
+    if isinstance(ctrl, SMC) and cls.switching is SMC.switching:
+        law = _fk.SMC
+    elif isinstance(ctrl, AFSMC) and cls.switching is AFSMC.switching and cls._u is FSMC._u:
+        law = _fk.AFSMC
+        if not (ctrl.fuzzy._compiled and ctrl.supervisor._compiled):
+            return False
+    elif isinstance(ctrl, FSMC) and cls.switching is FSMC.switching and cls._u is FSMC._u:
+        law = _fk.FSMC
+        if not ctrl.fuzzy._compiled:
+            return False
+    else:
+        return False
+    n = ctrl.model.n
+    rows = ctrl.batch_size or 1
+    ones = np.ones(n)
+    block = {
+        _fk.G_KP: ctrl.kp,
+        _fk.G_KI: ctrl.ki,
+        _fk.G_KP_KD: ctrl._kp_over_kd,
+        _fk.G_KI_KD: ctrl._ki_over_kd,
+        _fk.G_ALPHA: ctrl._alpha,
+    }
+    fuzzy = supervisor = _NO_SYSTEM
+    span = False
+    if law == _fk.SMC:
+        assert isinstance(ctrl, SMC)
+        block[_fk.G_K] = ctrl.k
+        block[_fk.G_PHI] = ctrl._phi
+        block[_fk.G_LAYER] = (ctrl.boundary_layer > 0).astype(float)
+    else:
+        assert isinstance(ctrl, FSMC)
+        fuzzy = _packed(ctrl.fuzzy)
+        # Uniform scales live inside the fuzzy system; x * 1.0 == x exactly, so one kernel
+        # serves both cases with the numpy path's rounding.
+        block[_fk.G_SCALE_S] = ones if ctrl._uniform_scales else ctrl.scale_s
+        block[_fk.G_SCALE_SD] = ones if ctrl._uniform_scales else ctrl.scale_sdot
+        block[_fk.G_K] = ctrl.kf
+        if law == _fk.AFSMC:
+            assert isinstance(ctrl, AFSMC)
+            supervisor = _packed(ctrl.supervisor)
+            if ctrl._kf_span is not None:
+                span = True
+                block[_fk.G_KF_MIN] = ctrl.kf_min
+                block[_fk.G_KF_SPAN] = ctrl._kf_span
+    gains = np.zeros((_fk.N_GAIN_ROWS, rows, n))
+    for row, value in block.items():
+        gains[row] = np.broadcast_to(value, (rows, n))
+    return _Plan(law, gains, _fk.pack_params(law, span, ctrl.dt, fuzzy, supervisor))
+
+
+def _fused_step(ctrl: SlidingModeController, plan: _Plan, t: float, q, v, state: State):
+    """:meth:`SlidingModeController.step` through the fused kernel; None when the inputs are
+    not the plain ``(B, n)`` arrays it is compiled for or a fuzzy input is NaN (the numpy path
+    then gives the result or names the problem)."""
+    qd, vd, ad = ctrl.reference(t)
+    try:
+        out = np.empty((9, *q.shape))
+        # The kernel checks every shape (it does not check bounds when it indexes).
+        n_nan = _fk.sliding_step(
+            q, v, qd, vd, ad, state["int_e"], state["s_prev"], state["sdot"], plan.gains,
+            plan.params, out,
+        )  # fmt: skip
+    except Exception:  # a type the kernel is not compiled for: the numpy path says what
+        return None
+    if n_nan:
+        return None
+    e, ed, s, sdot, acc, u, kf, int_e_next, tau_sw = out
+    tau_eq = ctrl.model._rnea(q, v, acc)
+    signals = {"q_d": qd, "v_d": vd, "e": e, "edot": ed, "s": s, "tau_eq": tau_eq}
+    law = plan.law
+    if law != _fk.SMC:
+        signals["u_f"] = u
+        if law == _fk.AFSMC:
+            signals["K_f"] = kf
+    return tau_eq + tau_sw, {"int_e": int_e_next, "s_prev": s, "sdot": sdot}, signals
 
 
 class PID:

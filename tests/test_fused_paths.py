@@ -1,0 +1,82 @@
+"""The fused (compiled) hot paths against the numpy reference paths they replace: bit-identical."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from armfuzzy import RobotModel
+from armfuzzy.controllers import FSMC, make_controller
+from armfuzzy.errors import InputError
+from armfuzzy.scenarios import get_scenario
+
+CASES = [
+    ("smc", {}),
+    ("smc", {"boundary_layer": 0.1}),
+    ("smc", {"boundary_layer": [0.1, 0.0, 0.2]}),
+    ("fsmc", {}),
+    ("fsmc", {"scale_s": [5.0, 4.0, 3.0], "sdot_filter": 0.01}),
+    ("afsmc", {}),
+    ("afsmc", {"kf_min": [4000.0, 3000.0, 2000.0]}),
+    ("afsmc", {"kp": np.linspace(5.0, 15.0, 12).reshape(4, 3)}),
+]
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel()
+
+
+@pytest.mark.parametrize(("name", "gains"), CASES)
+def test_fused_step_is_bit_identical_to_numpy_step(robot, name, gains):
+    ctrl = make_controller(name, robot, get_scenario("high-speed").reference, gains)
+    rng = np.random.default_rng(3)
+    B = ctrl.batch_size or 5
+    q = rng.normal(scale=0.3, size=(B, 3))
+    v = rng.normal(size=(B, 3))
+    state = ctrl.initial_state(0.0, q, v)
+    for k in range(40):
+        t = k * ctrl.dt
+        tau, nxt, sig = ctrl.step(t, q, v, state)
+        tau_ref, nxt_ref, sig_ref = ctrl.numpy_step(t, q, v, state)
+        assert ctrl._plan is not False  # the fused path was taken
+        assert np.array_equal(tau, tau_ref)
+        assert nxt.keys() == nxt_ref.keys() and sig.keys() == sig_ref.keys()
+        for got, want in ((nxt, nxt_ref), (sig, sig_ref)):
+            for key in want:
+                assert np.array_equal(np.broadcast_to(got[key], np.shape(want[key])), want[key])
+        state = nxt
+        q = q + ctrl.dt * v + 0.002 * rng.normal(size=q.shape)
+
+
+def test_subclass_with_its_own_law_takes_the_numpy_path(robot):
+    class Halved(FSMC):
+        def switching(self, s, sdot, e, ed, state):
+            tau, extra = super().switching(s, sdot, e, ed, state)
+            return 0.5 * tau, extra
+
+    ref = get_scenario("high-speed").reference
+    q = np.array([[0.3, -0.5, 0.8]])
+    v = np.zeros((1, 3))
+    half, full = Halved(robot, ref), FSMC(robot, ref)
+    tau_h, _, sig = half.step(0.1, q, v, half.initial_state(0.0, q, v))
+    tau_f, _, _ = full.step(0.1, q, v, full.initial_state(0.0, q, v))
+    assert half._plan is False
+    assert np.allclose(tau_h - sig["tau_eq"], 0.5 * (tau_f - sig["tau_eq"]))
+
+
+def test_nan_input_is_named_as_before(robot):
+    ctrl = make_controller("afsmc", robot, get_scenario("high-speed").reference)
+    q = np.array([[0.3, np.nan, 0.8]])
+    state = ctrl.initial_state(0.0, np.zeros((1, 3)), np.zeros((1, 3)))
+    with pytest.raises(InputError, match="NaN"):
+        ctrl.step(0.1, q, np.zeros((1, 3)), state)
+
+
+def test_wrong_state_shape_is_not_read_out_of_bounds(robot):
+    ctrl = make_controller("smc", robot, get_scenario("high-speed").reference)
+    q = np.zeros((2, 3))
+    state = ctrl.initial_state(0.0, np.zeros((1, 3)), np.zeros((1, 3)))  # one arm, run has two
+    tau, _, _ = ctrl.step(0.1, q, q, state)  # the numpy path broadcasts, as it always did
+    tau_ref, _, _ = ctrl.numpy_step(0.1, q, q, state)
+    assert np.array_equal(tau, tau_ref)
