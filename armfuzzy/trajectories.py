@@ -168,10 +168,12 @@ class FunctionReference(Reference):
     n_joints: int
     _shape: tuple[int] = field(init=False, repr=False, compare=False)
     _checked: bool = field(init=False, repr=False, compare=False)
+    _ones: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "_shape", (self.n_joints,))
         object.__setattr__(self, "_checked", False)
+        object.__setattr__(self, "_ones", np.ones(self.n_joints))
 
     def __call__(self, t: float):
         out = self.fn(t)
@@ -192,7 +194,16 @@ class FunctionReference(Reference):
             and a.dtype == _F64
         ):
             return q, v, a
-        return tuple(np.broadcast_to(np.asarray(x, dtype=float), shape) for x in (q, v, a))
+        return self._vector(q), self._vector(v), self._vector(a)
+
+    def _vector(self, x) -> np.ndarray:
+        """``x`` (a scalar or ``(n,)``, checked at the first call) as a float64 ``(n,)`` array;
+        a scalar times ones (~0.3 µs: the same values as broadcasting it, ~3 µs)."""
+        tx = type(x)
+        if tx is float or tx is int or tx is np.float64:
+            return x * self._ones
+        arr = np.asarray(x, dtype=float)
+        return arr if arr.shape == self._shape else arr * self._ones
 
     def _check(self, out) -> None:
         try:

@@ -80,3 +80,23 @@ def test_wrong_state_shape_is_not_read_out_of_bounds(robot):
     tau, _, _ = ctrl.step(0.1, q, q, state)  # the numpy path broadcasts, as it always did
     tau_ref, _, _ = ctrl.numpy_step(0.1, q, q, state)
     assert np.array_equal(tau, tau_ref)
+
+
+@pytest.mark.parametrize(
+    "fn",
+    [
+        lambda t: (0.5 * t, 2, np.float64(-1.5)),
+        lambda t: ([0.5 * t] * 3, (1, 2, 3), np.array(-1.5)),
+        lambda t: (np.full(3, 0.5 * t), np.arange(3), np.full(3, -1.5, dtype=np.float32)),
+    ],
+)
+def test_function_reference_without_broadcasting_keeps_values(fn):
+    from armfuzzy.trajectories import FunctionReference
+
+    ref = FunctionReference(fn, 3)
+    for t in (0.0, 0.3):
+        got = ref(t)
+        want = [np.broadcast_to(np.asarray(x, dtype=float), (3,)) for x in fn(t)]
+        for g, w in zip(got, want):
+            assert g.shape == (3,) and g.dtype == np.float64
+            assert np.array_equal(g, w)
