@@ -37,8 +37,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ._rk4_kernel import combine as rk4_combine
-from ._rk4_kernel import stage as rk4_stage
+from ._rk4_kernel import combine_into as rk4_combine
+from ._rk4_kernel import stage_into as rk4_stage
 from ._validation import as_float_array, as_vector_batch, choice, positive_float, positive_int
 from .errors import ArmfuzzyError, ArmfuzzyWarning, InputError, SimulationDiverged
 from .model import RobotModel
@@ -519,10 +519,19 @@ def _integrate_tick(
     substeps: int,
     q_bound: float,
     v_bound: float,
+    work: np.ndarray | None = None,
 ):
     """Advance ``(q, v)`` over one control period with ``substeps`` RK4 steps of ``h`` under the
     held torque ``tau`` plus the disturbance at the stage times; ``(q, v, ok)`` where ``ok`` is
-    False if any member's new state is non-finite or beyond the bounds."""
+    False if any member's new state is non-finite or beyond the bounds.
+
+    ``work``: a ``(6, B, n)`` scratch array for the three intermediate stage states, reused from
+    tick to tick (allocated here if None). The new ``q``, ``v`` are fresh arrays (the controller
+    and the recorder may keep them); ``aba(q, v, tau) -> (B, n)`` must not keep its inputs.
+    """
+    if work is None:
+        work = np.empty((6, *q.shape))
+    q2, v2, q3, v3, q4, v4 = work
     half_h = 0.5 * h
     ok = True
     for j in range(substeps):
@@ -534,14 +543,15 @@ def _integrate_tick(
             u2 = tau + dist(ts + half_h)
             u3 = tau + dist(ts + h)
         a1 = aba(q, v, u1)
-        q2, v2 = rk4_stage(q, v, v, a1, half_h)
+        rk4_stage(q, v, v, a1, half_h, q2, v2)
         a2 = aba(q2, v2, u2)
-        q3, v3 = rk4_stage(q, v, v2, a2, half_h)
+        rk4_stage(q, v, v2, a2, half_h, q3, v3)
         a3 = aba(q3, v3, u2)
-        q4, v4 = rk4_stage(q, v, v3, a3, h)
+        rk4_stage(q, v, v3, a3, h, q4, v4)
         a4 = aba(q4, v4, u3)
-        q, v, ok_j = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound)
-        ok = ok and ok_j
+        new = np.empty((2, *q.shape))
+        ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new) and ok
+        q, v = new
         if not ok:
             break  # later substeps would only spread the non-finite values
     return q, v, ok
@@ -775,6 +785,7 @@ def simulate(
     recorder = _Recorder(run, n, not dist.is_zero, signals, state, keep, command=saturating)
     every = run.record_every
     tau_cmd = tau
+    work = np.empty((6, B, n))  # the RK4 stage states, reused every tick
 
     for k in range(run.n_ticks + 1):
         t = k * run.dt
@@ -793,7 +804,7 @@ def simulate(
         d0 = dist(t)
         if k < run.n_ticks:
             q_new, v_new, ok = _integrate_tick(
-                aba, dist, q, v, tau, d0, t, h, run.substeps, q_bound, v_bound
+                aba, dist, q, v, tau, d0, t, h, run.substeps, q_bound, v_bound, work
             )
             if not ok:
                 guard.handle(t, ~guard.healthy(q_new, v_new), tau, dist, q, v, q_new, v_new)
