@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -903,6 +903,22 @@ class RobotModel:
         if q.shape[0] == 1:
             return pin.nonLinearEffects(self.model, self.data, q[0], v[0])[None]
         return self._rnea(q, v, np.zeros_like(q))
+
+    def _aba_fn(self) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+        """:meth:`_aba` as a closure over this model's Pinocchio objects, for the simulator's
+        four calls a tick: the one-arm case skips two attribute lookups and a method call
+        (~0.15 µs of a 1.5 µs call). Valid while the model lives: masses and payloads change
+        ``self.model`` in place."""
+        if self._mimic:
+            return self._aba
+        model, data, aba, many = self.model, self.data, pin.aba, self._aba
+
+        def fast_aba(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+            if q.shape[0] == 1:
+                return aba(model, data, q[0], v[0], tau[0])[None]
+            return many(q, v, tau)
+
+        return fast_aba
 
     def _aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Forward dynamics for ``(B, n)`` arrays (no checks)."""

@@ -284,8 +284,10 @@ class _Disturbance:
         self.shape = shape
         self.is_zero = fn is None
         self.tick_values: list[tuple[float, float | np.ndarray]] = []
+        #: The value of a zero disturbance (read-only: it is handed out every tick).
+        self.zero = np.zeros(shape)
+        self.zero.setflags(write=False)
         if fn is None:
-            self._zero = np.zeros(shape)
             return
         if not callable(fn):
             raise InputError(f"disturbance must be a callable t -> tau_d, got {fn!r}")
@@ -316,7 +318,7 @@ class _Disturbance:
 
     def __call__(self, t: float) -> float | np.ndarray:
         if self.fn is None:
-            return self._zero
+            return self.zero
         d = self._call(t)
         if (d.shape if isinstance(d, np.ndarray) else ()) != self.value_shape:
             raise InputError(
@@ -403,6 +405,9 @@ class _MemberPlants:
         for member in self.members:
             member.set_payload_active(active)
 
+    def _aba_fn(self):
+        return self._aba
+
     def _aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         out = np.empty_like(q)
         for i, member in enumerate(self.members):
@@ -481,6 +486,9 @@ class _Recorder:
             for key in values
             if prefix + key in self.signals
         ]
+        # (buffer, key) pairs, so that a sample costs one lookup and one copy per signal.
+        self._signal_items = [(self.signals[name], key) for p, key, name in self._items if not p]
+        self._state_items = [(self.signals[name], key) for p, key, name in self._items if p]
 
     def record(self, k_rec: int, t: float, q, v, tau, tau_d, signals, state, tau_cmd) -> None:
         self.t[k_rec] = t
@@ -491,6 +499,17 @@ class _Recorder:
             self.tau_d[k_rec] = tau_d
         if self.command:
             self.signals["tau_command"][k_rec] = tau_cmd
+        try:
+            for buf, key in self._signal_items:
+                buf[k_rec] = signals[key]
+            for buf, key in self._state_items:
+                buf[k_rec] = state[key]
+        except (KeyError, ValueError, TypeError):
+            self._name_bad_signal(k_rec, t, signals, state)
+            raise
+
+    def _name_bad_signal(self, k_rec: int, t: float, signals, state) -> None:
+        """Raise an :class:`InputError` naming the first signal that cannot be recorded."""
         for prefix, key, name in self._items:
             try:
                 self.signals[name][k_rec] = (signals if not prefix else state)[key]
@@ -519,18 +538,18 @@ def _integrate_tick(
     substeps: int,
     q_bound: float,
     v_bound: float,
-    work: np.ndarray | None = None,
+    work: tuple[np.ndarray, ...] | None = None,
 ):
     """Advance ``(q, v)`` over one control period with ``substeps`` RK4 steps of ``h`` under the
     held torque ``tau`` plus the disturbance at the stage times; ``(q, v, ok)`` where ``ok`` is
     False if any member's new state is non-finite or beyond the bounds.
 
-    ``work``: a ``(6, B, n)`` scratch array for the three intermediate stage states, reused from
+    ``work``: six ``(B, n)`` scratch arrays for the three intermediate stage states, reused from
     tick to tick (allocated here if None). The new ``q``, ``v`` are fresh arrays (the controller
     and the recorder may keep them); ``aba(q, v, tau) -> (B, n)`` must not keep its inputs.
     """
     if work is None:
-        work = np.empty((6, *q.shape))
+        work = tuple(np.empty((6, *q.shape)))
     q2, v2, q3, v3, q4, v4 = work
     half_h = 0.5 * h
     ok = True
@@ -768,7 +787,7 @@ def simulate(
     dist = _Disturbance(disturbance, (B, n))
     schedule = _MassSchedule(mass_scale, plant, B)
     target = schedule.target
-    aba = target._aba
+    aba = target._aba_fn()
     guard = _DivergenceGuard(run)
     q, v = run.q0, run.v0
     shape = (B, n)
@@ -785,12 +804,16 @@ def simulate(
     recorder = _Recorder(run, n, not dist.is_zero, signals, state, keep, command=saturating)
     every = run.record_every
     tau_cmd = tau
-    work = np.empty((6, B, n))  # the RK4 stage states, reused every tick
+    work = tuple(np.empty((6, B, n)))  # the RK4 stage states, reused every tick
 
-    for k in range(run.n_ticks + 1):
-        t = k * run.dt
+    # Loop invariants as locals: each attribute lookup costs ~30 ns, a tick makes dozens.
+    dt, n_ticks, substeps = run.dt, run.n_ticks, run.substeps
+    scheduled = schedule.fn is not None
+    for k in range(n_ticks + 1):
+        t = k * dt
         if k > 0:
-            schedule.apply(t)
+            if scheduled:
+                schedule.apply(t)
             if payload is not None:
                 target.set_payload_active(payload.active(t))
             tau, next_state, signals = _controller_step(controller, t, q, v, state, shape)
@@ -800,11 +823,14 @@ def simulate(
             tau_cmd = tau
             # NaN stays NaN (the guard still sees it); minimum/maximum cost half of np.clip.
             tau = np.minimum(np.maximum(tau, neg_effort), effort)
-        dist.tick_values.clear()
-        d0 = dist(t)
-        if k < run.n_ticks:
+        if dist.is_zero:
+            d0 = dist.zero
+        else:
+            dist.tick_values.clear()
+            d0 = dist(t)
+        if k < n_ticks:
             q_new, v_new, ok = _integrate_tick(
-                aba, dist, q, v, tau, d0, t, h, run.substeps, q_bound, v_bound, work
+                aba, dist, q, v, tau, d0, t, h, substeps, q_bound, v_bound, work
             )
             if not ok:
                 guard.handle(t, ~guard.healthy(q_new, v_new), tau, dist, q, v, q_new, v_new)
