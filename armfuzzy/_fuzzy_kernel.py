@@ -48,60 +48,15 @@ def _segment(c, x):
 
 
 @njit(cache=True, nogil=True)
-def _infer(xs, ys, c1, c2, co, table, w):
-    """Exact centroid at one scaled, non-NaN input pair (``w``: scratch of ``co.size``)."""
-    n2 = c2.size
-    no = co.size
-    xs = min(max(xs, c1[0]), c1[-1])
-    ys = min(max(ys, c2[0]), c2[-1])
-    k1, t1 = _segment(c1, xs)
-    k2, t2 = _segment(c2, ys)
-    for j in range(no):
-        w[j] = 0.0
-    s1 = 1.0 - t1
-    s2 = 1.0 - t2
-    base = k1 * n2 + k2
-    o = int(table[base])
-    w[o] = max(w[o], min(s1, s2))
-    o = int(table[base + 1])
-    w[o] = max(w[o], min(s1, t2))
-    o = int(table[base + n2])
-    w[o] = max(w[o], min(t1, s2))
-    o = int(table[base + n2 + 1])
-    w[o] = max(w[o], min(t1, t2))
-    total_area = 0.0
-    total_moment = 0.0
-    for k in range(no - 1):
-        a = w[k]
-        b = w[k + 1]
-        if a == 0.0 and b == 0.0:
-            continue
-        if a >= 0.5 and b >= 0.5:
-            tc = 0.5
-        elif a <= b:
-            tc = a
-        else:
-            tc = 1.0 - b
-        p = min(tc, 1.0 - a)
-        area = a * p + 0.5 * ((1.0 - p) ** 2 - (1.0 - tc) ** 2)
-        mom = 0.5 * a * p * p + 0.5 * (tc * tc - p * p) - (tc**3 - p**3) / 3.0
-        r = max(tc, b)
-        area += 0.5 * (r * r - tc * tc) + b * (1.0 - r)
-        mom += (r**3 - tc**3) / 3.0 + 0.5 * b * (1.0 - r * r)
-        h = co[k + 1] - co[k]
-        total_area += h * area
-        total_moment += h * (co[k] * area + h * mom)
-    return total_moment / total_area
-
-
-@njit(cache=True, nogil=True)
 def mamdani_exact(x, y, c1, c2, co, table, scale_x, scale_y, out):
     """Exact centroid of the 2-input Mamdani system for flat arrays ``x``, ``y`` into ``out``.
 
     ``table`` is the flat (n1 * n2,) rule table of output indices. Returns the number of NaN
     inputs met (their outputs are NaN).
     """
-    w = np.empty(co.size)
+    n2 = c2.size
+    no = co.size
+    w = np.empty(no)
     n_nan = 0
     for idx in range(x.size):
         xs = x[idx] * scale_x
@@ -110,7 +65,46 @@ def mamdani_exact(x, y, c1, c2, co, table, scale_x, scale_y, out):
             out[idx] = np.nan
             n_nan += 1
             continue
-        out[idx] = _infer(xs, ys, c1, c2, co, table, w)
+        xs = min(max(xs, c1[0]), c1[-1])
+        ys = min(max(ys, c2[0]), c2[-1])
+        k1, t1 = _segment(c1, xs)
+        k2, t2 = _segment(c2, ys)
+        for j in range(no):
+            w[j] = 0.0
+        s1 = 1.0 - t1
+        s2 = 1.0 - t2
+        base = k1 * n2 + k2
+        o = table[base]
+        w[o] = max(w[o], min(s1, s2))
+        o = table[base + 1]
+        w[o] = max(w[o], min(s1, t2))
+        o = table[base + n2]
+        w[o] = max(w[o], min(t1, s2))
+        o = table[base + n2 + 1]
+        w[o] = max(w[o], min(t1, t2))
+        total_area = 0.0
+        total_moment = 0.0
+        for k in range(no - 1):
+            a = w[k]
+            b = w[k + 1]
+            if a == 0.0 and b == 0.0:
+                continue
+            if a >= 0.5 and b >= 0.5:
+                tc = 0.5
+            elif a <= b:
+                tc = a
+            else:
+                tc = 1.0 - b
+            p = min(tc, 1.0 - a)
+            area = a * p + 0.5 * ((1.0 - p) ** 2 - (1.0 - tc) ** 2)
+            mom = 0.5 * a * p * p + 0.5 * (tc * tc - p * p) - (tc**3 - p**3) / 3.0
+            r = max(tc, b)
+            area += 0.5 * (r * r - tc * tc) + b * (1.0 - r)
+            mom += (r**3 - tc**3) / 3.0 + 0.5 * b * (1.0 - r * r)
+            h = co[k + 1] - co[k]
+            total_area += h * area
+            total_moment += h * (co[k] * area + h * mom)
+        out[idx] = total_moment / total_area
     return n_nan
 
 
@@ -206,7 +200,8 @@ def sliding_step(q, v, qd, vd, ad, int_e, s_prev, sdot_prev, G, P, out):
     dt = P[P_DT]
     c1, c2, co, tab, fsx, fsy = _unpack(P[P_HEAD:])
     d1, d2, do, stab, ssx, ssy = _unpack(P[int(P[P_SUP]) :])
-    w = np.empty(max(co.size, do.size))
+    no_f, n2_f, no_s, n2_s = co.size, c2.size, do.size, d2.size
+    w = np.empty(max(no_f, no_s))
     n_nan = 0
     for i in range(B):
         r = i if R > 1 else 0
@@ -233,7 +228,48 @@ def sliding_step(q, v, qd, vd, ad, int_e, s_prev, sdot_prev, G, P, out):
                     n_nan += 1
                     u = np.nan
                 else:
-                    u = _infer(xs, ys, c1, c2, co, tab, w)
+                    # The inference of mamdani_exact, written out: as a called function
+                    # (even inlined) numba compiles it ~1.8x slower.
+                    xs = min(max(xs, c1[0]), c1[-1])
+                    ys = min(max(ys, c2[0]), c2[-1])
+                    k1, t1 = _segment(c1, xs)
+                    k2, t2 = _segment(c2, ys)
+                    for jj in range(no_f):
+                        w[jj] = 0.0
+                    s1 = 1.0 - t1
+                    s2 = 1.0 - t2
+                    bs = k1 * n2_f + k2
+                    oo = int(tab[bs])
+                    w[oo] = max(w[oo], min(s1, s2))
+                    oo = int(tab[bs + 1])
+                    w[oo] = max(w[oo], min(s1, t2))
+                    oo = int(tab[bs + n2_f])
+                    w[oo] = max(w[oo], min(t1, s2))
+                    oo = int(tab[bs + n2_f + 1])
+                    w[oo] = max(w[oo], min(t1, t2))
+                    total_area = 0.0
+                    total_moment = 0.0
+                    for kk in range(no_f - 1):
+                        aa = w[kk]
+                        bb = w[kk + 1]
+                        if aa == 0.0 and bb == 0.0:
+                            continue
+                        if aa >= 0.5 and bb >= 0.5:
+                            tc = 0.5
+                        elif aa <= bb:
+                            tc = aa
+                        else:
+                            tc = 1.0 - bb
+                        pp = min(tc, 1.0 - aa)
+                        area = aa * pp + 0.5 * ((1.0 - pp) ** 2 - (1.0 - tc) ** 2)
+                        mom = 0.5 * aa * pp * pp + 0.5 * (tc * tc - pp * pp) - (tc**3 - pp**3) / 3.0
+                        rr = max(tc, bb)
+                        area += 0.5 * (rr * rr - tc * tc) + bb * (1.0 - rr)
+                        mom += (rr**3 - tc**3) / 3.0 + 0.5 * bb * (1.0 - rr * rr)
+                        hh = co[kk + 1] - co[kk]
+                        total_area += hh * area
+                        total_moment += hh * (co[kk] * area + hh * mom)
+                    u = total_moment / total_area
                 if law == FSMC:
                     kf = G[G_K, r, j]
                 else:
@@ -243,7 +279,50 @@ def sliding_step(q, v, qd, vd, ad, int_e, s_prev, sdot_prev, G, P, out):
                         n_nan += 1
                         kf = np.nan
                     else:
-                        kf = _infer(xe, ye, d1, d2, do, stab, w)
+                        xe = min(max(xe, d1[0]), d1[-1])
+                        ye = min(max(ye, d2[0]), d2[-1])
+                        k1, t1 = _segment(d1, xe)
+                        k2, t2 = _segment(d2, ye)
+                        for jj in range(no_s):
+                            w[jj] = 0.0
+                        s1 = 1.0 - t1
+                        s2 = 1.0 - t2
+                        bs = k1 * n2_s + k2
+                        oo = int(stab[bs])
+                        w[oo] = max(w[oo], min(s1, s2))
+                        oo = int(stab[bs + 1])
+                        w[oo] = max(w[oo], min(s1, t2))
+                        oo = int(stab[bs + n2_s])
+                        w[oo] = max(w[oo], min(t1, s2))
+                        oo = int(stab[bs + n2_s + 1])
+                        w[oo] = max(w[oo], min(t1, t2))
+                        total_area = 0.0
+                        total_moment = 0.0
+                        for kk in range(no_s - 1):
+                            aa = w[kk]
+                            bb = w[kk + 1]
+                            if aa == 0.0 and bb == 0.0:
+                                continue
+                            if aa >= 0.5 and bb >= 0.5:
+                                tc = 0.5
+                            elif aa <= bb:
+                                tc = aa
+                            else:
+                                tc = 1.0 - bb
+                            pp = min(tc, 1.0 - aa)
+                            area = aa * pp + 0.5 * ((1.0 - pp) ** 2 - (1.0 - tc) ** 2)
+                            mom = (
+                                0.5 * aa * pp * pp
+                                + 0.5 * (tc * tc - pp * pp)
+                                - (tc**3 - pp**3) / 3.0
+                            )
+                            rr = max(tc, bb)
+                            area += 0.5 * (rr * rr - tc * tc) + bb * (1.0 - rr)
+                            mom += (rr**3 - tc**3) / 3.0 + 0.5 * bb * (1.0 - rr * rr)
+                            hh = do[kk + 1] - do[kk]
+                            total_area += hh * area
+                            total_moment += hh * (do[kk] * area + hh * mom)
+                        kf = total_moment / total_area
                     if span:
                         kf = G[G_KF_MIN, r, j] + G[G_KF_SPAN, r, j] * kf
                 tau_sw = kf * u
