@@ -37,8 +37,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ._rk4_kernel import combine_into as rk4_combine
-from ._rk4_kernel import stage_into as rk4_stage
+from . import _rk4_kernel as _rk4
 from ._validation import as_float_array, as_vector_batch, choice, positive_float, positive_int
 from .errors import ArmfuzzyError, ArmfuzzyWarning, InputError, SimulationDiverged
 from .model import RobotModel
@@ -551,6 +550,8 @@ def _integrate_tick(
     if work is None:
         work = tuple(np.empty((6, *q.shape)))
     q2, v2, q3, v3, q4, v4 = work
+    # Looked up on the module, not imported by name: numba compiles them at the first call.
+    rk4_stage, rk4_combine = _rk4.stage_into, _rk4.combine_into
     half_h = 0.5 * h
     ok = True
     for j in range(substeps):

@@ -100,3 +100,26 @@ def test_function_reference_without_broadcasting_keeps_values(fn):
         for g, w in zip(got, want):
             assert g.shape == (3,) and g.dtype == np.float64
             assert np.array_equal(g, w)
+
+
+def test_plain_import_loads_neither_numba_nor_plotting_libraries():
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", "import sys, armfuzzy; print(sorted(sys.modules))"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    for heavy in ("numba", "scipy", "matplotlib", "meshcat", "pandas"):
+        assert f"'{heavy}'" not in out, heavy
+
+
+def test_kernels_compile_at_first_call_and_replace_themselves():
+    from armfuzzy import _rk4_kernel
+
+    q = np.zeros((1, 3))
+    out = np.empty((2, 1, 3))
+    assert _rk4_kernel.combine_into(q, q, q, q, q, q, q, q, q, 1e-3, 1.0, 1.0, out)
+    assert type(_rk4_kernel.combine_into).__name__ == "CPUDispatcher"
