@@ -2,7 +2,9 @@
 numpy reference path and scikit-fuzzy on the same FSMC system.
 
 Goals (issue 3): 3 joints <= 20 us median; >= 1000x faster than scikit-fuzzy's
-ControlSystemSimulation; 10^4 pairs <= 5 ms.
+ControlSystemSimulation; 10^4 pairs <= 5 ms. The batch has two scikit-fuzzy peers' worth of
+comparison: its array mode (one compute() over all pairs, its fastest) in this file, and its
+scalar calls from the three-joint group times 10^4/3 (issue 14).
 """
 
 from __future__ import annotations
@@ -73,3 +75,21 @@ def test_batch(benchmark, backend):
     system(S_BATCH[:3], SD_BATCH[:3])
     out = benchmark(system, S_BATCH, SD_BATCH)
     assert out.shape == (10_000,)
+
+
+@pytest.mark.benchmark(group="fuzzy: batch of 10^4 pairs")
+def test_batch_scikit_fuzzy_array_mode(benchmark):
+    """scikit-fuzzy's fairest peer for a batch: ControlSystemSimulation in array mode (one
+    compute() over all 10^4 pairs), not 10^4 scalar calls."""
+    sim = _skfuzzy_fsmc()
+
+    def run():
+        sim.input["S"] = S_BATCH
+        sim.input["Sdot"] = SD_BATCH
+        sim.compute()
+        return np.asarray(sim.output["u_f"])
+
+    out = benchmark.pedantic(run, rounds=3, iterations=1)
+    assert out.shape == (10_000,)
+    # scikit-fuzzy samples the universe at 201 points: its centroid is ~5e-3 off the exact one.
+    np.testing.assert_allclose(out, fsmc_system()(S_BATCH, SD_BATCH), atol=1e-2)

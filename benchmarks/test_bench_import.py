@@ -1,5 +1,6 @@
 """`import armfuzzy` in a fresh interpreter, beside the imports it cannot avoid (numpy and
-pinocchio) in the same run: scipy.interpolate is loaded only by sampled references."""
+pinocchio) in the same run: scipy.interpolate is loaded only by sampled references, numba at
+the first kernel call (goal, issue 14: <= 0.4 s)."""
 
 from __future__ import annotations
 
@@ -26,12 +27,11 @@ def test_import_time(benchmark, stmt):
     seconds = benchmark.pedantic(_import_time, (stmt,), rounds=3, iterations=1)
     assert seconds > 0
     if stmt == "import armfuzzy":
-        assert (
-            "scipy.interpolate"
-            not in subprocess.run(
-                [sys.executable, "-c", "import sys, armfuzzy; print(sorted(sys.modules))"],
-                capture_output=True,
-                text=True,
-                check=True,
-            ).stdout
-        )
+        loaded = subprocess.run(
+            [sys.executable, "-c", "import sys, armfuzzy; print(sorted(sys.modules))"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        for lazy in ("scipy", "numba", "matplotlib", "meshcat", "pandas"):
+            assert f"'{lazy}'" not in loaded, lazy
