@@ -2,7 +2,9 @@
 pick-and-place run, beside the cost of the Pinocchio calls alone in the same run.
 
 Goals (issue 4): AFSMC step <= 50 us median; one simulated second (1 kHz, RK4, AFSMC) <= 0.05 s;
-pick-and-place (12 s) <= 0.6 s.
+pick-and-place (12 s) <= 0.6 s. Issue 14: AFSMC step <= 8 us; a simulated second within 2.5x of
+the Pinocchio calls it makes, on the thesis arm, the UR5 and the Panda (one group per arm: the
+ratio is read within the group).
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from armfuzzy import RobotModel
+from armfuzzy import RobotModel, robots
 from armfuzzy.controllers import make_controller
 from armfuzzy.experiment import run_scenario
 from armfuzzy.scenarios import get_scenario
@@ -35,12 +37,23 @@ def test_control_step(benchmark, robot, name):
     assert tau.shape == (1, 3)
 
 
-@pytest.mark.benchmark(group="one simulated second (1 kHz, RK4)")
-def test_pinocchio_calls_alone(benchmark, robot):
-    """Baseline: the calls the simulator makes per tick for a sliding controller -- 1 RNEA (the
-    equivalent control) and 4 ABA (one RK4 step) -- 1000 ticks, raw Pinocchio in a Python loop."""
-    m, d = robot.model, robot.data
-    q, v, tau = Q[0], V[0], np.zeros(3)
+ARMS = ("thesis", "ur5", "panda")
+
+
+@pytest.fixture(scope="module")
+def arms():
+    return {name: robots.load(name) for name in ARMS}
+
+
+@pytest.mark.parametrize("arm_name", ARMS)
+def test_pinocchio_calls_alone(benchmark, arms, arm_name):
+    """Baseline: the calls the simulator makes per tick for a sliding controller or CTC -- 1 RNEA
+    (the equivalent control) and 4 ABA (one RK4 step) -- 1000 ticks, raw Pinocchio in a Python
+    loop."""
+    benchmark.group = f"one simulated second (1 kHz, RK4), {arm_name}"
+    arm = arms[arm_name]
+    m, d = arm.model, arm.data
+    q, v, tau = np.full(arm.n, 0.3), np.full(arm.n, 0.2), np.zeros(arm.n)
 
     def second():
         for _ in range(1000):
@@ -51,13 +64,15 @@ def test_pinocchio_calls_alone(benchmark, robot):
     benchmark(second)
 
 
-@pytest.mark.benchmark(group="one simulated second (1 kHz, RK4)")
-@pytest.mark.parametrize("name", ["smc", "fsmc", "afsmc"])
-def test_closed_loop_second(benchmark, robot, name):
-    scenario = get_scenario("high-speed").with_(duration=1.0)
-    run_scenario(name, scenario, robot)
-    res = benchmark(run_scenario, name, scenario, robot)
-    assert res.q.shape == (1001, 3)
+@pytest.mark.parametrize("name", ["smc", "fsmc", "afsmc", "ctc"])
+@pytest.mark.parametrize("arm_name", ARMS)
+def test_closed_loop_second(benchmark, arms, arm_name, name):
+    benchmark.group = f"one simulated second (1 kHz, RK4), {arm_name}"
+    arm = arms[arm_name]
+    scenario = get_scenario("high-speed", arm).with_(duration=1.0)
+    run_scenario(name, scenario, arm)
+    res = benchmark(run_scenario, name, scenario, arm)
+    assert res.q.shape == (1001, arm.n)
 
 
 @pytest.mark.benchmark(group="pick-and-place 12 s (AFSMC)")
