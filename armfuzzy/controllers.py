@@ -44,6 +44,7 @@ the simulator carries and records.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -151,6 +152,29 @@ DEFAULT_GAINS: dict[str, dict[str, object]] = {
     },
     "ctc": {"kp": 400.0, "ki": 0.0, "kd": 40.0},
 }
+
+
+# Building a Mamdani system costs ~0.3 ms (a controller builds two or three); systems are
+# immutable, so the default ones are shared by every controller (PSO builds thousands).
+@functools.lru_cache(maxsize=1)
+def _fsmc_default() -> MamdaniSystem:
+    return fsmc_system(DEFAULT_SCALE_S, DEFAULT_SCALE_SDOT)
+
+
+@functools.lru_cache(maxsize=64)
+def _preset_supervisor(preset: str, low: float, high: float) -> MamdaniSystem:
+    return afsmc_supervisor(preset, gain_range=(low, high))
+
+
+def _with_scales(system: MamdaniSystem, scale_x: float, scale_y: float) -> MamdaniSystem:
+    if system is _fsmc_default():
+        return _default_with_scales(scale_x, scale_y)
+    return system.with_scales(scale_x, scale_y)
+
+
+@functools.lru_cache(maxsize=64)
+def _default_with_scales(scale_x: float, scale_y: float) -> MamdaniSystem:
+    return _fsmc_default().with_scales(scale_x, scale_y)
 
 
 class SlidingModeController:
@@ -352,7 +376,7 @@ class FSMC(SlidingModeController):
         if fuzzy is not None and not isinstance(fuzzy, MamdaniSystem):
             raise InputError(f"fuzzy must be a MamdaniSystem, got {type(fuzzy).__name__}")
         # A user's own system keeps its own input scales unless scales are given explicitly.
-        system = fuzzy if fuzzy is not None else fsmc_system(DEFAULT_SCALE_S, DEFAULT_SCALE_SDOT)
+        system = fuzzy if fuzzy is not None else _fsmc_default()
         n = model.n
         sx: float | np.ndarray
         sy: float | np.ndarray
@@ -366,10 +390,8 @@ class FSMC(SlidingModeController):
         # One scale for every joint stays inside the fuzzy system (the thesis path, one kernel
         # call); per-joint scales are applied here and the system sees scaled inputs.
         self._uniform_scales = bool(np.ptp(self.scale_s) == 0 and np.ptp(self.scale_sdot) == 0)
-        if self._uniform_scales:
-            self.fuzzy = system.with_scales(float(self.scale_s[0]), float(self.scale_sdot[0]))
-        else:
-            self.fuzzy = system.with_scales(1.0, 1.0)
+        scales = (float(self.scale_s[0]), float(self.scale_sdot[0]))
+        self.fuzzy = _with_scales(system, *(scales if self._uniform_scales else (1.0, 1.0)))
 
     def _gain_arrays(self):
         return [*super()._gain_arrays(), self.kf]
@@ -429,9 +451,9 @@ class AFSMC(FSMC):
         elif isinstance(supervisor, str):
             lo, hi = np.unique(self.kf_min), np.unique(self.kf_max)
             if lo.size == 1 and hi.size == 1:
-                self.supervisor = afsmc_supervisor(supervisor, gain_range=(lo[0], hi[0]))
+                self.supervisor = _preset_supervisor(supervisor, float(lo[0]), float(hi[0]))
             else:
-                self.supervisor = afsmc_supervisor(supervisor, gain_range=(0.0, 1.0))
+                self.supervisor = _preset_supervisor(supervisor, 0.0, 1.0)
                 self._kf_span = self.kf_max - self.kf_min
         else:
             raise InputError(
