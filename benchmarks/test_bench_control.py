@@ -17,6 +17,7 @@ from armfuzzy import RobotModel, robots
 from armfuzzy.controllers import make_controller
 from armfuzzy.experiment import run_scenario
 from armfuzzy.scenarios import get_scenario
+from armfuzzy.simulate import simulate
 
 Q = np.array([[0.3, -0.5, 0.8]])
 V = np.array([[0.4, 0.2, -0.6]])
@@ -67,11 +68,15 @@ def test_pinocchio_calls_alone(benchmark, arms, arm_name):
 @pytest.mark.parametrize("name", ["smc", "fsmc", "afsmc", "ctc"])
 @pytest.mark.parametrize("arm_name", ARMS)
 def test_closed_loop_second(benchmark, arms, arm_name, name):
+    """simulate() alone: the controller is built once outside the timing (its construction --
+    the robot preset's sizing costs ~5 ms on the UR5 -- is not part of the loop)."""
     benchmark.group = f"one simulated second (1 kHz, RK4), {arm_name}"
     arm = arms[arm_name]
-    scenario = get_scenario("high-speed", arm).with_(duration=1.0)
-    run_scenario(name, scenario, arm)
-    res = benchmark(run_scenario, name, scenario, arm)
+    scenario = get_scenario("high-speed", arm)
+    ctrl = make_controller(name, arm, scenario.reference)
+    q0, v0 = scenario.initial_state(arm.n)
+    simulate(arm, ctrl, 1.0, q0, v0)
+    res = benchmark(simulate, arm, ctrl, 1.0, q0, v0)
     assert res.q.shape == (1001, arm.n)
 
 
