@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 from pinocchio.robot_wrapper import RobotWrapper
 
-from ._validation import as_vector_batch, choice
+from ._validation import as_vector_batch, choice, positive_int
 from .errors import InputError, UnreachableError, URDFError
 from .urdf import (
     check_meshes,
@@ -230,6 +230,15 @@ class RobotModel:
         Folders searched for ``package://`` meshes (empty for a ``pinocchio.Model``).
     locked_joints : tuple of str
         The joints locked (including mimic joints locked with their leader).
+    threads : int
+        OpenMP threads of Pinocchio's batch algorithms (``abaInParallel``, ``rneaInParallel``),
+        used from 2 arms on; default 1. Measured on this 2-core machine (ABA, one call):
+        with a core free, 2 threads take 0.37 ms instead of 0.70 ms for 1,000 states but
+        0.22 ms instead of 8 µs for 10; when other processes keep both cores busy, 2 threads
+        took 27 ms instead of 1.8 ms for 1,000 states (median), because OpenMP's threads spin
+        at the join waiting for a thread the OS has descheduled (``OMP_WAIT_POLICY=PASSIVE``
+        removes that collapse but makes small batches slower still). Raise it only for large
+        batches on a machine that is otherwise idle.
 
     Notes
     -----
@@ -394,8 +403,7 @@ class RobotModel:
         self.tool_frame = tool_frame
         self._tool_id = _frame_id(model, tool_frame)
         self._shape = (self.n,)
-        #: Threads of Pinocchio's batch algorithms (ABA, RNEA over many arms).
-        self.threads = 1
+        self._threads = 1  # see the class docstring: measured, 1 is the robust default
         self._pool_cache: pin.ModelPool | None = None
         self._nominal_inertias = [pin.Inertia(inertia) for inertia in model.inertias]
         self._mass_scale = np.ones(self.n)
@@ -411,6 +419,16 @@ class RobotModel:
         pin.forwardKinematics(model, data0, pin.neutral(model))
         self._plane = pin.SE3(data0.oMi[self._dofs[0]])
         self._plane_rot_t = np.ascontiguousarray(self._plane.rotation.T)
+
+    @property
+    def threads(self) -> int:
+        """OpenMP threads of Pinocchio's batch algorithms (see the class docstring)."""
+        return self._threads
+
+    @threads.setter
+    def threads(self, value: int) -> None:
+        self._threads = positive_int(value, "threads")
+        self._pool_cache = None  # the pool holds one Data per thread: rebuild it
 
     def __repr__(self) -> str:
         source = str(self.urdf_path) if self.urdf_path is not None else self._where

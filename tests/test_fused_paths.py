@@ -123,3 +123,15 @@ def test_kernels_compile_at_first_call_and_replace_themselves():
     out = np.empty((2, 1, 3))
     assert _rk4_kernel.combine_into(q, q, q, q, q, q, q, q, q, 1e-3, 1.0, 1.0, out)
     assert type(_rk4_kernel.combine_into).__name__ == "CPUDispatcher"
+
+
+def test_threads_setting_rebuilds_the_pool_and_keeps_results(robot):
+    q = np.random.default_rng(0).normal(size=(20, 3))
+    one = robot.copy()
+    two = robot.copy()
+    two.threads = 2
+    assert two.threads == 2 and one.threads == 1
+    assert np.array_equal(one._aba(q, q, q), two._aba(q, q, q))
+    assert np.array_equal(one._rnea(q, q, q), two._rnea(q, q, q))
+    with pytest.raises(InputError, match="threads"):
+        two.threads = 0
