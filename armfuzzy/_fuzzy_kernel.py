@@ -69,22 +69,26 @@ def mamdani_exact(x, y, c1, c2, co, table, scale_x, scale_y, out):
         ys = min(max(ys, c2[0]), c2[-1])
         k1, t1 = _segment(c1, xs)
         k2, t2 = _segment(c2, ys)
-        for j in range(no):
-            w[j] = 0.0
         s1 = 1.0 - t1
         s2 = 1.0 - t2
         base = k1 * n2 + k2
-        o = table[base]
-        w[o] = max(w[o], min(s1, s2))
-        o = table[base + 1]
-        w[o] = max(w[o], min(s1, t2))
-        o = table[base + n2]
-        w[o] = max(w[o], min(t1, s2))
-        o = table[base + n2 + 1]
-        w[o] = max(w[o], min(t1, t2))
+        o00 = table[base]
+        o01 = table[base + 1]
+        o10 = table[base + n2]
+        o11 = table[base + n2 + 1]
+        # Only sets lo..hi fire; the segments outside [lo - 1, hi] have a = b = 0 and add
+        # nothing, so visiting these alone (in the same ascending order) gives the same sums.
+        k_first = max(min(min(o00, o01), min(o10, o11)) - 1, 0)
+        k_last = min(max(max(o00, o01), max(o10, o11)), no - 2)
+        for j in range(k_first, k_last + 2):
+            w[j] = 0.0
+        w[o00] = max(w[o00], min(s1, s2))
+        w[o01] = max(w[o01], min(s1, t2))
+        w[o10] = max(w[o10], min(t1, s2))
+        w[o11] = max(w[o11], min(t1, t2))
         total_area = 0.0
         total_moment = 0.0
-        for k in range(no - 1):
+        for k in range(k_first, k_last + 1):
             a = w[k]
             b = w[k + 1]
             if a == 0.0 and b == 0.0:
@@ -234,22 +238,26 @@ def sliding_step(q, v, qd, vd, ad, int_e, s_prev, sdot_prev, G, P, out):
                     ys = min(max(ys, c2[0]), c2[-1])
                     k1, t1 = _segment(c1, xs)
                     k2, t2 = _segment(c2, ys)
-                    for jj in range(no_f):
-                        w[jj] = 0.0
                     s1 = 1.0 - t1
                     s2 = 1.0 - t2
                     bs = k1 * n2_f + k2
-                    oo = int(tab[bs])
-                    w[oo] = max(w[oo], min(s1, s2))
-                    oo = int(tab[bs + 1])
-                    w[oo] = max(w[oo], min(s1, t2))
-                    oo = int(tab[bs + n2_f])
-                    w[oo] = max(w[oo], min(t1, s2))
-                    oo = int(tab[bs + n2_f + 1])
-                    w[oo] = max(w[oo], min(t1, t2))
+                    o00 = int(tab[bs])
+                    o01 = int(tab[bs + 1])
+                    o10 = int(tab[bs + n2_f])
+                    o11 = int(tab[bs + n2_f + 1])
+                    # Only sets lo..hi fire; the segments outside [lo - 1, hi] have a = b = 0 and
+                    # add nothing, so visiting these alone (in the same order) gives the same sums.
+                    k_first = max(min(min(o00, o01), min(o10, o11)) - 1, 0)
+                    k_last = min(max(max(o00, o01), max(o10, o11)), no_f - 2)
+                    for jj in range(k_first, k_last + 2):
+                        w[jj] = 0.0
+                    w[o00] = max(w[o00], min(s1, s2))
+                    w[o01] = max(w[o01], min(s1, t2))
+                    w[o10] = max(w[o10], min(t1, s2))
+                    w[o11] = max(w[o11], min(t1, t2))
                     total_area = 0.0
                     total_moment = 0.0
-                    for kk in range(no_f - 1):
+                    for kk in range(k_first, k_last + 1):
                         aa = w[kk]
                         bb = w[kk + 1]
                         if aa == 0.0 and bb == 0.0:
@@ -283,22 +291,25 @@ def sliding_step(q, v, qd, vd, ad, int_e, s_prev, sdot_prev, G, P, out):
                         ye = min(max(ye, d2[0]), d2[-1])
                         k1, t1 = _segment(d1, xe)
                         k2, t2 = _segment(d2, ye)
-                        for jj in range(no_s):
-                            w[jj] = 0.0
                         s1 = 1.0 - t1
                         s2 = 1.0 - t2
                         bs = k1 * n2_s + k2
-                        oo = int(stab[bs])
-                        w[oo] = max(w[oo], min(s1, s2))
-                        oo = int(stab[bs + 1])
-                        w[oo] = max(w[oo], min(s1, t2))
-                        oo = int(stab[bs + n2_s])
-                        w[oo] = max(w[oo], min(t1, s2))
-                        oo = int(stab[bs + n2_s + 1])
-                        w[oo] = max(w[oo], min(t1, t2))
+                        o00 = int(stab[bs])
+                        o01 = int(stab[bs + 1])
+                        o10 = int(stab[bs + n2_s])
+                        o11 = int(stab[bs + n2_s + 1])
+                        # Only the segments next to a fired set (see above).
+                        k_first = max(min(min(o00, o01), min(o10, o11)) - 1, 0)
+                        k_last = min(max(max(o00, o01), max(o10, o11)), no_s - 2)
+                        for jj in range(k_first, k_last + 2):
+                            w[jj] = 0.0
+                        w[o00] = max(w[o00], min(s1, s2))
+                        w[o01] = max(w[o01], min(s1, t2))
+                        w[o10] = max(w[o10], min(t1, s2))
+                        w[o11] = max(w[o11], min(t1, t2))
                         total_area = 0.0
                         total_moment = 0.0
-                        for kk in range(no_s - 1):
+                        for kk in range(k_first, k_last + 1):
                             aa = w[kk]
                             bb = w[kk + 1]
                             if aa == 0.0 and bb == 0.0:
