@@ -1,0 +1,92 @@
+"""Where one simulated tick goes: ``python -m benchmarks.tick_breakdown [arm] [controller]``.
+
+Prints a Markdown table of the per-call costs (µs, CPU time, best of 15 repetitions) of the
+pieces of one tick of :func:`armfuzzy.simulate` -- the raw Pinocchio calls, the reference, the
+controller step, the ABA wrapper, the RK4 kernels, the recorder -- and the whole tick (a
+simulated second / 1000) against the 1 RNEA + 4 ABA baseline. CPU time, not wall time: on a
+shared machine it is the steadier measure of work done.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import time
+import warnings
+
+import numpy as np
+import pinocchio as pin
+
+from armfuzzy import _rk4_kernel, robots
+from armfuzzy.controllers import make_controller
+from armfuzzy.scenarios import get_scenario
+
+# The module (``armfuzzy.simulate`` the attribute is the function).
+sim = importlib.import_module("armfuzzy.simulate")
+
+
+def _cpu_us(fn, calls: int = 20_000, repeat: int = 15) -> float:
+    fn()
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.process_time()
+        for _ in range(calls):
+            fn()
+        best = min(best, (time.process_time() - t0) / calls)
+    return best * 1e6
+
+
+def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
+    warnings.simplefilter("ignore")
+    arm = robots.load(arm_name)
+    n = arm.n
+    sc = get_scenario("high-speed", arm)
+    m, d = arm.model, arm.data
+    q1, v1, z = np.full(n, 0.3), np.full(n, 0.2), np.zeros(n)
+    rows = {
+        "pin.rnea": _cpu_us(lambda: pin.rnea(m, d, q1, v1, z)),
+        "pin.aba": _cpu_us(lambda: pin.aba(m, d, q1, v1, z)),
+    }
+    base = rows["pin.rnea"] + 4 * rows["pin.aba"]
+    ctrl = make_controller(name, arm, sc.reference)
+    q, v = q1[None].copy(), v1[None].copy()
+    state = ctrl.initial_state(0.0, q, v)
+    tau, _, signals = ctrl.step(0.1, q, v, state)
+    rows["reference(t)"] = _cpu_us(lambda: ctrl.reference(0.1))
+    rows["controller.step (with its RNEA)"] = _cpu_us(lambda: ctrl.step(0.1, q, v, state))
+    rows["_controller_step's checks"] = (
+        _cpu_us(lambda: sim._controller_step(ctrl, 0.1, q, v, state, (1, n)))
+        - rows["controller.step (with its RNEA)"]
+    )
+    aba = arm._aba_fn()
+    rows["ABA wrapper, one call"] = _cpu_us(lambda: aba(q, v, tau))
+    work = tuple(np.empty((6, 1, n)))
+    dist = sim._Disturbance(None, (1, n))
+    rows["_integrate_tick (4 ABA, 3 stage + 1 combine kernels)"] = _cpu_us(
+        lambda: sim._integrate_tick(aba, dist, q, v, tau, dist.zero, 0.1, 1e-3, 1, 1e6, 1e4, work)
+    )
+    a = aba(q, v, tau)
+    new = np.empty((2, 1, n))
+    rows["RK4 stage kernel, one call"] = _cpu_us(
+        lambda: _rk4_kernel.stage_into(q, v, v, a, 5e-4, work[0], work[1])
+    )
+    rows["RK4 combine kernel"] = _cpu_us(
+        lambda: _rk4_kernel.combine_into(q, v, v, v, v, a, a, a, a, 1e-3, 1e6, 1e4, new)
+    )
+    run = sim._validate(arm, ctrl, 1.0, q1, None, 1e-3, 1, 1, 1e6, 1e4, "raise", 2**30)
+    rec = sim._Recorder(run, n, False, signals, state, None)
+    rows["recorder.record"] = _cpu_us(
+        lambda: rec.record(5, 0.1, q, v, tau, dist.zero, signals, state, tau)
+    )
+    q0, v0 = sc.initial_state(n)
+    tick = _cpu_us(lambda: sim.simulate(arm, ctrl, 1.0, q0, v0), calls=1, repeat=7) / 1000
+    print(f"| {arm_name}, {name}: piece | µs |\n|---|---|")
+    for key, value in rows.items():
+        print(f"| {key} | {value:.2f} |")
+    print(f"| **one tick** (a simulated second / 1000) | **{tick:.2f}** |")
+    print(f"| baseline: 1 RNEA + 4 ABA | {base:.2f} |")
+    print(f"| ratio | {tick / base:.2f} |")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:3])
