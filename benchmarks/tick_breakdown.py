@@ -1,4 +1,6 @@
-"""Where one simulated tick goes: ``python -m benchmarks.tick_breakdown [arm] [controller]``.
+"""Where one simulated tick goes: ``python -m benchmarks.tick_breakdown [arm] [controller]``;
+``python -m benchmarks.tick_breakdown --batch B``: a batch of B AFSMC arms against the raw pool
+calls of the same ticks.
 
 Prints a Markdown table of the per-call costs (µs, CPU time, best of 15 repetitions) of the
 pieces of one tick of :func:`armfuzzy.simulate` -- the raw Pinocchio calls, the reference, the
@@ -88,5 +90,45 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
     print(f"| ratio | {tick / base:.2f} |")
 
 
+def batch(arms: int = 1000, repeat: int = 8) -> None:
+    """CPU time of one simulated second of ``arms`` AFSMC arms against the pool calls it makes
+    (1 RNEA + 4 ABA per tick at that batch size), interleaved, best and median of ``repeat``."""
+    from armfuzzy import RobotModel
+
+    robot = RobotModel()
+    rng = np.random.default_rng(1)
+    gains = {"kp": rng.uniform(8, 12, (arms, 3)), "ki": rng.uniform(20, 30, (arms, 3))}
+    ctrl = make_controller("afsmc", robot, get_scenario("high-speed").reference, gains)
+    pool = pin.ModelPool(robot.model, 1)
+    x = np.asfortranarray(rng.normal(scale=0.1, size=(3, arms)))
+    out = np.empty((3, arms), order="F")
+
+    def raw():
+        for _ in range(1000):
+            pin.rneaInParallel(1, pool, x, x, x)
+            for _ in range(4):
+                pin.abaInParallel(1, pool, x, x, x, out)
+
+    def run():
+        sim.simulate(robot, ctrl, 1.0, np.zeros((arms, 3)), record=("e",))
+
+    run()
+    times: dict[str, list[float]] = {"raw": [], "simulate": []}
+    for _ in range(repeat):
+        for key, fn in (("raw", raw), ("simulate", run)):
+            t0 = time.process_time()
+            fn()
+            times[key].append(time.process_time() - t0)
+    r, s = np.array(times["raw"]), np.array(times["simulate"])
+    print(
+        f"B = {arms}: raw pool calls {1e3 * r.min():.0f} ms (median {1e3 * np.median(r):.0f}), "
+        f"simulate {1e3 * s.min():.0f} ms (median {1e3 * np.median(s):.0f}); ratio "
+        f"{s.min() / r.min():.3f} (best), {np.median(s) / np.median(r):.3f} (medians)"
+    )
+
+
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    if len(sys.argv) > 1 and sys.argv[1] == "--batch":
+        batch(int(sys.argv[2]) if len(sys.argv) > 2 else 1000)
+    else:
+        main(*sys.argv[1:3])
