@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from armfuzzy import RobotModel
-from armfuzzy.controllers import FSMC, make_controller
+from armfuzzy.controllers import FSMC, _fused_step, make_controller
 from armfuzzy.errors import InputError
 from armfuzzy.scenarios import get_scenario
 
@@ -39,7 +39,7 @@ def test_fused_step_is_bit_identical_to_numpy_step(robot, name, gains):
         t = k * ctrl.dt
         tau, nxt, sig = ctrl.step(t, q, v, state)
         tau_ref, nxt_ref, sig_ref = ctrl.numpy_step(t, q, v, state)
-        assert ctrl._plan is not False  # the fused path was taken
+        assert _fused_step(ctrl, ctrl._plan, t, q, v, state) is not None  # the fused path ran
         assert np.array_equal(tau, tau_ref)
         assert nxt.keys() == nxt_ref.keys() and sig.keys() == sig_ref.keys()
         for got, want in ((nxt, nxt_ref), (sig, sig_ref)):
@@ -135,3 +135,44 @@ def test_threads_setting_rebuilds_the_pool_and_keeps_results(robot):
     assert np.array_equal(one._rnea(q, q, q), two._rnea(q, q, q))
     with pytest.raises(InputError, match="threads"):
         two.threads = 0
+
+
+def test_fused_step_with_user_systems_of_other_sizes(robot):
+    """Packed systems of 3 and 5 sets, consequents far apart (the segment range the kernel
+    visits must still hold every fired set)."""
+    from armfuzzy.controllers import AFSMC
+    from armfuzzy.fuzzy import FuzzyVariable, MamdaniSystem
+
+    three = ("N", "Z", "P")
+    five = ("NB", "NS", "Z", "PS", "PB")
+    fuzzy = MamdaniSystem(
+        (FuzzyVariable.uniform("s", -1, 1, three), FuzzyVariable.uniform("sd", -1, 1, five)),
+        FuzzyVariable("u", (-1.0, -0.2, 0.1, 0.5, 1.0), five),
+        [
+            ["PB", "NB", "PB", "NB", "Z"],
+            ["NB", "PB", "Z", "PB", "NB"],
+            ["Z", "NS", "PS", "NB", "PB"],
+        ],
+        input_scales=(4.0, 0.002),
+    )
+    supervisor = MamdaniSystem(
+        (
+            FuzzyVariable.uniform("e", -0.02, 0.02, five),
+            FuzzyVariable.uniform("ed", -0.1, 0.1, three),
+        ),
+        FuzzyVariable.uniform("K", 3000.0, 8000.0, three),
+        [[2, 0, 2], [0, 2, 0], [1, 1, 1], [2, 0, 2], [0, 0, 2]],
+    )
+    ctrl = AFSMC(robot, get_scenario("high-speed").reference, fuzzy=fuzzy, supervisor=supervisor)
+    rng = np.random.default_rng(5)
+    q = rng.normal(scale=0.05, size=(6, 3))
+    v = rng.normal(scale=0.5, size=(6, 3))
+    state = ctrl.initial_state(0.0, q, v)
+    for k in range(30):
+        got = ctrl.step(k * ctrl.dt, q, v, state)
+        want = ctrl.numpy_step(k * ctrl.dt, q, v, state)
+        assert _fused_step(ctrl, ctrl._plan, k * ctrl.dt, q, v, state) is not None
+        assert np.array_equal(got[0], want[0])
+        assert np.array_equal(got[2]["K_f"], want[2]["K_f"])
+        state = got[1]
+        q = q + 0.01 * rng.normal(size=q.shape)
