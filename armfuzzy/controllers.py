@@ -273,7 +273,7 @@ class SlidingModeController:
         other case (a subclass's own switching law, a sampled or numpy fuzzy system, unusual
         input shapes, NaN inputs) takes :meth:`numpy_step`.
         """
-        plan = self._plan
+        plan = getattr(self, "_plan", None)  # a subclass may skip our __init__
         if plan is None:
             plan = self._plan = _make_plan(self)
         if plan is not False:
@@ -585,7 +585,7 @@ def _packed(system: MamdaniSystem) -> np.ndarray:
 def _make_plan(ctrl: SlidingModeController) -> _Plan | Literal[False]:
     """The fused kernel's inputs for ``ctrl``, or False when its step is not SMC's, FSMC's or
     AFSMC's law as written here (a subclass's own law, a non-compiled fuzzy system)."""
-    cls = type(ctrl)
+    cls: Any = type(ctrl)
     if not _fk.HAVE_NUMBA or cls.equivalent_control is not SlidingModeController.equivalent_control:
         return False
     if isinstance(ctrl, SMC) and cls.switching is SMC.switching:

@@ -824,6 +824,7 @@ def simulate(
             tau_cmd = tau
             # NaN stays NaN (the guard still sees it); minimum/maximum cost half of np.clip.
             tau = np.minimum(np.maximum(tau, neg_effort), effort)
+        d0: float | np.ndarray
         if dist.is_zero:
             d0 = dist.zero
         else:
