@@ -63,9 +63,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import _rk4_kernel as _rk4
 from ._jit import njit
-from ._rk4_kernel import combine as rk4_combine
-from ._rk4_kernel import stage as rk4_stage
 from ._validation import _short, as_float_array, nonnegative_float
 from .errors import InputError
 
@@ -569,7 +568,7 @@ def _actuate(tau, line, slot, par, applied, v, flags, u, dev, first, now):
 
 @njit(cache=True, nogil=True)
 def _stage_with_input(q, v, vk, ak, c, w, dev, sp, mode, qo, vo, out):
-    """:func:`armfuzzy._rk4_kernel.stage` ``(q + c vk, v + c ak)`` and that stage's plant
+    """:func:`armfuzzy._rk4_kernel.stage_into` ``(q + c vk, v + c ak)`` and that stage's plant
     torque :func:`_stage_input`, written into ``qo, vo, out`` (per-run buffers)."""
     lag, friction = mode & 1, mode & 2
     for i in range(q.shape[0]):
@@ -787,14 +786,17 @@ def _integrate_tick(
             _stage_with_input(q, v, v3, a3, h, u3, dev, sp3, mode, q4, v4, w4)
             a4 = aba(q4, v4, w4)
         else:
+            q2, v2, _, q3, v3, _, q4, v4, _ = buf
             a1 = aba(q, v, u1)
-            q2, v2 = rk4_stage(q, v, v, a1, half_h)
+            _rk4.stage_into(q, v, v, a1, half_h, q2, v2)
             a2 = aba(q2, v2, u2)
-            q3, v3 = rk4_stage(q, v, v2, a2, half_h)
+            _rk4.stage_into(q, v, v2, a2, half_h, q3, v3)
             a3 = aba(q3, v3, u2)
-            q4, v4 = rk4_stage(q, v, v3, a3, h)
+            _rk4.stage_into(q, v, v3, a3, h, q4, v4)
             a4 = aba(q4, v4, u3)
-        q, v, ok_j = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound)
+        new = np.empty((2, *q.shape))  # fresh: the caller keeps the previous state
+        ok_j = _rk4.combine_into(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new)
+        q, v = new[0], new[1]
         ok = ok and ok_j
         if not ok:
             break

@@ -2,7 +2,9 @@
 pick-and-place run, beside the cost of the Pinocchio calls alone in the same run.
 
 Goals (issue 4): AFSMC step <= 50 us median; one simulated second (1 kHz, RK4, AFSMC) <= 0.05 s;
-pick-and-place (12 s) <= 0.6 s.
+pick-and-place (12 s) <= 0.6 s. Issue 14: AFSMC step <= 8 us; a simulated second within 2.5x of
+the Pinocchio calls it makes, on the thesis arm, the UR5 and the Panda (one group per arm: the
+ratio is read within the group).
 """
 
 from __future__ import annotations
@@ -11,10 +13,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from armfuzzy import RobotModel
+from armfuzzy import RobotModel, robots
 from armfuzzy.controllers import make_controller
 from armfuzzy.experiment import run_scenario
 from armfuzzy.scenarios import get_scenario
+from armfuzzy.simulate import simulate
 
 Q = np.array([[0.3, -0.5, 0.8]])
 V = np.array([[0.4, 0.2, -0.6]])
@@ -35,12 +38,23 @@ def test_control_step(benchmark, robot, name):
     assert tau.shape == (1, 3)
 
 
-@pytest.mark.benchmark(group="one simulated second (1 kHz, RK4)")
-def test_pinocchio_calls_alone(benchmark, robot):
-    """Baseline: the calls the simulator makes per tick for a sliding controller -- 1 RNEA (the
-    equivalent control) and 4 ABA (one RK4 step) -- 1000 ticks, raw Pinocchio in a Python loop."""
-    m, d = robot.model, robot.data
-    q, v, tau = Q[0], V[0], np.zeros(3)
+ARMS = ("thesis", "ur5", "panda")
+
+
+@pytest.fixture(scope="module")
+def arms():
+    return {name: robots.load(name) for name in ARMS}
+
+
+@pytest.mark.parametrize("arm_name", ARMS)
+def test_pinocchio_calls_alone(benchmark, arms, arm_name):
+    """Baseline: the calls the simulator makes per tick for a sliding controller or CTC -- 1 RNEA
+    (the equivalent control) and 4 ABA (one RK4 step) -- 1000 ticks, raw Pinocchio in a Python
+    loop."""
+    benchmark.group = f"one simulated second (1 kHz, RK4), {arm_name}"
+    arm = arms[arm_name]
+    m, d = arm.model, arm.data
+    q, v, tau = np.full(arm.n, 0.3), np.full(arm.n, 0.2), np.zeros(arm.n)
 
     def second():
         for _ in range(1000):
@@ -51,13 +65,19 @@ def test_pinocchio_calls_alone(benchmark, robot):
     benchmark(second)
 
 
-@pytest.mark.benchmark(group="one simulated second (1 kHz, RK4)")
-@pytest.mark.parametrize("name", ["smc", "fsmc", "afsmc"])
-def test_closed_loop_second(benchmark, robot, name):
-    scenario = get_scenario("high-speed").with_(duration=1.0)
-    run_scenario(name, scenario, robot)
-    res = benchmark(run_scenario, name, scenario, robot)
-    assert res.q.shape == (1001, 3)
+@pytest.mark.parametrize("name", ["smc", "fsmc", "afsmc", "ctc"])
+@pytest.mark.parametrize("arm_name", ARMS)
+def test_closed_loop_second(benchmark, arms, arm_name, name):
+    """simulate() alone: the controller is built once outside the timing (its construction --
+    the robot preset's sizing costs ~5 ms on the UR5 -- is not part of the loop)."""
+    benchmark.group = f"one simulated second (1 kHz, RK4), {arm_name}"
+    arm = arms[arm_name]
+    scenario = get_scenario("high-speed", arm)
+    ctrl = make_controller(name, arm, scenario.reference)
+    q0, v0 = scenario.initial_state(arm.n)
+    simulate(arm, ctrl, 1.0, q0, v0)
+    res = benchmark(simulate, arm, ctrl, 1.0, q0, v0)
+    assert res.q.shape == (1001, arm.n)
 
 
 @pytest.mark.benchmark(group="pick-and-place 12 s (AFSMC)")
@@ -66,3 +86,33 @@ def test_pick_and_place_afsmc(benchmark, robot):
         run_scenario, ("afsmc", "pick-and-place", robot), rounds=3, iterations=1
     )
     assert res.q.shape == (12001, 3)
+
+
+@pytest.mark.benchmark(group="batched 1,000 arms, AFSMC, 1 simulated second")
+def test_batched_raw_pool_calls(benchmark, robot):
+    """Baseline of the batch: the pool calls the simulator makes per tick at B = 1000 (1 RNEA +
+    4 ABA), 1000 ticks; read beside test_batched_simulate (goal, issue 14: <= 1.15x)."""
+    B = 1000
+    pool = pin.ModelPool(robot.model, 1)
+    x = np.asfortranarray(np.random.default_rng(1).normal(scale=0.1, size=(3, B)))
+    out = np.empty((3, B), order="F")
+
+    def second():
+        for _ in range(1000):
+            pin.rneaInParallel(1, pool, x, x, x)
+            for _ in range(4):
+                pin.abaInParallel(1, pool, x, x, x, out)
+
+    benchmark.pedantic(second, rounds=3, iterations=1)
+
+
+@pytest.mark.benchmark(group="batched 1,000 arms, AFSMC, 1 simulated second")
+def test_batched_simulate(benchmark, robot):
+    B = 1000
+    rng = np.random.default_rng(1)
+    gains = {"kp": rng.uniform(8, 12, (B, 3)), "ki": rng.uniform(20, 30, (B, 3))}
+    ctrl = make_controller("afsmc", robot, get_scenario("high-speed").reference, gains)
+    res = benchmark.pedantic(
+        simulate, (robot, ctrl, 1.0, np.zeros((B, 3))), {"record": ("e",)}, rounds=3, iterations=1
+    )
+    assert res.q.shape == (1001, B, 3)
