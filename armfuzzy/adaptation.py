@@ -29,9 +29,12 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .controllers import FSMC
 
 from .errors import InputError
 
@@ -167,7 +170,8 @@ def gain_scale(robot, reference) -> np.ndarray | None:
         return None
     from .controllers import make_controller
 
-    return np.asarray(make_controller("fsmc", robot, reference, {}).kf, dtype=float) / THESIS_GAIN
+    fsmc = cast("FSMC", make_controller("fsmc", robot, reference, {}))
+    return np.asarray(fsmc.kf, dtype=float) / THESIS_GAIN
 
 
 def _afsmc_gains(preset: str, lo, hi, ue: float | None, ued: float | None) -> dict[str, Any]:
@@ -217,7 +221,7 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
     universes = None
     if cfg["controller"] == "afsmc" and cfg.get("kf_min") is None:
         gains: dict[str, Any] = {}
-        record = ("e", "edot", "K_f")
+        record: tuple[str, ...] = ("e", "edot", "K_f")
     elif cfg["controller"] == "afsmc":
         lo, hi = cfg["kf_min"] * k, cfg["kf_max"] * k
         gains = _afsmc_gains(cfg["preset"], lo, hi, cfg["universe_e"], cfg["universe_edot"])
@@ -226,7 +230,7 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
     else:
         gains = {"kf": cfg["kf"] * k if unit is not None else cfg["kf"]}
         record = ("e", "edot")
-    ctrl = make_controller(cfg["controller"], robot, sc.reference, gains)
+    ctrl: Any = make_controller(cfg["controller"], robot, sc.reference, gains)
     if universes is not None and universes[0] is not None:
         from .rules import afsmc_supervisor
 

@@ -58,7 +58,7 @@ import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -168,10 +168,9 @@ class JointFriction:
             Joint velocities.
         """
         v = np.asarray(v, dtype=float)
-        stribeck = self.coulomb + (self.static - self.coulomb) * np.exp(
-            -((v / self.stribeck_velocity) ** 2)
-        )
-        return self.viscous * v + stribeck * np.tanh(v / self.smoothing_velocity)
+        b, fc, fs = (np.asarray(x) for x in (self.viscous, self.coulomb, self.static))
+        stribeck = fc + (fs - fc) * np.exp(-((v / np.asarray(self.stribeck_velocity)) ** 2))
+        return b * v + stribeck * np.tanh(v / np.asarray(self.smoothing_velocity))
 
 
 @dataclass(frozen=True, eq=False)
@@ -211,7 +210,7 @@ class Actuator:
     @property
     def armature(self) -> np.ndarray:
         """Reflected rotor inertia ``J_r N²`` [kg m²], scalar or ``(n,)``."""
-        return self.rotor_inertia * self.gear_ratio**2
+        return np.asarray(self.rotor_inertia) * np.asarray(self.gear_ratio) ** 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -239,7 +238,7 @@ class Encoder:
     @property
     def resolution(self) -> np.ndarray:
         """One count [rad], scalar or ``(n,)``."""
-        return 2.0 * np.pi / self.counts_per_rev
+        return 2.0 * np.pi / np.asarray(self.counts_per_rev)
 
 
 @dataclass(frozen=True, eq=False)
@@ -473,7 +472,7 @@ class Realism:
 
 def _check_seed(seed: object) -> None:
     def one(s: object) -> bool:
-        return isinstance(s, np.random.Generator) or (
+        return isinstance(s, np.random.Generator) or bool(
             isinstance(s, int | np.integer) and not isinstance(s, bool) and s >= 0
         )
 
@@ -626,8 +625,8 @@ class _Bound:
         self.armature, T, tau_step = zeros, zeros, zeros
         if act is not None:
             self.armature = _for_plant(np.asarray(act.armature), n, "Actuator armature")
-            T = _for_plant(act.time_constant, n, "Actuator.time_constant")
-            tau_step = _for_plant(act.torque_step, n, "Actuator.torque_step")
+            T = _for_plant(np.asarray(act.time_constant), n, "Actuator.time_constant")
+            tau_step = _for_plant(np.asarray(act.torque_step), n, "Actuator.torque_step")
         self.T = T
         self.lag = bool(np.any(T > 0))
         self.quantise = bool(np.any(tau_step > 0))
@@ -639,8 +638,8 @@ class _Bound:
         self._sense_par = np.array(
             [
                 _for_plant(enc.resolution, n, "Encoder.counts_per_rev") if enc else np.ones(n),
-                _for_plant(noise.q_std, n, "SensorNoise.q_std") if noise else zeros,
-                _for_plant(noise.v_std, n, "SensorNoise.v_std") if noise else zeros,
+                _for_plant(np.asarray(noise.q_std), n, "SensorNoise.q_std") if noise else zeros,
+                _for_plant(np.asarray(noise.v_std), n, "SensorNoise.v_std") if noise else zeros,
                 np.full(n, realism.velocity.beta(dt) if realism.velocity is not None else 1.0),
                 np.full(n, 1.0 / dt),
             ]
@@ -1077,7 +1076,12 @@ def compare_under_realism(
     assert sc.realism is not None
     q0, v0 = sc.initial_state(robot.n)
     B = len(seeds)
-    common = dict(dt=dt, disturbance=sc.disturbance, mass_scale=sc.mass_scale, record=("e",))
+    common: dict[str, Any] = {
+        "dt": dt,
+        "disturbance": sc.disturbance,
+        "mass_scale": sc.mass_scale,
+        "record": ("e",),
+    }
     rows, ideal, realistic = [], {}, {}
     for name in controllers:
         g = (gains or {}).get(name)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
@@ -93,7 +94,8 @@ def indices_table(
 
 
 def _value(entry: object, index: str) -> float:
-    return float(entry[index] if isinstance(entry, Mapping) else entry)
+    value: Any = entry[index] if isinstance(entry, Mapping) else entry
+    return float(value)
 
 
 def itae_table(
@@ -475,7 +477,7 @@ def draw_kf(result, scenario: str, out_dir, variant: str = "", note: str = "") -
     from .plotting import plot_kf
 
     gains = default_gains("afsmc")
-    lo, hi = float(gains["kf_min"]), float(gains["kf_max"])
+    lo, hi = float(cast(float, gains["kf_min"])), float(cast(float, gains["kf_max"]))
     kf = result.signal("K_f")
     title = f"AFSMC, {scenario}{f' ({note})' if note else ''}: supervisor gain K_f(t)\n"
     title += "thesis §4.4: K_f in [4000, 7500] N·m, set online from (e, ė); no thesis figure"

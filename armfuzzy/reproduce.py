@@ -247,7 +247,7 @@ def _thesis_conditions(robot: RobotModel, out: Path, quick: bool) -> dict:
     note = f"thesis conditions: q(0) = {THESIS_CONDITIONS_Q0} rad"
     runs = {c: run_scenario(c, scenario, robot) for c in SLIDING}
     files = [
-        draw_figure(fig, runs[fig.controller], robot, out, THESIS_CONDITIONS_VARIANT, note)
+        draw_figure(fig, runs[str(fig.controller)], robot, out, THESIS_CONDITIONS_VARIANT, note)
         for fig in figures_for("high-speed")
     ]
     kf = draw_kf(runs["afsmc"], "high-speed", out, THESIS_CONDITIONS_VARIANT, note)

@@ -53,9 +53,12 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .controllers import AFSMC
 
 from ._io import check_output_dir, write_text_atomic
 from .errors import InputError
@@ -208,6 +211,7 @@ def disturbance_peak(robot) -> np.ndarray:
     from .scenarios import get_scenario
 
     sc = get_scenario("disturbance-1", robot)
+    assert sc.disturbance is not None
     t = np.arange(0.0, sc.duration, 1e-3)
     values = np.array([np.broadcast_to(sc.disturbance(x), (robot.n,)) for x in t])
     return np.abs(values).max(axis=0)
@@ -584,7 +588,9 @@ def _series_columns(plan: _Plan, table, series: Path, robot) -> dict[str, np.nda
         a = float(table["reference_amplitude"].to_numpy()[rows[0]])
         s = float(table["reference_speed"].to_numpy()[rows[0]])
         ref = sc.reference if (a, s) == (1.0, 1.0) else ScaledReference(sc.reference, a, s)
-        ctrl = make_controller("afsmc", robot, ref, dict(study.gains.get("afsmc", {})))
+        ctrl = cast(
+            "AFSMC", make_controller("afsmc", robot, ref, dict(study.gains.get("afsmc", {})))
+        )
         vd = np.array([np.broadcast_to(ref(x)[1], (robot.n,)) for x in t])
         kf = supervisor_gains(ctrl, e, vd[:, None, :] - v)
         lo, hi = ctrl.kf_min, ctrl.kf_max
