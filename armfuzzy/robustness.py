@@ -38,10 +38,18 @@ until the error stays within its band, :func:`recovery_time`) and, for AFSMC, th
 gain ``K_f`` (``kf_min_seen``, ``kf_max_seen`` N m, ``kf_range_used``: the fraction of
 ``[kf_min, kf_max]`` it swept).
 
-Sensor noise is the next axis (the ``sensor_noise`` column, 0 in every run today): when
-``simulate(realism=...)`` lands, a budget's ``noise`` values become one more study per level,
-with the level passed through to the chunk's simulation; :func:`run_campaign` refuses a budget
-with a non-zero level until then.
+Sensor noise is an axis over families: every family runs noise-free (``sensor_noise`` 0, the
+ideal runs above), and each of a budget's non-zero ``noise`` levels repeats its
+``noise_families`` with measurement noise (:func:`noise_realism`): level L is Gaussian noise of L
+times the ``realistic`` scenario's on the measured position (one encoder count, std) and L times
+the velocity noise its estimator (backward difference + 200 Hz low-pass) makes of that one count
+(0.043 rad/s on a 2^17-count encoder at dt = 1 ms), on a velocity measured directly (no filter,
+delay, friction or actuator: only the noise changes). Such a run's scenario is
+``campaign/noise/L/SEED/BASE`` (BASE any scenario of the table), so a Dask worker rebuilds it
+from the name. SEED comes from the campaign seed and the family and BASE (:func:`noise_seed`):
+reproducible, the same noise for every controller and condition of a study (paired
+comparisons), and the same standard-normal draws scaled at every level. The noisy runs'
+K_f columns are NaN: the supervisor saw the measured errors, which the recorded series lack.
 """
 
 from __future__ import annotations
@@ -50,6 +58,7 @@ import math
 import shutil
 import tempfile
 import time
+import zlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -130,12 +139,140 @@ MODEL_ERROR_RANGE = (0.5, 1.5)
 #: Error band of :func:`recovery_time`: at least this [rad], else twice the error before the change.
 RECOVERY_FLOOR = 1e-3
 RECOVERY_FACTOR = 2.0
-_VARIANTS = ("impulse", "sine-disturbance", "mass-change", "tool-mass", "initial-offset")
+_VARIANTS = ("impulse", "sine-disturbance", "mass-change", "tool-mass", "initial-offset", "noise")
 _VALUED = ("tool-mass", "initial-offset")
 PREFIX = "campaign/"
 
 
 # -------------------------------------------------------------------------- scenario variants
+def parse_noise(name: str) -> tuple[float, int, str]:
+    """Split a noisy campaign scenario name ``campaign/noise/LEVEL/SEED/BASE``.
+
+    Parameters
+    ----------
+    name : str
+        LEVEL a finite number >= 0 (x the realistic scenario's sensor noise, see
+        :func:`noise_realism`), SEED an integer in [0, 2**32), BASE a scenario name
+        (:data:`~armfuzzy.scenarios.SCENARIOS` but ``realistic``) or another campaign variant
+        (not a noisy one).
+
+    Returns
+    -------
+    (float, int, str)
+        The level, the seed and the base scenario's name.
+
+    Raises
+    ------
+    InputError
+        Naming the scenario and the part that is wrong.
+    """
+    from .scenarios import SCENARIOS
+
+    head = PREFIX + "noise/"
+    if not isinstance(name, str) or not name.startswith(head):
+        raise InputError(f"noisy campaign scenario must be {head}LEVEL/SEED/BASE, got {name!r}")
+    parts = name[len(head) :].split("/", 2)
+    if len(parts) != 3 or not parts[2]:
+        raise InputError(
+            f"campaign scenario {name!r}: noise needs LEVEL/SEED/BASE, as {head}10/7/disturbance-1"
+        )
+    level_text, seed_text, base = parts
+    try:
+        level = float(level_text)
+    except ValueError:
+        level = math.nan
+    if not math.isfinite(level) or level < 0:
+        raise InputError(
+            f"campaign scenario {name!r}: noise level must be a finite number >= 0, "
+            f"got {level_text!r}"
+        )
+    if not seed_text.isdigit() or not 0 <= int(seed_text) < 2**32:
+        raise InputError(
+            f"campaign scenario {name!r}: noise seed must be an integer in [0, 2**32), "
+            f"got {seed_text!r}"
+        )
+    if base.startswith(PREFIX):
+        if base.startswith(head):
+            raise InputError(f"campaign scenario {name!r}: noise on a noisy scenario")
+        parse_variant(base)
+    elif base not in SCENARIOS or base == "realistic":
+        valid = ", ".join(s for s in SCENARIOS if s != "realistic")
+        raise InputError(
+            f"campaign scenario {name!r}: unknown base scenario {base!r}; valid: {valid} or a "
+            f"{PREFIX}... variant"
+        )
+    return level, int(seed_text), base
+
+
+def noise_seed(seed: int, family: str, base: str) -> int:
+    """The noise seed of one family's study on scenario ``base``, from the campaign ``seed``:
+    the same for every controller, condition and level, different per family, base and seed.
+
+    Parameters
+    ----------
+    seed : int
+        The campaign's seed.
+    family : str
+        A family of :data:`FAMILIES`.
+    base : str
+        The study's (noise-free) scenario name.
+
+    Returns
+    -------
+    int
+        In [0, 2**32).
+    """
+    key = zlib.crc32(f"{family}|{base}".encode())
+    return int(np.random.SeedSequence([int(seed), key]).generate_state(1)[0])
+
+
+def noise_realism(robot, level: float, seed: int, dt: float = 1e-3):
+    """Sensor noise ``level`` times the ``realistic`` scenario's, alone (no other effect).
+
+    Position: Gaussian, std ``level`` x the realistic encoder noise (one count). Velocity
+    (measured, not estimated): Gaussian, std ``level`` x the std that the realistic estimator
+    (backward difference, first-order low-pass of gain beta) makes of that position noise,
+    ``sigma_q beta / dt sqrt(2 / (2 - beta))`` (white, where the estimator's is coloured).
+
+    Parameters
+    ----------
+    robot : RobotModel
+    level : float
+        >= 0; 0 gives None (the ideal plant).
+    seed : int
+        The noise's seed (:class:`~armfuzzy.realism.Realism`).
+    dt : float s
+        The control period the velocity noise is sized for.
+
+    Returns
+    -------
+    Realism or None
+    """
+    from .realism import Realism, SensorNoise
+    from .scenarios import realistic_effects
+
+    if level == 0:
+        return None
+    real = realistic_effects(robot)
+    q_std = np.asarray(real.noise.q_std, dtype=float)
+    beta = real.velocity.beta(dt)
+    v_std = q_std * beta / dt * math.sqrt(2.0 / (2.0 - beta))
+    return Realism(noise=SensorNoise(q_std=level * q_std, v_std=level * v_std), seed=int(seed))
+
+
+def noisy_name(level: float, seed: int, base: str) -> str:
+    """The scenario name of ``base`` with sensor noise ``level`` (:func:`parse_noise`); ``base``
+    itself for level 0 (the ideal run).
+
+    Parameters
+    ----------
+    level : float
+    seed : int
+    base : str
+    """
+    return base if level == 0 else f"{PREFIX}noise/{level:g}/{int(seed)}/{base}"
+
+
 def parse_variant(name: str) -> tuple[str, float | None]:
     """Split a campaign scenario name ``campaign/KIND[/VALUE]``.
 
@@ -143,7 +280,8 @@ def parse_variant(name: str) -> tuple[str, float | None]:
     ----------
     name : str
         ``campaign/impulse``, ``campaign/sine-disturbance``, ``campaign/mass-change``,
-        ``campaign/tool-mass/KG`` (kg, >= 0) or ``campaign/initial-offset/RAD`` (rad).
+        ``campaign/tool-mass/KG`` (kg, >= 0), ``campaign/initial-offset/RAD`` (rad) or
+        ``campaign/noise/LEVEL/SEED/BASE`` (:func:`parse_noise`; the value is the level).
 
     Returns
     -------
@@ -160,6 +298,8 @@ def parse_variant(name: str) -> tuple[str, float | None]:
     kind, _, value = name[len(PREFIX) :].partition("/")
     if kind not in _VARIANTS:
         raise InputError(f"unknown campaign scenario {name!r}; kinds: {', '.join(_VARIANTS)}")
+    if kind == "noise":
+        return kind, parse_noise(name)[0]
     if kind not in _VALUED:
         if value:
             raise InputError(f"campaign scenario {name!r}: {kind} takes no value")
@@ -232,6 +372,19 @@ def variant_scenario(name: str, robot, duration: float | None = None):
     from .scenarios import Window, get_scenario
 
     kind, value = parse_variant(name)
+    if kind == "noise":
+        level, seed, base_name = parse_noise(name)
+        if base_name.startswith(PREFIX):
+            sc = variant_scenario(base_name, robot, duration)
+        else:
+            sc = get_scenario(base_name, robot)
+            sc = sc if duration is None else sc.with_(duration=duration)
+        realism = noise_realism(robot, level, seed)
+        if realism is None:
+            return sc
+        return sc.with_(
+            name=name, realism=realism, description=f"{sc.description}; sensor noise x{level:g}"
+        )
     base = get_scenario("high-speed", robot)
     if duration is not None:
         base = base.with_(duration=duration)
@@ -281,7 +434,10 @@ class Budget:
     tool_masses : sequence of float kg
     offsets : sequence of float rad
     noise : sequence of float
-        Sensor-noise levels: only 0 until ``simulate(realism=...)`` lands.
+        Sensor-noise levels (x the realistic scenario's, :func:`noise_realism`), each >= 0 and
+        once; 0 (the ideal runs of every family) is always run.
+    noise_families : sequence of str
+        The families run again at each non-zero level.
     chunk_size : int
         Runs per batched simulation.
     adaptation : mapping
@@ -301,6 +457,7 @@ class Budget:
     tool_masses: Sequence[float]
     offsets: Sequence[float]
     noise: Sequence[float] = (0.0,)
+    noise_families: Sequence[str] = ()
     chunk_size: int = 64
     adaptation: Mapping[str, Any] = field(default_factory=dict)
 
@@ -319,6 +476,8 @@ BUDGETS: dict[str, Budget] = {
         shock_scales=(10.0,),
         tool_masses=(10.0,),
         offsets=(0.2,),
+        noise=(0.0, 10.0),
+        noise_families=("sinusoid",),
         adaptation={
             "duration": 1.0,
             "factors": (1.0,),
@@ -344,6 +503,8 @@ BUDGETS: dict[str, Budget] = {
         shock_scales=(1.0, 10.0, 100.0),
         tool_masses=(2.0, 10.0, 30.0),
         offsets=(0.1, 0.5, 1.0),
+        noise=(0.0, 1.0, 10.0),
+        noise_families=("sinusoid", "rest-to-rest", "step", "impulse"),
         adaptation={
             "factors": (0.5, 1.0, 3.0),
             "presets": ("amer2011", "symmetric"),
@@ -367,6 +528,8 @@ BUDGETS: dict[str, Budget] = {
         shock_scales=(0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0),
         tool_masses=(1.0, 2.0, 5.0, 10.0, 20.0, 50.0),
         offsets=(0.05, 0.1, 0.2, 0.5, 1.0, 1.5),
+        noise=(0.0, 1.0, 3.0, 10.0),
+        noise_families=FAMILIES,
         adaptation={
             "factors": (0.2, 0.5, 1.0, 2.0, 5.0),
             "presets": ("amer2011", "symmetric"),
@@ -409,22 +572,28 @@ def _plans(
         )
 
     plans: list[_Plan] = []
-    # The noise axis (0 only, for now) is the outer loop so that a level becomes a block of
-    # studies of its own when simulate(realism=...) lands.
-    for noise in budget.noise:
-        for family in families:
+    # The noise level is the outer loop: the noise-free block of every family comes first, as
+    # before the axis existed, then a block per level.
+    for noise in _levels(budget):
+        fams = [f for f in families if noise == 0 or f in budget.noise_families]
+        for family in fams:
+
+            def on(scenario: str, family: str = family, noise: float = noise) -> str:
+                return noisy_name(noise, noise_seed(seed, family, scenario), scenario)
+
             if family == "disturbance-payload":
                 grid = {
                     "disturbance_scale": list(budget.disturbance_scales),
                     "payload_scale": list(budget.payload_scales),
                 }
-                plans.append(_Plan(family, study("disturbance-1", grid=grid), noise=noise))
+                plans.append(_Plan(family, study(on("disturbance-1"), grid=grid), noise=noise))
             elif family == "mass-change":
                 grid = {"payload_scale": list(budget.mass_change_scales)}
-                plans.append(_Plan(family, study(PREFIX + "mass-change", grid=grid), noise=noise))
+                s = study(on(PREFIX + "mass-change"), grid=grid)
+                plans.append(_Plan(family, s, noise=noise))
             elif family == "model-error":
                 s = study(
-                    "disturbance-1",
+                    on("disturbance-1"),
                     random={"model_error": list(MODEL_ERROR_RANGE)},
                     samples=budget.model_error_samples,
                 )
@@ -434,27 +603,56 @@ def _plans(
                     "reference_amplitude": list(budget.amplitudes),
                     "reference_speed": list(budget.speeds),
                 }
-                plans.append(_Plan(family, study("high-speed", grid=grid), noise=noise))
+                plans.append(_Plan(family, study(on("high-speed"), grid=grid), noise=noise))
             elif family == "rest-to-rest":
                 grid = {"reference_amplitude": list(budget.rest_amplitudes)}
-                plans.append(_Plan(family, study("rest-to-rest", grid=grid), noise=noise))
+                plans.append(_Plan(family, study(on("rest-to-rest"), grid=grid), noise=noise))
             elif family in ("step", "impulse", "sine-disturbance"):
                 name = "disturbance-2" if family == "step" else PREFIX + family
                 grid = {"disturbance_scale": list(budget.shock_scales)}
-                plans.append(_Plan(family, study(name, grid=grid), noise=noise))
+                plans.append(_Plan(family, study(on(name), grid=grid), noise=noise))
             elif family == "tool-mass":
                 for kg in budget.tool_masses:
-                    s = study(f"{PREFIX}tool-mass/{kg:g}")
+                    s = study(on(f"{PREFIX}tool-mass/{kg:g}"))
                     plans.append(_Plan(family, s, tool_mass=float(kg), noise=noise))
             elif family == "initial-offset":
                 for rad in budget.offsets:
-                    s = study(f"{PREFIX}initial-offset/{rad:g}")
+                    s = study(on(f"{PREFIX}initial-offset/{rad:g}"))
                     plans.append(_Plan(family, s, initial_offset=float(rad), noise=noise))
     return plans
 
 
+def _levels(budget: Budget) -> tuple[float, ...]:
+    """0 first, then the budget's other noise levels in its order."""
+    return (0.0, *(float(x) for x in budget.noise if float(x) != 0))
+
+
+def _check_noise(b: Budget) -> None:
+    levels = b.noise
+    if isinstance(levels, str) or not isinstance(levels, Sequence):
+        raise InputError(f"budget {b.name}: noise must be a list of levels, got {levels!r}")
+    for x in levels:
+        ok = isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool)
+        if not ok or not math.isfinite(float(x)) or float(x) < 0:
+            raise InputError(
+                f"budget {b.name}: sensor noise level {x!r} must be a finite number >= 0 "
+                "(x the realistic scenario's noise)"
+            )
+    if len({float(x) for x in levels}) != len(levels):
+        raise InputError(f"budget {b.name}: sensor noise levels {list(levels)} repeat a level")
+    fams = b.noise_families
+    if isinstance(fams, str) or not isinstance(fams, Sequence):
+        raise InputError(f"budget {b.name}: noise_families must be a list, got {fams!r}")
+    for fam in fams:
+        if fam not in FAMILIES:
+            raise InputError(
+                f"budget {b.name}: unknown noise family {fam!r}; valid: {', '.join(FAMILIES)}"
+            )
+
+
 def _budget(budget: str | Budget) -> Budget:
     if isinstance(budget, Budget):
+        _check_noise(budget)
         return budget
     if not isinstance(budget, str) or budget not in BUDGETS:
         raise InputError(f"unknown budget {budget!r}; valid: {', '.join(BUDGETS)}")
@@ -478,8 +676,7 @@ def n_runs(
     """
     b = _budget(budget)
     n = 0
-    for noise in b.noise:
-        del noise
+    for noise in _levels(b):
         per = {
             "disturbance-payload": len(b.disturbance_scales) * len(b.payload_scales),
             "mass-change": len(b.mass_change_scales),
@@ -492,7 +689,8 @@ def n_runs(
             "tool-mass": len(b.tool_masses),
             "initial-offset": len(b.offsets),
         }
-        n += sum(per[f] for f in families) * len(controllers)
+        fams = [f for f in families if noise == 0 or f in b.noise_families]
+        n += sum(per[f] for f in fams) * len(controllers)
     return n
 
 
@@ -579,8 +777,8 @@ def _series_columns(plan: _Plan, table, series: Path, robot) -> dict[str, np.nda
         if window is not None:
             cols["recovery_time"][rows] = recovery_time(t, e, *window)
         ctrl_name = table["controller"].to_numpy()[rows[0]]
-        if ctrl_name != "afsmc":
-            continue
+        if ctrl_name != "afsmc" or plan.noise != 0:
+            continue  # under noise the supervisor saw measured errors the series do not hold
         a = float(table["reference_amplitude"].to_numpy()[rows[0]])
         s = float(table["reference_speed"].to_numpy()[rows[0]])
         ref = sc.reference if (a, s) == (1.0, 1.0) else ScaledReference(sc.reference, a, s)
@@ -700,7 +898,8 @@ def run_campaign(
     ------
     InputError
         Before any run: an unknown budget, family, controller or robot, a bad seed, a
-        sensor-noise level other than 0 (not available yet).
+        sensor-noise level that is not a finite number >= 0 (or repeats), an unknown noise
+        family.
     """
     try:
         import pandas as pd
@@ -719,11 +918,6 @@ def run_campaign(
     for fam in families:
         if fam not in FAMILIES:
             raise InputError(f"unknown family {fam!r}; valid: {', '.join(FAMILIES)}")
-    if any(level != 0 for level in b.noise):
-        raise InputError(
-            f"budget {b.name}: sensor noise {list(b.noise)} needs simulate(realism=...), "
-            "which has not landed; use noise=(0.0,)"
-        )
     if adaptation and not {"afsmc", "fsmc"} <= set(controllers):
         raise InputError("the adaptation study compares afsmc and fsmc: keep both controllers")
     plans = _plans(str(robot), b, seed, controllers, families)
@@ -791,7 +985,8 @@ def _sayer(progress: bool | Callable[[str], None]) -> Callable[[str], None]:
 
 # ------------------------------------------------------------------------------- outputs
 def heat_maps(table, out: Path) -> dict[str, Path]:
-    """ITAE and peak-error heat maps of the disturbance-payload family: a panel per controller,
+    """ITAE and peak-error heat maps of the disturbance-payload family's noise-free runs: a
+    panel per controller,
     disturbance scale across, plant mass scale up; a diverged run is a cross.
 
     Parameters
@@ -811,7 +1006,7 @@ def heat_maps(table, out: Path) -> dict[str, Path]:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    rows = table[table["family"] == "disturbance-payload"]
+    rows = table[(table["family"] == "disturbance-payload") & (table["sensor_noise"] == 0)]
     if rows.empty:
         return {}
     controllers = list(dict.fromkeys(rows["controller"]))
@@ -882,7 +1077,11 @@ def kf_heat_map(table, out: Path) -> dict[str, Path]:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    rows = table[(table["family"] == "disturbance-payload") & (table["controller"] == "afsmc")]
+    rows = table[
+        (table["family"] == "disturbance-payload")
+        & (table["controller"] == "afsmc")
+        & (table["sensor_noise"] == 0)
+    ]
     if rows.empty:
         return {}
     ds = np.sort(rows["disturbance_scale"].unique())
@@ -987,6 +1186,71 @@ def paired_ratio(table, a: str = "afsmc", b: str = "fsmc", index: str = "itae"):
     return merged
 
 
+#: What pairs a noisy run with its noise-free twin (the scenario name differs).
+_NOISE_PAIR = ["controller", "family", "sample", *PARAMETER_COLUMNS, "tool_mass", "initial_offset"]
+
+
+def noise_effect(table):
+    """ITAE of every noisy run over its noise-free twin (same controller, family and
+    condition), and the noise-free run's ITAE.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        :attr:`Campaign.table`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``_NOISE_PAIR`` columns, ``sensor_noise``, ``itae``, ``itae_ideal`` and ``ratio``
+        (NaN where either run diverged or failed); empty without noisy runs.
+    """
+    ok = table.assign(itae=table["itae"].where(table["status"] == "ok"))
+    ideal = ok[ok["sensor_noise"] == 0][[*_NOISE_PAIR, "itae"]]
+    noisy = ok[ok["sensor_noise"] != 0][[*_NOISE_PAIR, "sensor_noise", "itae"]]
+    merged = noisy.merge(ideal.rename(columns={"itae": "itae_ideal"}), on=_NOISE_PAIR)
+    merged["ratio"] = merged["itae"] / merged["itae_ideal"]
+    return merged
+
+
+def _noise_lines(t) -> list[str]:
+    """The sensor-noise section of summary.md: the ranking at each level on the noise
+    families' conditions, and each controller's ITAE ratio to its noise-free twin."""
+    effect = noise_effect(t)
+    if effect.empty:
+        return []
+    fams = list(dict.fromkeys(effect["family"]))
+    lines = [
+        "",
+        "## Sensor noise (x the realistic scenario's; families: " + ", ".join(fams) + ")",
+        "",
+        "| noise | runs | ranking (median ITAE) | median ITAE / noise-free, per controller |",
+        "|---|---|---|---|",
+    ]
+    same = t[t["family"].isin(fams)]
+    first: list[str] = []
+    lines_after: list[str] = []
+    for level in sorted(same["sensor_noise"].unique()):
+        sub = same[(same["sensor_noise"] == level) & (same["status"] == "ok")]
+        med = sub.groupby("controller", sort=False)["itae"].median().sort_values()
+        rank = ", ".join(f"{k} {_fmt(v)}" for k, v in med.items())
+        eff = effect[effect["sensor_noise"] == level]
+        ratio = eff.groupby("controller", sort=False)["ratio"].median()
+        ratios = ", ".join(f"{k} {_fmt(v)}" for k, v in ratio.items()) if len(eff) else "1"
+        n = int((same["sensor_noise"] == level).sum())
+        lines.append(f"| x{level:g} | {n} | {rank} | {ratios} |")
+        order = list(med.index)
+        if level == 0:
+            first = order
+        elif order:
+            moved = sum(a != b for a, b in zip(order, first))
+            lines_after.append(
+                f"At x{level:g} the lowest median ITAE is {order[0]}'s ({_fmt(med.iloc[0])}; "
+                f"x0: {first[0]}'s); {moved} of {len(order)} controllers change rank."
+            )
+    return lines + ([""] + lines_after if lines_after else [])
+
+
 def _summary(c: Campaign) -> str:
     t = c.table
     s = controller_summary(t)
@@ -1019,16 +1283,18 @@ def _summary(c: Campaign) -> str:
         )
     lines += [
         "",
-        "## Median ITAE per family (lowest first)",
+        "## Median ITAE per family (lowest first; noise-free runs)",
         "",
         "| family | runs | ranking (median ITAE) |",
         "|---|---|---|",
     ]
-    for fam in dict.fromkeys(t["family"]):
-        sub = t[(t["family"] == fam) & (t["status"] == "ok")]
+    ideal = t[t["sensor_noise"] == 0]
+    for fam in dict.fromkeys(ideal["family"]):
+        sub = ideal[(ideal["family"] == fam) & (ideal["status"] == "ok")]
         med = sub.groupby("controller")["itae"].median().sort_values()
         rank = ", ".join(f"{k} {_fmt(v)}" for k, v in med.items())
-        lines.append(f"| {fam} | {int((t['family'] == fam).sum())} | {rank} |")
+        lines.append(f"| {fam} | {int((ideal['family'] == fam).sum())} | {rank} |")
+    lines += _noise_lines(t)
     if {"afsmc", "fsmc"} <= set(t["controller"]):
         p = paired_ratio(t)
         r = p["ratio"].dropna()

@@ -22,6 +22,8 @@ from armfuzzy.robustness import (  # noqa: E402
     COLUMNS,
     FAMILIES,
     n_runs,
+    noise_realism,
+    noise_seed,
     parse_variant,
     recovery_time,
     run_campaign,
@@ -221,6 +223,14 @@ def test_recovery_time_against_a_hand_made_error():
         ("campaign/tool-mass", "needs a number"),
         ("campaign/tool-mass/-1", "mass >= 0"),
         ("campaign/impulse/3", "takes no value"),
+        ("campaign/noise/x/1/high-speed", "noise level must be"),
+        ("campaign/noise/-1/1/high-speed", "noise level must be"),
+        ("campaign/noise/1/-2/high-speed", "noise seed must be"),
+        ("campaign/noise/1/2", "LEVEL/SEED/BASE"),
+        ("campaign/noise/1/2/windy", "unknown base scenario 'windy'"),
+        ("campaign/noise/1/2/realistic", "unknown base scenario 'realistic'"),
+        ("campaign/noise/1/2/campaign/noise/1/2/high-speed", "noise on a noisy"),
+        ("campaign/noise/1/2/campaign/tool-mass/-1", "mass >= 0"),
     ],
 )
 def test_bad_variant_names(name, fragment):
@@ -243,9 +253,17 @@ def test_bad_campaign_input_before_any_run(monkeypatch):
         run_campaign(budget="tiny", controllers=("smc", "lqr"), adaptation=False)
     with pytest.raises(InputError, match="afsmc and fsmc"):
         run_campaign(budget="tiny", controllers=("smc",))
-    # The sensor-noise axis exists but refuses a level until simulate(realism=...) lands.
-    with pytest.raises(InputError, match="sensor noise"):
-        run_campaign(budget=replace(BUDGETS["tiny"], noise=(0.0, 0.01)))
+    tiny = BUDGETS["tiny"]
+    for levels, fragment in (
+        ((0.0, -1.0), "sensor noise level -1.0 must be"),
+        ((0.0, math.nan), "sensor noise level nan must be"),
+        ((0.0, "1"), "sensor noise level '1' must be"),
+        ((1.0, 1.0), r"levels \[1.0, 1.0\] repeat"),
+    ):
+        with pytest.raises(InputError, match=fragment):
+            run_campaign(budget=replace(tiny, noise=levels))
+    with pytest.raises(InputError, match="unknown noise family 'wind'"):
+        run_campaign(budget=replace(tiny, noise_families=("wind",)))
 
 
 def _cli(argv, capsys):
@@ -386,10 +404,115 @@ def test_dask_workers_give_the_same_table():
     pytest.importorskip("dask.distributed")
     kw = {
         "budget": "tiny",
-        "families": ("model-error", "tool-mass"),
+        "families": ("model-error", "tool-mass", "sinusoid"),  # sinusoid: a noisy study too
         "controllers": ("afsmc", "pid"),
         "adaptation": False,
     }
     here = run_campaign(**kw).table
     there = run_campaign(workers=2, **kw).table
     pd.testing.assert_frame_equal(here, there)
+
+
+# ------------------------------------------------------------------------------ sensor noise
+NOISY = {"families": ("step",), "controllers": ("smc", "fsmc"), "adaptation": False}
+
+
+def _noisy_budget(levels=(0.0, 1.0, 10.0)):
+    return replace(BUDGETS["tiny"], noise=levels, noise_families=("step",))
+
+
+@pytest.fixture(scope="module")
+def noisy_tables():
+    """The step family at noise x0, x1, x10, twice with seed 0 and once with seed 1."""
+    b = _noisy_budget()
+    return (
+        run_campaign(budget=b, seed=0, **NOISY).table,
+        run_campaign(budget=b, seed=0, **NOISY).table,
+        run_campaign(budget=b, seed=1, **NOISY).table,
+    )
+
+
+def test_noise_column_takes_its_levels(noisy_tables):
+    t = noisy_tables[0]
+    b = _noisy_budget()
+    assert len(t) == n_runs(b, **{k: NOISY[k] for k in ("families", "controllers")})
+    assert len(t) == 3 * len(b.shock_scales) * 2
+    assert sorted(t["sensor_noise"].unique()) == [0.0, 1.0, 10.0]
+    assert (t["status"] == "ok").all()
+    for level, sub in t.groupby("sensor_noise"):
+        assert set(sub["controller"]) == {"smc", "fsmc"}
+        if level == 0:
+            assert (sub["scenario"] == "disturbance-2").all()
+        else:
+            assert sub["scenario"].str.match(rf"campaign/noise/{level:g}/\d+/disturbance-2$").all()
+    # Noise degrades FSMC's tracking, more at x10 than at x1 (same draws, scaled).
+    f = t[t["controller"] == "fsmc"].groupby("sensor_noise")["itae"].median()
+    assert f[0.0] < f[1.0] < f[10.0]
+    # The K_f columns are left out where the supervisor saw noisy errors.
+    assert t.loc[t["sensor_noise"] > 0, "kf_range_used"].isna().all()
+
+
+def test_noise_seeds_reproducible_and_distinct(noisy_tables):
+    a, b, c = noisy_tables
+    pd.testing.assert_frame_equal(a, b)
+    ideal, noisy = a["sensor_noise"] == 0, a["sensor_noise"] > 0
+    # The campaign seed changes the noise and nothing else here (the step family draws none).
+    pd.testing.assert_frame_equal(a[ideal], c[ideal])
+    assert not np.allclose(a.loc[noisy, "itae"], c.loc[noisy, "itae"], rtol=1e-6, atol=0)
+    assert set(a.loc[noisy, "scenario"]).isdisjoint(c.loc[noisy, "scenario"])
+
+
+def test_noise_x0_is_the_ideal_run(noisy_tables):
+    t = noisy_tables[0]
+    alone = run_campaign(budget=_noisy_budget((0.0,)), **NOISY).table
+    pd.testing.assert_frame_equal(
+        t[t["sensor_noise"] == 0].reset_index(drop=True).drop(columns="run_id"),
+        alone.drop(columns="run_id"),
+    )
+    # A level-0 name is the plain scenario too (no realism path at all).
+    robot = armfuzzy.sweep._load_robot("thesis")
+    assert variant_scenario("campaign/noise/0/5/disturbance-2", robot).realism is None
+    assert noise_realism(robot, 0.0, 5) is None
+
+
+def test_noise_variant_is_rebuilt_from_its_name():
+    """What a Dask worker does: the sweep's scenario lookup from the name alone."""
+    from armfuzzy.scenarios import realistic_effects
+
+    robot = armfuzzy.sweep._load_robot("thesis")
+    name = "campaign/noise/10/123/campaign/tool-mass/2"
+    sc = armfuzzy.sweep._scenario("thesis", name, 1.0)
+    assert sc.name == name and sc.duration == 1.0
+    assert sc.payload is not None and sc.payload.mass == 2.0  # the base variant survives
+    real = realistic_effects(robot)
+    assert np.allclose(sc.realism.noise.q_std, 10 * np.asarray(real.noise.q_std))
+    assert np.all(np.asarray(sc.realism.noise.v_std) > 0) and sc.realism.seed == 123
+    assert sc.realism.friction is None and sc.realism.delay is None
+    armfuzzy.sweep.Study(controllers=("smc",), scenario=name).check()
+    assert noise_seed(0, "step", "disturbance-2") == noise_seed(0, "step", "disturbance-2")
+    assert noise_seed(0, "step", "disturbance-2") != noise_seed(1, "step", "disturbance-2")
+    assert noise_seed(0, "step", "disturbance-2") != noise_seed(0, "impulse", "disturbance-2")
+
+
+def test_summary_noise_section_equals_the_table(noisy_tables):
+    from armfuzzy.robustness import Campaign
+
+    t = noisy_tables[0]
+    text = Campaign(t, "thesis", "tiny", 0, 1.0, "in-process").summary_markdown()
+    block = text.split("## Sensor noise")[1].split("\n## ")[0]
+    rows = [ln for ln in block.splitlines() if ln.startswith("| x")]
+    assert [r.split("|")[1].strip() for r in rows] == ["x0", "x1", "x10"]
+    for row, level in zip(rows, (0.0, 1.0, 10.0)):
+        sub = t[t["sensor_noise"] == level]
+        med = sub.groupby("controller")["itae"].median().sort_values()
+        rank = row.split("|")[3]
+        assert [p.split()[0] for p in rank.split(",")] == list(med.index)
+        for part in rank.split(","):
+            k, v = part.split()
+            assert _close(v, float(med[k]))
+        if level:
+            ideal = t[t["sensor_noise"] == 0].set_index(["controller", "disturbance_scale"])
+            ratio = sub.set_index(["controller", "disturbance_scale"])["itae"] / ideal["itae"]
+            for part in row.split("|")[4].split(","):
+                k, v = part.split()
+                assert _close(v, float(ratio.loc[k].median()))
