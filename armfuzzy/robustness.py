@@ -1296,14 +1296,14 @@ def _summary(c: Campaign) -> str:
         lines.append(f"| {fam} | {int((ideal['family'] == fam).sum())} | {rank} |")
     lines += _noise_lines(t)
     if {"afsmc", "fsmc"} <= set(t["controller"]):
-        p = paired_ratio(t)
+        p = paired_ratio(ideal)
         r = p["ratio"].dropna()
         if len(r):
             better = int((r < 0.99).sum())
             worse = int((r > 1.01).sum())
             lines += [
                 "",
-                "## AFSMC against FSMC on the same conditions",
+                "## AFSMC against FSMC on the same conditions (noise-free runs)",
                 "",
                 f"Paired conditions: {len(r)}; AFSMC ITAE lower by more than 1 %: {better}; "
                 f"higher by more than 1 %: {worse}; ratio AFSMC/FSMC min {_fmt(r.min())}, "
