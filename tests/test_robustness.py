@@ -391,7 +391,7 @@ def test_cli_tiny_run_on_another_robot(tmp_path, capsys):
     # Disturbance I x1 is a tenth of each joint's usable torque, not the thesis's 98 N m.
     assert (disturbance_peak(ur5) <= 0.1 * ur5.effort_limit + 1e-9).all()
     # The robot preset's range is [0.7, 1.3] K with K at most half the effort limit (sizing).
-    a = t[t["controller"] == "afsmc"]
+    a = t[(t["controller"] == "afsmc") & (t["sensor_noise"] == 0)]  # noisy runs: no K_f
     assert (a["kf_min_seen"] > 0).all()
     assert (a["kf_max_seen"] <= 1.3 * 0.5 * ur5.effort_limit.max() + 1e-9).all()
     s = pd.read_parquet(tmp_path / "adaptation.parquet")
