@@ -574,13 +574,16 @@ def verdict(campaign) -> str:
     from .robustness import paired_ratio
 
     parts = []
-    p = paired_ratio(campaign.table).dropna(subset=["ratio"])
+    t = campaign.table
+    # Noise-free runs: the question is the supervisor's, not how each law takes sensor noise
+    # (summary.md's sensor-noise section).
+    p = paired_ratio(t[t["sensor_noise"] == 0]).dropna(subset=["ratio"])
     wins = p[p["ratio"] < 1 - TIE]
     if len(p):
         if len(wins):
             w = wins.loc[wins["ratio"].idxmin()]
             parts.append(
-                f"In the campaign (default gains) AFSMC has a lower ITAE than FSMC in "
+                f"In the campaign (default gains, noise-free) AFSMC has a lower ITAE than FSMC in "
                 f"{len(wins)} of {len(p)} paired conditions (families: "
                 f"{', '.join(sorted(wins['family'].unique()))}), at best by "
                 f"{100 * (1 - w['ratio']):.1f} % ({w['family']}, {w['scenario']}, disturbance "
@@ -590,8 +593,9 @@ def verdict(campaign) -> str:
             )
         else:
             parts.append(
-                f"In the campaign (default gains) AFSMC's ITAE is nowhere lower than FSMC's by "
-                f"more than {100 * TIE:g} % ({len(p)} paired conditions; ratio AFSMC/FSMC "
+                f"In the campaign (default gains, noise-free) AFSMC's ITAE is nowhere lower "
+                f"than FSMC's by more than {100 * TIE:g} % ({len(p)} paired conditions; "
+                f"ratio AFSMC/FSMC "
                 f"{p['ratio'].min():.3f} ... {p['ratio'].max():.3f})."
             )
     a = campaign.adaptation
