@@ -489,14 +489,15 @@ def _check_seed(seed: object) -> None:
 
 # ------------------------------------------------------------------------------ kernels
 @njit(cache=True, nogil=True)
-def _measure(q, v, par, noise, row, state, flags, qm, vm):
+def _measure(q, v, par, noise, row, state, flags, out):
     """The measured ``(q_m, v_m)`` ``(B, n)``; updates the estimator state ``state`` ``(2, B,
     n)`` (previous measured position, estimate) in place. ``par`` rows: encoder resolution,
     q_std, v_std, filter gain beta, 1 / dt; ``noise[row]`` ``(B, 2, n)`` this tick's standard
-    normal draws for q and v; ``flags``: encoder, noise, estimate (see the module docstring).
-    Writes ``q_m, v_m`` into ``qm, vm`` (fresh arrays from the caller: returning new arrays
-    from compiled code costs more than the arithmetic)."""
-    encoder, noisy, estimate = flags[0], flags[1], flags[2]
+    normal draws for q and v; ``flags`` bits: 1 encoder, 2 noise, 4 estimate (see the module
+    docstring). Writes ``q_m, v_m`` into ``out[0], out[1]`` (``out`` ``(2, B, n)``, fresh from
+    the caller: returning new arrays from compiled code costs more than the arithmetic, and
+    every array argument ~0.1 µs of dispatch)."""
+    encoder, noisy, estimate = flags & 1, flags & 2, flags & 4
     prev = state[0]
     est = state[1]
     for i in range(q.shape[0]):
@@ -506,7 +507,7 @@ def _measure(q, v, par, noise, row, state, flags, qm, vm):
                 x = par[0, j] * np.floor(x / par[0, j] + 0.5)
             if noisy:
                 x = x + par[1, j] * noise[row, i, 0, j]
-            qm[i, j] = x
+            out[0, i, j] = x
             if estimate:
                 y = est[i, j] + par[3, j] * ((x - prev[i, j]) * par[4, j] - est[i, j])
                 prev[i, j] = x
@@ -515,20 +516,22 @@ def _measure(q, v, par, noise, row, state, flags, qm, vm):
                 y = v[i, j]
             if noisy:
                 y = y + par[2, j] * noise[row, i, 1, j]
-            vm[i, j] = y
+            out[1, i, j] = y
 
 
 @njit(cache=True, nogil=True)
-def _actuate(tau, line, slot, par, applied, v, flags, u, dev, first, now):
+def _actuate(tau, line, slot, par, applied, v, flags, out):
     """One tick of the torque path for ``(B, n)`` arrays: the setpoint u (delay line ``line``
     ``(d, B, n)`` read and written at ``slot`` in place, quantisation, saturation), the lag's
     offset ``tau_a - u`` and ``tau_a`` at the next tick, and the plant's torque at the tick's
     first RK4 stage (``tau_a`` less the friction at ``v``, without the disturbance). ``par``
     rows: torque step, effort limit, exp(-dt / T), then the friction rows of
-    :func:`_stage_input`; ``flags``: delay, quantise, saturate, lag, friction. Writes u, the
-    offset, the first stage's torque and ``tau_a`` now into ``u, dev, first, now`` and the next
-    tick's ``tau_a`` into ``applied``, in place."""
-    delay, quantise, saturate, lag, friction = flags[0], flags[1], flags[2], flags[3], flags[4]
+    :func:`_stage_input`; ``flags`` bits: 1 delay, 2 quantise, 4 saturate, 8 lag, 16 friction.
+    Writes u, the offset, the first stage's torque and ``tau_a`` now into ``out[0]`` to
+    ``out[3]`` (``out`` ``(4, B, n)``, one argument for four: each costs ~0.1 µs of dispatch)
+    and the next tick's ``tau_a`` into ``applied``, in place."""
+    delay, quantise, saturate = flags & 1, flags & 2, flags & 4
+    lag, friction = flags & 8, flags & 16
     for i in range(tau.shape[0]):
         for j in range(tau.shape[1]):
             x = tau[i, j]
@@ -546,35 +549,36 @@ def _actuate(tau, line, slot, par, applied, v, flags, u, dev, first, now):
                     x = e
                 elif x < -e:
                     x = -e
-            u[i, j] = x
+            out[0, i, j] = x
             if lag:
                 a = applied[i, j]
                 d = a - x
-                dev[i, j] = d
+                out[1, i, j] = d
                 applied[i, j] = x + d * par[2, j]
             else:
                 a = x
-                dev[i, j] = 0.0
+                out[1, i, j] = 0.0
                 applied[i, j] = x
-            now[i, j] = a
+            out[3, i, j] = a
             if friction:
                 s = v[i, j]
                 r = s / par[7, j]
                 level = par[4, j] + (par[5, j] - par[4, j]) * math.exp(-r * r)
                 a = a - (par[3, j] * s + level * math.tanh(s / par[6, j]))
-            first[i, j] = a
+            out[2, i, j] = a
 
 
 @njit(cache=True, nogil=True)
-def _stage_with_input(q, v, vk, ak, c, w, dev, sp, mode, qo, vo, out):
+def _stage_with_input(q, v, vk, ak, c, w, dev, sp, mode, out):
     """:func:`armfuzzy._rk4_kernel.stage_into` ``(q + c vk, v + c ak)`` and that stage's plant
-    torque :func:`_stage_input`, written into ``qo, vo, out`` (per-run buffers)."""
+    torque :func:`_stage_input`, written into ``out[0], out[1], out[2]`` (``out`` ``(3, B, n)``,
+    a per-run buffer)."""
     lag, friction = mode & 1, mode & 2
     for i in range(q.shape[0]):
         for j in range(q.shape[1]):
-            qo[i, j] = q[i, j] + c * vk[i, j]
+            out[0, i, j] = q[i, j] + c * vk[i, j]
             s = v[i, j] + c * ak[i, j]
-            vo[i, j] = s
+            out[1, i, j] = s
             x = w[i, j]
             if lag:
                 x = x + dev[i, j] * sp[5, j]
@@ -582,7 +586,7 @@ def _stage_with_input(q, v, vk, ak, c, w, dev, sp, mode, qo, vo, out):
                 r = s / sp[4, j]
                 level = sp[1, j] + (sp[2, j] - sp[1, j]) * math.exp(-r * r)
                 x = x - (sp[0, j] * s + level * math.tanh(s / sp[3, j]))
-            out[i, j] = x
+            out[2, i, j] = x
 
 
 @njit(cache=True, nogil=True)
@@ -683,7 +687,7 @@ class _Bound:
         """Estimator state at t = 0: settled at the true initial velocity."""
         self._state = np.array([q0, v0])  # previous measured position, velocity estimate
         self._block = np.zeros((1, *q0.shape[:1], 2, q0.shape[1]))
-        self._flags = np.array([self.encoder, self.noisy, False])
+        self._flags = int(self.encoder) | 2 * int(self.noisy)
 
     def measure(self, k: int, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The measured ``(q_m, v_m)`` ``(B, n)`` at tick k (k = 0, 1, 2, ... in order) from
@@ -695,12 +699,13 @@ class _Bound:
                 [g.standard_normal((NOISE_BLOCK, 2, self.n)) for g in self.generators], axis=1
             )
         # Fresh arrays: the controller may keep the measured state it is given.
-        qm, vm = np.empty_like(q), np.empty_like(v)
-        _measure(q, v, self._sense_par, self._block, row, self._state, self._flags, qm, vm)
+        out = np.empty((2, *q.shape))
+        _measure(q, v, self._sense_par, self._block, row, self._state, self._flags, out)
+        qm, vm = out
         if k == 0:
             # The estimator starts settled at the true velocity: no difference at tick 0.
             self._state[0] = qm
-            self._flags = np.array([self.encoder, self.noisy, self.estimate])
+            self._flags |= 4 * int(self.estimate)
         return qm, vm
 
     # ------------------------------------------------------------- actuators
@@ -711,16 +716,21 @@ class _Bound:
         decay = np.exp(-self.dt / np.where(self.T > 0, self.T, 1.0))
         decay[self.T == 0] = 0.0
         self._act_par = np.vstack([self._tau_step, effort, decay, self.fr])
-        self._flags_act = np.array(
-            [self.delay > 0, self.quantise, saturating, self.lag, self.friction]
+        self._flags_act = (
+            int(self.delay > 0)
+            | 2 * int(self.quantise)
+            | 4 * int(saturating)
+            | 8 * int(self.lag)
+            | 16 * int(self.friction)
         )
-        self.torque_path = bool(self._flags_act.any())
-        first = np.array([False, self.quantise, saturating, False, False])
+        self.torque_path = self._flags_act != 0
+        first = 2 * int(self.quantise) | 4 * int(saturating)
         # The lag starts settled on the first setpoint (quantised and saturated, not delayed).
         self._applied = tau0.copy()
-        self._u, self._dev, self._first, self._now = (np.empty_like(tau0) for _ in range(4))
-        _actuate(tau0, self._line, 0, self._act_par, self._applied, tau0, first,
-                 self._u, self._dev, self._first, self._now)  # fmt: skip
+        # u, tau_a - u, the first stage's torque, tau_a now: one buffer, its rows viewed once.
+        self._out = np.empty((4, *tau0.shape))
+        self._u, self._dev, self._first, self._now = self._out
+        _actuate(tau0, self._line, 0, self._act_par, self._applied, tau0, first, self._out)
 
     def actuate(self, tau_c: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
         """``(u, tau_a, tau_a - u, first)``: this tick's setpoint (after delay, quantisation
@@ -731,7 +741,7 @@ class _Bound:
         if not self.torque_path:
             return tau_c, tau_c, tau_c, tau_c
         _actuate(tau_c, self._line, self._slot, self._act_par, self._applied, v,
-                 self._flags_act, self._u, self._dev, self._first, self._now)  # fmt: skip
+                 self._flags_act, self._out)  # fmt: skip
         if self.delay:
             self._slot = (self._slot + 1) % self.delay
         return self._u, (self._now if self.lag else self._u), self._dev, self._first
@@ -759,44 +769,47 @@ def _integrate_tick(
     same operations in the same order) with, at each stage, the actuator torque
     ``u + dev exp(-s/T)`` (when the current loop lags) less the friction at the stage's
     velocity (when there is friction; ``first`` is the first stage's, from :func:`_actuate`).
-    ``mode``: 1 lag, 2 friction, 3 both, 0 neither: then exactly the ideal tick. ``buf``: nine
-    ``(B, n)`` arrays for the stage states and torques (consumed within the substep)."""
+    ``mode``: 1 lag, 2 friction, 3 both, 0 neither: then exactly the ideal tick. ``buf``: the
+    three ``(3, B, n)`` stage blocks (state q, v and torque) then their nine ``(B, n)`` rows,
+    views made once per run (consumed within the substep)."""
     half_h = 0.5 * h
     ok = True
+    zero = dist.is_zero
+    # Looked up on the module, not imported by name: numba compiles them at the first call.
+    rk4_stage, rk4_combine = _rk4.stage_into, _rk4.combine_into
+    s2, s3, s4, q2, v2, w2, q3, v3, w3, q4, v4, w4 = buf
     for j in range(substeps):
         ts = t + j * h
-        if dist.is_zero:
+        if zero:
             u1 = u2 = u3 = u
         else:
-            u1 = u + (d0 if j == 0 else dist(ts))
+            # The first stage's torque of the first substep is ``first`` (+ d0) when mode != 0.
+            u1 = u if (mode and j == 0) else u + (d0 if j == 0 else dist(ts))
             u2 = u + dist(ts + half_h)
             u3 = u + dist(ts + h)
         if mode:
             sp1, sp2, sp3 = factors[2 * j], factors[2 * j + 1], factors[2 * j + 2]
             if j == 0:
-                a1 = aba(q, v, first if dist.is_zero else first + d0)
+                a1 = aba(q, v, first if zero else first + d0)
             else:
                 a1 = aba(q, v, _stage_input(u1, dev, sp1, v, mode))
-            q2, v2, w2, q3, v3, w3, q4, v4, w4 = buf
-            _stage_with_input(q, v, v, a1, half_h, u2, dev, sp2, mode, q2, v2, w2)
+            _stage_with_input(q, v, v, a1, half_h, u2, dev, sp2, mode, s2)
             a2 = aba(q2, v2, w2)
-            _stage_with_input(q, v, v2, a2, half_h, u2, dev, sp2, mode, q3, v3, w3)
+            _stage_with_input(q, v, v2, a2, half_h, u2, dev, sp2, mode, s3)
             a3 = aba(q3, v3, w3)
-            _stage_with_input(q, v, v3, a3, h, u3, dev, sp3, mode, q4, v4, w4)
+            _stage_with_input(q, v, v3, a3, h, u3, dev, sp3, mode, s4)
             a4 = aba(q4, v4, w4)
         else:
-            q2, v2, _, q3, v3, _, q4, v4, _ = buf
             a1 = aba(q, v, u1)
-            _rk4.stage_into(q, v, v, a1, half_h, q2, v2)
+            rk4_stage(q, v, v, a1, half_h, q2, v2)
             a2 = aba(q2, v2, u2)
-            _rk4.stage_into(q, v, v2, a2, half_h, q3, v3)
+            rk4_stage(q, v, v2, a2, half_h, q3, v3)
             a3 = aba(q3, v3, u2)
-            _rk4.stage_into(q, v, v3, a3, h, q4, v4)
+            rk4_stage(q, v, v3, a3, h, q4, v4)
             a4 = aba(q4, v4, u3)
         new = np.empty((2, *q.shape))  # fresh: the caller keeps the previous state
-        ok_j = _rk4.combine_into(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new)
-        q, v = new[0], new[1]
-        ok = ok and ok_j
+        ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new) and ok
+        q, v = new
         if not ok:
             break
     return q, v, ok
@@ -818,15 +831,19 @@ def _simulate_with_realism(
 ):
     """The loop of :func:`~armfuzzy.simulate.simulate` with the effects of ``realism`` (see the
     module docstring): the same validation, recording, divergence handling and result; called
-    by ``simulate`` after it has checked its arguments and copied the plant."""
-    from .result import SimulationResult
+    by ``simulate`` after it has checked its arguments and copied the plant.
+
+    Its tick is the ideal loop's with the sensors before the controller and the torque path
+    after it; the hot path uses the same devices (the ABA closure, loop invariants as locals,
+    per-run buffers, the recorder filling the added signals straight from this loop's arrays).
+    """
     from .simulate import (
         _controller_step,
         _Disturbance,
         _DivergenceGuard,
         _MassSchedule,
         _Recorder,
-        _warn_limits,
+        _result,
     )
 
     B, n = run.q0.shape
@@ -835,7 +852,7 @@ def _simulate_with_realism(
     dist = _Disturbance(disturbance, (B, n))
     schedule = _MassSchedule(mass_scale, plant, B)
     target = schedule.target
-    aba = target._aba
+    aba = target._aba_fn()  # after prepare_plant: the closure binds the plant's Pinocchio data
     guard = _DivergenceGuard(run)
     q, v = run.q0, run.v0
     shape = (B, n)
@@ -843,88 +860,80 @@ def _simulate_with_realism(
     q_bound, v_bound = run.position_bound, run.velocity_bound
     mode = int(bound.lag) | 2 * int(bound.friction)
     factors = bound.stage_params(h, run.substeps) if mode else []
-    buf = tuple(np.empty((B, n)) for _ in range(9))
+    # The RK4 stage states and torques, reused every tick: three blocks and their rows' views.
+    blocks = tuple(np.empty((3, 3, B, n)))
+    buf = (*blocks, *(row for block in blocks for row in block))
 
     if payload is not None:
         target.set_payload_active(payload.active(0.0))
     bound.start_sensors(q, v)
-    qm, vm = bound.measure(0, q, v) if bound.sensing else (q, v)
+    sensing = bound.sensing
+    qm, vm = bound.measure(0, q, v) if sensing else (q, v)
     state = controller.initial_state(0.0, qm.copy(), vm.copy())
     tau_c, next_state, signals = _controller_step(controller, 0.0, qm, vm, state, shape)
     bound.start_actuators(tau_c, limits.effort, saturating)
     extra = {"q_measured": qm, "v_measured": vm, "tau_setpoint": tau_c}
     recorder = _Recorder(run, n, not dist.is_zero, {**signals, **extra}, state, keep, command=True)
-    every = run.record_every
+    # The added signals are written here, not merged into the controller's dict every sample.
+    qm_rec, vm_rec, u_rec = recorder.take_over(tuple(extra))
+    record = recorder.record
+    measure, actuate = bound.measure, bound.actuate
 
-    for k in range(run.n_ticks + 1):
-        t = k * run.dt
+    # Loop invariants as locals: each attribute lookup costs ~30 ns, a tick makes dozens.
+    dt, n_ticks, substeps, every = run.dt, run.n_ticks, run.substeps, run.record_every
+    scheduled = schedule.fn is not None
+    zero_dist = dist.is_zero
+    for k in range(n_ticks + 1):
+        t = k * dt
         if k > 0:
-            schedule.apply(t)
+            if scheduled:
+                schedule.apply(t)
             if payload is not None:
                 target.set_payload_active(payload.active(t))
-            qm, vm = bound.measure(k, q, v) if bound.sensing else (q, v)
+            if sensing:
+                qm, vm = measure(k, q, v)
+            else:
+                qm, vm = q, v
             tau_c, next_state, signals = _controller_step(controller, t, qm, vm, state, shape)
         if guard.any_frozen:
             tau_c = np.where(guard.active[:, None], tau_c, 0.0)
-        u, applied, dev, first = bound.actuate(tau_c, v)
-        dist.tick_values.clear()
-        d0 = dist(t)
-        if k < run.n_ticks:
+        u, applied, dev, first = actuate(tau_c, v)
+        d0: float | np.ndarray
+        if zero_dist:
+            d0 = dist.zero
+        else:
+            dist.tick_values.clear()
+            d0 = dist(t)
+        if k < n_ticks:
             q_new, v_new, ok = _integrate_tick(
-                aba, mode, dist, q, v, u, dev, first, factors, buf, d0, t, h, run.substeps,
+                aba, mode, dist, q, v, u, dev, first, factors, buf, d0, t, h, substeps,
                 q_bound, v_bound,
             )  # fmt: skip
             if not ok:
                 guard.handle(t, ~guard.healthy(q_new, v_new), u, dist, q, v, q_new, v_new)
             if guard.any_frozen:
-                q_new = np.where(guard.active[:, None], q_new, q)
-                v_new = np.where(guard.active[:, None], v_new, 0.0)
-                next_state = {
-                    key: np.where(guard.active.reshape(-1, *([1] * (val.ndim - 1))), val, 0.0)
-                    if np.ndim(val) >= 1 and np.shape(val)[0] == B
-                    else val
-                    for key, val in next_state.items()
-                }
+                q_new, v_new, next_state = guard.hold(q, q_new, v_new, next_state)
         else:
+            # No integration follows the last sample: check its command here.
             q_new, v_new = q, v
             if not math.isfinite(float(np.sum(tau_c))):
                 guard.handle(t, ~np.isfinite(tau_c).all(axis=1), tau_c, dist, q, v, q, v)
         if k % every == 0:
-            sig = {**signals, "q_measured": qm, "v_measured": vm, "tau_setpoint": u}
-            recorder.record(k // every, t, q, v, applied, d0, sig, state, tau_c)
+            k_rec = k // every
+            record(k_rec, t, q, v, applied, d0, signals, state, tau_c)
+            if qm_rec is not None:
+                qm_rec[k_rec] = qm
+            if vm_rec is not None:
+                vm_rec[k_rec] = vm
+            if u_rec is not None:
+                u_rec[k_rec] = u
         if guard.any_frozen:
             bound.freeze(guard.active)
         q, v, state = q_new, v_new, next_state
 
-    guard.final_scan(recorder.arrays(), recorder.t)
-    sl = slice(None) if run.batched else 0
-    info = {
-        "controller": getattr(controller, "name", type(controller).__name__),
-        **(meta or {}),
-        "realism": realism.describe(),
-    }
-    if guard.events:
-        info["divergence"] = guard.events
-    if payload is not None:
-        info["payload"] = payload.describe()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        _warn_limits(plant, limits, recorder, guard.active)
-    for w in caught:  # re-issued one frame up, so they name the caller of simulate()
-        warnings.warn(w.message, w.category, stacklevel=3)
-    return SimulationResult(
-        t=recorder.t,
-        q=recorder.q[:, sl],
-        v=recorder.v[:, sl],
-        tau=recorder.tau[:, sl],
-        tau_d=recorder.tau_d[:, sl],
-        signals={key: buf[:, sl] for key, buf in recorder.signals.items()},
-        dt=run.dt,
-        substeps=run.substeps,
-        diverged=guard.diverged if run.batched else np.asarray(guard.diverged[0]),
-        meta=info,
-        limits=limits,
-    )
+    # stacklevel 5: warnings name the caller of simulate() (this loop is one frame deeper).
+    info = {**(meta or {}), "realism": realism.describe()}
+    return _result(run, controller, plant, limits, recorder, guard, payload, info, stacklevel=5)
 
 
 # ------------------------------------------------------------------ the thesis comparison

@@ -522,6 +522,15 @@ class _Recorder:
                     f"{self.signals[name].shape[1:]} for the whole run"
                 ) from None
 
+    def take_over(self, names: Sequence[str]) -> list[np.ndarray | None]:
+        """The buffers of signals ``names`` that the caller fills itself (``buf[k_rec] = x``)
+        instead of :meth:`record` looking them up in the controller's signals: a loop that adds
+        signals of its own then builds no merged dict per sample. None for a name not kept."""
+        mine = set(names)
+        self._items = [item for item in self._items if item[0] or item[1] not in mine]
+        self._signal_items = [(buf, key) for buf, key in self._signal_items if key not in mine]
+        return [self.signals.get(name) for name in names]
+
     def arrays(self) -> dict[str, np.ndarray]:
         """Every recorded array by name (``q``, ``v``, ``tau``, ``tau_d``, signals)."""
         return {"q": self.q, "v": self.v, "tau": self.tau, "tau_d": self.tau_d, **self.signals}
@@ -611,6 +620,22 @@ class _DivergenceGuard:
         if vmax > self.run.velocity_bound:
             return "bound", f"|v| = {vmax:.6g} > velocity_bound = {self.run.velocity_bound:.6g}"
         return "bound", f"|q| = {qmax:.6g} > position_bound = {self.run.position_bound:.6g}"
+
+    def hold(self, q_prev, q, v, next_state: State) -> tuple[np.ndarray, np.ndarray, State]:
+        """``(q, v, next_state)`` with the frozen members held: at their previous position
+        ``q_prev``, zero velocity, and a zeroed per-member controller state."""
+        active = self.active
+        B = active.size
+        return (
+            np.where(active[:, None], q, q_prev),
+            np.where(active[:, None], v, 0.0),
+            {
+                key: np.where(active.reshape(-1, *([1] * (val.ndim - 1))), val, 0.0)
+                if np.ndim(val) >= 1 and np.shape(val)[0] == B
+                else val
+                for key, val in next_state.items()
+            },
+        )
 
     def handle(self, t: float, bad: np.ndarray, tau, dist, q_prev, v_prev, q, v) -> None:
         """Members ``bad`` (B,) left the healthy set during the tick starting at ``t``: raise
@@ -870,14 +895,7 @@ def simulate(
             if not ok:
                 guard.handle(t, ~guard.healthy(q_new, v_new), tau, dist, q, v, q_new, v_new)
             if guard.any_frozen:
-                q_new = np.where(guard.active[:, None], q_new, q)
-                v_new = np.where(guard.active[:, None], v_new, 0.0)
-                next_state = {
-                    key: np.where(guard.active.reshape(-1, *([1] * (val.ndim - 1))), val, 0.0)
-                    if np.ndim(val) >= 1 and np.shape(val)[0] == B
-                    else val
-                    for key, val in next_state.items()
-                }
+                q_new, v_new, next_state = guard.hold(q, q_new, v_new, next_state)
         else:
             # No integration follows the last sample: check its torque here.
             q_new, v_new = q, v
@@ -887,17 +905,31 @@ def simulate(
             recorder.record(k // every, t, q, v, tau, d0, signals, state, tau_cmd)
         q, v, state = q_new, v_new, next_state
 
+    return _result(run, controller, plant, limits, recorder, guard, payload, meta or {})
+
+
+def _result(
+    run: _Run,
+    controller: TorqueSource,
+    plant: RobotModel,
+    limits: JointLimits,
+    recorder: _Recorder,
+    guard: _DivergenceGuard,
+    payload: Payload | None,
+    meta: dict,
+    stacklevel: int = 4,
+) -> SimulationResult:
+    """The result of a finished loop (ideal or realistic): the final divergence scan, the
+    provenance (``meta`` after the controller's name), the limit warning (``stacklevel`` names
+    the caller of :func:`simulate`) and the batch axis dropped for a single run."""
     guard.final_scan(recorder.arrays(), recorder.t)
     sl = slice(None) if run.batched else 0
-    info = {
-        "controller": getattr(controller, "name", type(controller).__name__),
-        **(meta or {}),
-    }
+    info = {"controller": getattr(controller, "name", type(controller).__name__), **meta}
     if guard.events:
         info["divergence"] = guard.events
     if payload is not None:
         info["payload"] = payload.describe()
-    _warn_limits(plant, limits, recorder, guard.active)
+    _warn_limits(plant, limits, recorder, guard.active, stacklevel)
     return SimulationResult(
         t=recorder.t,
         q=recorder.q[:, sl],
@@ -913,7 +945,9 @@ def simulate(
     )
 
 
-def _warn_limits(plant: RobotModel, limits: JointLimits, rec: _Recorder, active) -> None:
+def _warn_limits(
+    plant: RobotModel, limits: JointLimits, rec: _Recorder, active, stacklevel: int = 3
+) -> None:
     """One warning naming every joint that left a limit (members that did not diverge)."""
     if limits.placeholder:
         return
@@ -942,5 +976,7 @@ def _warn_limits(plant: RobotModel, limits: JointLimits, rec: _Recorder, active)
                 )
     if problems:
         warnings.warn(
-            "the run left the robot's limits: " + "; ".join(problems), ArmfuzzyWarning, stacklevel=3
+            "the run left the robot's limits: " + "; ".join(problems),
+            ArmfuzzyWarning,
+            stacklevel=stacklevel,
         )
