@@ -701,7 +701,7 @@ class _Bound:
         # Fresh arrays: the controller may keep the measured state it is given.
         out = np.empty((2, *q.shape))
         _measure(q, v, self._sense_par, self._block, row, self._state, self._flags, out)
-        qm, vm = out
+        qm, vm = out[0], out[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if k == 0:
             # The estimator starts settled at the true velocity: no difference at tick 0.
             self._state[0] = qm
@@ -809,7 +809,7 @@ def _integrate_tick(
             a4 = aba(q4, v4, u3)
         new = np.empty((2, *q.shape))  # fresh: the caller keeps the previous state
         ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new) and ok
-        q, v = new
+        q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if not ok:
             break
     return q, v, ok

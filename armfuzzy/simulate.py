@@ -583,7 +583,7 @@ def _integrate_tick(
         a4 = aba(q4, v4, u3)
         new = np.empty((2, *q.shape))
         ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new) and ok
-        q, v = new
+        q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if not ok:
             break  # later substeps would only spread the non-finite values
     return q, v, ok
