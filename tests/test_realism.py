@@ -527,3 +527,29 @@ def test_readme_realism_example_runs():
     res = namespace["res"]
     assert res.q.shape == (6001, 8, 3) and res.signals["q_measured"].shape == res.q.shape
     assert not np.array_equal(res.q[:, 0], res.q[:, 1])  # each member its own noise
+
+
+def test_a_recorded_subset_keeps_the_added_signals_asked_for_and_their_values(robot):
+    # The loop writes q_measured/v_measured/tau_setpoint itself (not via the controller's
+    # dict): a subset must keep exactly those asked for, with the full run's values.
+    realism = get_scenario("realistic", robot).realism
+    sc = get_scenario("high-speed", robot).with_(duration=0.2)
+    from armfuzzy.controllers import make_controller
+
+    def run(record):
+        ctrl = make_controller("afsmc", robot, sc.reference)
+        return simulate(robot, ctrl, sc.duration, np.zeros(3), realism=realism, record=record)
+
+    full, part = run(None), run(("e", "v_measured"))
+    assert set(part.signals) == {"e", "v_measured", "tau_command"}
+    assert {"q_measured", "v_measured", "tau_setpoint"} <= set(full.signals)
+    for key in ("e", "v_measured", "tau_command"):
+        np.testing.assert_array_equal(part.signals[key], full.signals[key])
+    np.testing.assert_array_equal(part.q, full.q)
+    # Each added signal is its own: the position within counts and noise of the true one, the
+    # setpoint the command of the tick before (1 ms delay), quantised to half a torque step.
+    assert 0 < np.abs(full.signals["q_measured"] - full.q).max() < 1e-3
+    step = np.asarray(realism.actuator.torque_step)
+    lag = np.abs(full.signals["tau_setpoint"][1:] - full.signals["tau_command"][:-1])
+    assert np.all(lag <= 0.5 * step + 1e-12)
+    assert not np.array_equal(full.signals["tau_setpoint"], full.signals["tau_command"])
