@@ -257,6 +257,7 @@ def noise_realism(robot, level: float, seed: int, dt: float = 1e-3):
     if level == 0:
         return None
     real = realistic_effects(robot)
+    assert real.noise is not None and real.velocity is not None  # the realistic effects have both
     q_std = np.asarray(real.noise.q_std, dtype=float)
     beta = real.velocity.beta(dt)
     v_std = q_std * beta / dt * math.sqrt(2.0 / (2.0 - beta))
