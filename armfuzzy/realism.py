@@ -46,10 +46,12 @@ the same noise); a sequence of B seeds makes a Monte-Carlo batch whose member i 
 run with seed ``seeds[i]`` alone. Each member draws its noise from its own generator, in blocks
 of :data:`NOISE_BLOCK` ticks (a fixed size, so a member's noise never depends on the batch).
 
-The result records the true signals (``q``, ``v``), the measured ones (``signals["q_measured"]``,
-``signals["v_measured"]``), the controller's command (``signals["tau_command"]``), the setpoint
-after delay, quantisation and saturation (``signals["tau_setpoint"]``) and, as ``result.tau``,
-the torque the actuator applies at each tick ``tau_a(t_k)``.
+The result records the true signals (``q``, ``v``, and the tracking error
+``signals["e"] = q_d - q`` that every index is computed from), the measured ones
+(``signals["q_measured"]``, ``signals["v_measured"]``, and the error the controller saw,
+``signals["e_measured"] = q_d - q_m``), the controller's command (``signals["tau_command"]``),
+the setpoint after delay, quantisation and saturation (``signals["tau_setpoint"]``) and, as
+``result.tau``, the torque the actuator applies at each tick ``tau_a(t_k)``.
 """
 
 from __future__ import annotations
@@ -848,6 +850,11 @@ def _simulate_with_realism(
 
     B, n = run.q0.shape
     bound = realism.bind(n, B, run.dt)
+    if bound.delay >= run.n_ticks:
+        raise InputError(
+            f"Delay of {bound.delay} ticks ({bound.delay * run.dt:g} s) is not shorter than the "
+            f"run ({run.n_ticks} ticks of dt = {run.dt} s): no command would reach the plant"
+        )
     bound.prepare_plant(plant)  # before the mass schedule copies it per member
     dist = _Disturbance(disturbance, (B, n))
     schedule = _MassSchedule(mass_scale, plant, B)
@@ -873,9 +880,15 @@ def _simulate_with_realism(
     tau_c, next_state, signals = _controller_step(controller, 0.0, qm, vm, state, shape)
     bound.start_actuators(tau_c, limits.effort, saturating)
     extra = {"q_measured": qm, "v_measured": vm, "tau_setpoint": tau_c}
+    # The controller's "e" is q_d - q_m; the indices must score the arm, not the sensor, so the
+    # recorded "e" is the true q_d - q = e_m + (q_m - q) and the controller's is "e_measured".
+    true_error = sensing and "e" in signals
+    if true_error:
+        extra["e_measured"] = signals["e"]
     recorder = _Recorder(run, n, not dist.is_zero, {**signals, **extra}, state, keep, command=True)
     # The added signals are written here, not merged into the controller's dict every sample.
-    qm_rec, vm_rec, u_rec = recorder.take_over(tuple(extra))
+    qm_rec, vm_rec, u_rec = recorder.take_over(("q_measured", "v_measured", "tau_setpoint"))
+    e_rec, em_rec = recorder.take_over(("e", "e_measured")) if true_error else (None, None)
     record = recorder.record
     measure, actuate = bound.measure, bound.actuate
 
@@ -927,6 +940,10 @@ def _simulate_with_realism(
                 vm_rec[k_rec] = vm
             if u_rec is not None:
                 u_rec[k_rec] = u
+            if e_rec is not None:
+                np.add(signals["e"], qm - q, out=e_rec[k_rec])
+            if em_rec is not None:
+                em_rec[k_rec] = signals["e"]
         if guard.any_frozen:
             bound.freeze(guard.active)
         q, v, state = q_new, v_new, next_state
@@ -993,8 +1010,8 @@ class RealismComparison:
         lines.append("")
         lines.append(
             f"Scenario {self.scenario}; realistic = mean ± std over {len(self.seeds)} noise "
-            f"seeds {list(self.seeds)}; time_saturated = the longest time any joint's command "
-            "is above its effort limit."
+            f"seeds {list(self.seeds)}; time_saturated = the total time the most saturated "
+            "joint's command is above its effort limit."
         )
         return "\n".join(lines) + "\n"
 
@@ -1075,9 +1092,13 @@ def compare_under_realism(
     from .simulate import simulate
 
     robot = robot if robot is not None else _RobotModel()
+    seeds = tuple(seeds)
+    bad = [s for s in seeds if not isinstance(s, int | np.integer) or isinstance(s, bool) or s < 0]
+    if bad or not seeds:
+        raise InputError(
+            f"seeds must be a non-empty sequence of ints >= 0, got {_short(list(seeds))}"
+        )
     seeds = tuple(int(s) for s in seeds)
-    if not seeds:
-        raise InputError("seeds is empty: give at least one noise seed")
     controllers = tuple(controllers or ("smc", "fsmc", "afsmc", "asmc", "pid", "ctc"))
     sc = get_scenario("realistic", robot)
     if duration is not None:

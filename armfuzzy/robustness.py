@@ -655,8 +655,30 @@ def _check_noise(b: Budget) -> None:
             )
 
 
+_AXES = (
+    "disturbance_scales",
+    "payload_scales",
+    "mass_change_scales",
+    "amplitudes",
+    "speeds",
+    "rest_amplitudes",
+    "shock_scales",
+    "tool_masses",
+    "offsets",
+    "noise",
+)
+
+
 def _budget(budget: str | Budget) -> Budget:
     if isinstance(budget, Budget):
+        empty = [axis for axis in _AXES if len(getattr(budget, axis)) == 0]
+        if empty:
+            raise InputError(f"Budget {budget.name!r}: empty axis {', '.join(empty)}")
+        if budget.model_error_samples < 1:
+            raise InputError(
+                f"Budget {budget.name!r}: model_error_samples must be >= 1, "
+                f"got {budget.model_error_samples}"
+            )
         _check_noise(budget)
         return budget
     if not isinstance(budget, str) or budget not in BUDGETS:
@@ -920,6 +942,8 @@ def run_campaign(
     from .sweep import _load_robot, run_study, series_dir
 
     b = _budget(budget)
+    if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
+        raise InputError(f"seed must be an int >= 0, got {seed!r}")
     if isinstance(families, str) or not families:
         raise InputError(f"families must be a non-empty list of {', '.join(FAMILIES)}")
     for fam in families:

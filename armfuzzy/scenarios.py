@@ -698,8 +698,9 @@ def realistic_effects(
     R_j is the usable torque the disturbance scenarios are sized from (the effort limit, capped
     by the joint's inertia, see ``_effort_rating``). On the thesis arm, whose effort limit is a
     placeholder (10 kN m), R_j is twice the joint's largest gravity torque on the reference
-    (the torque a drive sized for this arm would need just to hold and swing it): 2 x (425,
-    181, 40) N m on the high-speed reference, so Coulomb friction of 17, 7.2, 1.6 N m.
+    (the torque a drive sized for this arm would need just to hold and swing it): 2 x (441,
+    196, 49) N m (the stretched-out pose the reference starts from), so Coulomb friction of
+    17.7, 7.8, 2.0 N m.
 
     Parameters
     ----------

@@ -553,3 +553,47 @@ def test_a_recorded_subset_keeps_the_added_signals_asked_for_and_their_values(ro
     lag = np.abs(full.signals["tau_setpoint"][1:] - full.signals["tau_command"][:-1])
     assert np.all(lag <= 0.5 * step + 1e-12)
     assert not np.array_equal(full.signals["tau_setpoint"], full.signals["tau_command"])
+
+
+@pytest.mark.parametrize("record", [None, ("e",), ("e", "e_measured")])
+def test_indices_score_the_true_error_not_the_measured_one(robot, record):
+    # The controller sees q_m; the indices must see the arm: signals["e"] = q_d - q (true),
+    # signals["e_measured"] = q_d - q_m (what the controller saw), whatever subset is recorded.
+    from armfuzzy.controllers import make_controller
+    from armfuzzy.metrics import compute_indices
+
+    sc = get_scenario("high-speed", robot).with_(duration=0.3)
+    realism = Realism(encoder=Encoder(256), noise=SensorNoise(q_std=1e-3), seed=4)
+    full = simulate(
+        robot, make_controller("fsmc", robot, sc.reference), sc.duration, np.zeros(3),
+        realism=realism,
+    )  # fmt: skip
+    q_d = full.signals["q_d"]
+    np.testing.assert_allclose(full.e, q_d - full.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        full.signals["e_measured"], q_d - full.signals["q_measured"], rtol=0, atol=1e-12
+    )
+    # The sensor error is large here (a 256-count encoder), so the two differ clearly.
+    assert np.abs(full.signals["e_measured"] - full.e).max() > 1e-3
+    part = simulate(
+        robot, make_controller("fsmc", robot, sc.reference), sc.duration, np.zeros(3),
+        realism=realism, record=record,
+    )  # fmt: skip
+    np.testing.assert_array_equal(part.e, full.e)
+    if record is not None:
+        assert ("e_measured" in part.signals) == ("e_measured" in record)
+    true_itae = compute_indices(full)["itae"]
+    assert compute_indices(part)["itae"] == true_itae
+
+
+def test_a_delay_as_long_as_the_run_is_refused(robot):
+    with pytest.raises(InputError, match=r"Delay of 10 ticks .* not shorter than the run"):
+        simulate(robot, ZERO, 0.01, np.zeros(3), realism=Realism(delay=Delay(ticks=10)))
+
+
+@pytest.mark.parametrize("seeds", [[1.5], ["a"], [-1], []])
+def test_compare_under_realism_refuses_bad_seeds(robot, seeds):
+    from armfuzzy.realism import compare_under_realism
+
+    with pytest.raises(InputError, match="seeds must be a non-empty sequence of ints"):
+        compare_under_realism(robot, seeds=seeds)

@@ -264,6 +264,13 @@ def test_bad_campaign_input_before_any_run(monkeypatch):
             run_campaign(budget=replace(tiny, noise=levels))
     with pytest.raises(InputError, match="unknown noise family 'wind'"):
         run_campaign(budget=replace(tiny, noise_families=("wind",)))
+    for seed in (-1, 1.5, True, "0"):
+        with pytest.raises(InputError, match=r"seed must be an int >= 0"):
+            run_campaign(budget="tiny", seed=seed)
+    with pytest.raises(InputError, match="empty axis offsets"):
+        run_campaign(budget=replace(tiny, offsets=()))
+    with pytest.raises(InputError, match="model_error_samples must be >= 1"):
+        run_campaign(budget=replace(tiny, model_error_samples=0))
 
 
 def _cli(argv, capsys):
