@@ -13,7 +13,8 @@ disturbance-payload Disturbance I x ``disturbance_scale`` (0 ... 100) and a cons
 mass-change         plant masses x ``payload_scale`` for T/3 <= t < 2T/3 (the thesis's payload
                     scenario at x1.5 on the thesis arm), then nominal again: ``recovery_time``
 model-error         Disturbance I with the plant's masses and inertias x ``model_error`` drawn
-                    uniformly in [0.5, 1.5] (seeded; the controller's model stays nominal)
+                    uniformly in [0.5, 1.5], one scale for every link (seeded; the controller's
+                    model stays nominal)
 sinusoid            the reference ``q_d(0) + a (q_d(s t) - q_d(0))``: on the high-speed
                     reference, a sinusoid of amplitude ``a`` rad and frequency ``s / 2`` Hz
 rest-to-rest        the minimum-jerk rest-to-rest moves, excursion x ``reference_amplitude``
