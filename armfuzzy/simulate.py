@@ -669,6 +669,11 @@ class _DivergenceGuard:
         for name, arr in arrays.items():
             if arr.ndim < 2 or not arr.flags.writeable:
                 continue
+            # A sum is finite only if every term is (NaN and inf propagate; a finite sum that
+            # overflows only sends us to the full scan): one pass without a (T, B, n) mask,
+            # ~10x cheaper than isfinite().all() on a clean recording, the common case.
+            if not self.diverged.any() and math.isfinite(float(np.add.reduce(arr, axis=None))):
+                continue
             flat = arr.reshape(arr.shape[0], B, -1)
             finite = np.isfinite(flat).all(axis=2)  # (T, B)
             clean = finite.all(axis=0)
