@@ -550,17 +550,22 @@ def _integrate_tick(
     q_bound: float,
     v_bound: float,
     work: tuple[np.ndarray, ...] | None = None,
+    block_shape: tuple[int, ...] | None = None,
 ):
     """Advance ``(q, v)`` over one control period with ``substeps`` RK4 steps of ``h`` under the
     held torque ``tau`` plus the disturbance at the stage times; ``(q, v, ok)`` where ``ok`` is
     False if any member's new state is non-finite or beyond the bounds.
 
     ``work``: six ``(B, n)`` scratch arrays for the three intermediate stage states, reused from
-    tick to tick (allocated here if None). The new ``q``, ``v`` are fresh arrays (the controller
-    and the recorder may keep them); ``aba(q, v, tau) -> (B, n)`` must not keep its inputs.
+    tick to tick (allocated here if None). The new ``q``, ``v`` are rows of a fresh ``(2, B, n)``
+    block (the controller and the recorder may keep them); ``block_shape`` is that shape, built
+    once by the caller (building ``(2, *q.shape)`` costs ~0.3 µs, a quarter of an ABA call).
+    ``aba(q, v, tau) -> (B, n)`` must not keep its inputs.
     """
     if work is None:
         work = tuple(np.empty((6, *q.shape)))
+    if block_shape is None:
+        block_shape = (2, *q.shape)
     q2, v2, q3, v3, q4, v4 = work
     # Looked up on the module, not imported by name: numba compiles them at the first call.
     rk4_stage, rk4_combine = _rk4.stage_into, _rk4.combine_into
@@ -581,7 +586,7 @@ def _integrate_tick(
         a3 = aba(q3, v3, u2)
         rk4_stage(q, v, v3, a3, h, q4, v4)
         a4 = aba(q4, v4, u3)
-        new = np.empty((2, *q.shape))
+        new = np.empty(block_shape)
         ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new) and ok
         q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if not ok:
@@ -869,6 +874,7 @@ def simulate(
     every = run.record_every
     tau_cmd = tau
     work = tuple(np.empty((6, B, n)))  # the RK4 stage states, reused every tick
+    block = (2, B, n)
 
     # Loop invariants as locals: each attribute lookup costs ~30 ns, a tick makes dozens.
     dt, n_ticks, substeps = run.dt, run.n_ticks, run.substeps
@@ -895,7 +901,7 @@ def simulate(
             d0 = dist(t)
         if k < n_ticks:
             q_new, v_new, ok = _integrate_tick(
-                aba, dist, q, v, tau, d0, t, h, substeps, q_bound, v_bound, work
+                aba, dist, q, v, tau, d0, t, h, substeps, q_bound, v_bound, work, block
             )
             if not ok:
                 guard.handle(t, ~guard.healthy(q_new, v_new), tau, dist, q, v, q_new, v_new)

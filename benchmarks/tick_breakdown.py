@@ -65,7 +65,9 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
     work = tuple(np.empty((6, 1, n)))
     dist = sim._Disturbance(None, (1, n))
     rows["_integrate_tick (4 ABA, 3 stage + 1 combine kernels)"] = _cpu_us(
-        lambda: sim._integrate_tick(aba, dist, q, v, tau, dist.zero, 0.1, 1e-3, 1, 1e6, 1e4, work)
+        lambda: sim._integrate_tick(
+            aba, dist, q, v, tau, dist.zero, 0.1, 1e-3, 1, 1e6, 1e4, work, (2, 1, n)
+        )
     )
     a = aba(q, v, tau)
     new = np.empty((2, 1, n))
