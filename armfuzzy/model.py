@@ -938,6 +938,13 @@ class RobotModel:
 
         return fast_aba
 
+    def _aba_one(self) -> tuple[pin.Model, pin.Data] | None:
+        """``(model, data)`` for calling ``pin.aba`` on one arm's 1-D rows directly, as the
+        simulator's one-arm tick does (the ``(B, n)`` closure's row views and ``[None]`` cost
+        ~0.4 µs of a ~1.5 µs call); None for a model with mimic joints, whose ABA is not
+        Pinocchio's. Valid while the model lives (see :meth:`_aba_fn`)."""
+        return None if self._mimic else (self.model, self.data)
+
     def _aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Forward dynamics for ``(B, n)`` arrays (no checks)."""
         if self._mimic:

@@ -551,6 +551,7 @@ def _integrate_tick(
     v_bound: float,
     work: tuple[np.ndarray, ...] | None = None,
     block_shape: tuple[int, ...] | None = None,
+    one_arm: tuple[object, object, tuple[np.ndarray, ...]] | None = None,
 ):
     """Advance ``(q, v)`` over one control period with ``substeps`` RK4 steps of ``h`` under the
     held torque ``tau`` plus the disturbance at the stage times; ``(q, v, ok)`` where ``ok`` is
@@ -561,6 +562,10 @@ def _integrate_tick(
     block (the controller and the recorder may keep them); ``block_shape`` is that shape, built
     once by the caller (building ``(2, *q.shape)`` costs ~0.3 µs, a quarter of an ABA call).
     ``aba(q, v, tau) -> (B, n)`` must not keep its inputs.
+
+    ``one_arm``: for B = 1, ``(model, data, rows)`` with ``rows`` the six ``(n,)`` rows of
+    ``work``: ``pin.aba`` is then called on 1-D rows directly, the same call as through ``aba``
+    without its row views (~0.4 µs of each ~1.5 µs call).
     """
     if work is None:
         work = tuple(np.empty((6, *q.shape)))
@@ -569,6 +574,7 @@ def _integrate_tick(
     q2, v2, q3, v3, q4, v4 = work
     # Looked up on the module, not imported by name: numba compiles them at the first call.
     rk4_stage, rk4_combine = _rk4.stage_into, _rk4.combine_into
+    pin_aba = pin.aba
     half_h = 0.5 * h
     ok = True
     for j in range(substeps):
@@ -579,13 +585,27 @@ def _integrate_tick(
             u1 = tau + (d0 if j == 0 else dist(ts))
             u2 = tau + dist(ts + half_h)
             u3 = tau + dist(ts + h)
-        a1 = aba(q, v, u1)
-        rk4_stage(q, v, v, a1, half_h, q2, v2)
-        a2 = aba(q2, v2, u2)
-        rk4_stage(q, v, v2, a2, half_h, q3, v3)
-        a3 = aba(q3, v3, u2)
-        rk4_stage(q, v, v3, a3, h, q4, v4)
-        a4 = aba(q4, v4, u3)
+        if one_arm is None:
+            a1 = aba(q, v, u1)
+            rk4_stage(q, v, v, a1, half_h, q2, v2)
+            a2 = aba(q2, v2, u2)
+            rk4_stage(q, v, v2, a2, half_h, q3, v3)
+            a3 = aba(q3, v3, u2)
+            rk4_stage(q, v, v3, a3, h, q4, v4)
+            a4 = aba(q4, v4, u3)
+        else:
+            # The same four Pinocchio calls on the rows; [None] gives the kernels (1, n).
+            model, data, (q2r, v2r, q3r, v3r, q4r, v4r) = one_arm
+            u1r = u1[0]
+            u2r = u1r if u2 is u1 else u2[0]
+            u3r = u1r if u3 is u1 else u3[0]
+            a1 = pin_aba(model, data, q[0], v[0], u1r)[None]
+            rk4_stage(q, v, v, a1, half_h, q2, v2)
+            a2 = pin_aba(model, data, q2r, v2r, u2r)[None]
+            rk4_stage(q, v, v2, a2, half_h, q3, v3)
+            a3 = pin_aba(model, data, q3r, v3r, u2r)[None]
+            rk4_stage(q, v, v3, a3, h, q4, v4)
+            a4 = pin_aba(model, data, q4r, v4r, u3r)[None]
         new = np.empty(block_shape)
         ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new) and ok
         q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
@@ -875,6 +895,8 @@ def simulate(
     tau_cmd = tau
     work = tuple(np.empty((6, B, n)))  # the RK4 stage states, reused every tick
     block = (2, B, n)
+    one = target._aba_one() if B == 1 and isinstance(target, RobotModel) else None
+    one_arm = None if one is None else (*one, tuple(w[0] for w in work))
 
     # Loop invariants as locals: each attribute lookup costs ~30 ns, a tick makes dozens.
     dt, n_ticks, substeps = run.dt, run.n_ticks, run.substeps
@@ -901,7 +923,7 @@ def simulate(
             d0 = dist(t)
         if k < n_ticks:
             q_new, v_new, ok = _integrate_tick(
-                aba, dist, q, v, tau, d0, t, h, substeps, q_bound, v_bound, work, block
+                aba, dist, q, v, tau, d0, t, h, substeps, q_bound, v_bound, work, block, one_arm
             )
             if not ok:
                 guard.handle(t, ~guard.healthy(q_new, v_new), tau, dist, q, v, q_new, v_new)

@@ -64,9 +64,11 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
     rows["ABA wrapper, one call"] = _cpu_us(lambda: aba(q, v, tau))
     work = tuple(np.empty((6, 1, n)))
     dist = sim._Disturbance(None, (1, n))
+    one = arm._aba_one()
+    one_arm = None if one is None else (*one, tuple(w[0] for w in work))
     rows["_integrate_tick (4 ABA, 3 stage + 1 combine kernels)"] = _cpu_us(
         lambda: sim._integrate_tick(
-            aba, dist, q, v, tau, dist.zero, 0.1, 1e-3, 1, 1e6, 1e4, work, (2, 1, n)
+            aba, dist, q, v, tau, dist.zero, 0.1, 1e-3, 1, 1e6, 1e4, work, (2, 1, n), one_arm
         )
     )
     a = aba(q, v, tau)
