@@ -1,6 +1,7 @@
 """Where one simulated tick goes: ``python -m benchmarks.tick_breakdown [arm] [controller]``;
-``python -m benchmarks.tick_breakdown --batch B``: a batch of B AFSMC arms against the raw pool
-calls of the same ticks.
+``python -m benchmarks.tick_breakdown --batch B [record_every]``: a batch of B AFSMC arms against
+the raw pool calls of the same ticks (``record_every`` 1000 leaves out the recording's cost: 96 MB
+of fresh memory a simulated second for 1,000 arms at every tick).
 
 Prints a Markdown table of the per-call costs (µs, CPU time, best of 15 repetitions) of the
 pieces of one tick of :func:`armfuzzy.simulate` -- the raw Pinocchio calls, the reference, the
@@ -94,9 +95,10 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
     print(f"| ratio | {tick / base:.2f} |")
 
 
-def batch(arms: int = 1000, repeat: int = 8) -> None:
+def batch(arms: int = 1000, repeat: int = 8, record_every: int = 1) -> None:
     """CPU time of one simulated second of ``arms`` AFSMC arms against the pool calls it makes
-    (1 RNEA + 4 ABA per tick at that batch size), interleaved, best and median of ``repeat``."""
+    (1 RNEA + 4 ABA per tick at that batch size), interleaved, best and median of ``repeat``;
+    ``record_every`` as in :func:`armfuzzy.simulate`."""
     from armfuzzy import RobotModel
 
     robot = RobotModel()
@@ -114,8 +116,9 @@ def batch(arms: int = 1000, repeat: int = 8) -> None:
                 pin.abaInParallel(1, pool, x, x, x, out)
 
     def run():
-        sim.simulate(robot, ctrl, 1.0, np.zeros((arms, 3)), record=("e",))
+        sim.simulate(robot, ctrl, 1.0, np.zeros((arms, 3)), record=("e",), record_every=every)
 
+    every = record_every
     run()
     times: dict[str, list[float]] = {"raw": [], "simulate": []}
     for _ in range(repeat):
@@ -125,7 +128,8 @@ def batch(arms: int = 1000, repeat: int = 8) -> None:
             times[key].append(time.process_time() - t0)
     r, s = np.array(times["raw"]), np.array(times["simulate"])
     print(
-        f"B = {arms}: raw pool calls {1e3 * r.min():.0f} ms (median {1e3 * np.median(r):.0f}), "
+        f"B = {arms}, record_every = {every}: raw pool calls {1e3 * r.min():.0f} ms "
+        f"(median {1e3 * np.median(r):.0f}), "
         f"simulate {1e3 * s.min():.0f} ms (median {1e3 * np.median(s):.0f}); ratio "
         f"{s.min() / r.min():.3f} (best), {np.median(s) / np.median(r):.3f} (medians)"
     )
@@ -133,6 +137,9 @@ def batch(arms: int = 1000, repeat: int = 8) -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--batch":
-        batch(int(sys.argv[2]) if len(sys.argv) > 2 else 1000)
+        batch(
+            int(sys.argv[2]) if len(sys.argv) > 2 else 1000,
+            record_every=int(sys.argv[3]) if len(sys.argv) > 3 else 1,
+        )
     else:
         main(*sys.argv[1:3])
