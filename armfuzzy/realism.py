@@ -63,6 +63,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from . import _rk4_kernel as _rk4
@@ -765,21 +766,30 @@ class _Bound:
 
 
 def _integrate_tick(
-    aba, mode, dist, q, v, u, dev, first, factors, buf, d0, t, h, substeps, q_bound, v_bound
-):
+    aba, mode, dist, q, v, u, dev, first, factors, buf, d0, t, h, substeps, q_bound, v_bound,
+    block_shape=None, one_arm=None,
+):  # fmt: skip
     """One control period of RK4 substeps (as :func:`armfuzzy.simulate._integrate_tick`, the
     same operations in the same order) with, at each stage, the actuator torque
     ``u + dev exp(-s/T)`` (when the current loop lags) less the friction at the stage's
     velocity (when there is friction; ``first`` is the first stage's, from :func:`_actuate`).
     ``mode``: 1 lag, 2 friction, 3 both, 0 neither: then exactly the ideal tick. ``buf``: the
     three ``(3, B, n)`` stage blocks (state q, v and torque) then their nine ``(B, n)`` rows,
-    views made once per run (consumed within the substep)."""
+    views made once per run (consumed within the substep). ``block_shape``: ``(2, B, n)``.
+    ``one_arm``: for B = 1, ``(model, data, rows)`` with ``rows`` the nine ``(n,)`` rows of the
+    stage blocks: Pinocchio's ``aba`` is then called on 1-D rows directly, as in the ideal tick
+    (the same call on the same numbers, so the same bits)."""
     half_h = 0.5 * h
     ok = True
     zero = dist.is_zero
     # Looked up on the module, not imported by name: numba compiles them at the first call.
     rk4_stage, rk4_combine = _rk4.stage_into, _rk4.combine_into
     s2, s3, s4, q2, v2, w2, q3, v3, w3, q4, v4, w4 = buf
+    if block_shape is None:
+        block_shape = (2, *q.shape)
+    if one_arm is not None:
+        pin_aba = pin.aba
+        model, data, (q2r, v2r, w2r, q3r, v3r, w3r, q4r, v4r, w4r) = one_arm
     for j in range(substeps):
         ts = t + j * h
         if zero:
@@ -792,16 +802,26 @@ def _integrate_tick(
         if mode:
             sp1, sp2, sp3 = factors[2 * j], factors[2 * j + 1], factors[2 * j + 2]
             if j == 0:
-                a1 = aba(q, v, first if zero else first + d0)
+                w1 = first if zero else first + d0
             else:
-                a1 = aba(q, v, _stage_input(u1, dev, sp1, v, mode))
-            _stage_with_input(q, v, v, a1, half_h, u2, dev, sp2, mode, s2)
-            a2 = aba(q2, v2, w2)
-            _stage_with_input(q, v, v2, a2, half_h, u2, dev, sp2, mode, s3)
-            a3 = aba(q3, v3, w3)
-            _stage_with_input(q, v, v3, a3, h, u3, dev, sp3, mode, s4)
-            a4 = aba(q4, v4, w4)
-        else:
+                w1 = _stage_input(u1, dev, sp1, v, mode)
+            if one_arm is None:
+                a1 = aba(q, v, w1)
+                _stage_with_input(q, v, v, a1, half_h, u2, dev, sp2, mode, s2)
+                a2 = aba(q2, v2, w2)
+                _stage_with_input(q, v, v2, a2, half_h, u2, dev, sp2, mode, s3)
+                a3 = aba(q3, v3, w3)
+                _stage_with_input(q, v, v3, a3, h, u3, dev, sp3, mode, s4)
+                a4 = aba(q4, v4, w4)
+            else:
+                a1 = pin_aba(model, data, q[0], v[0], w1[0])[None]
+                _stage_with_input(q, v, v, a1, half_h, u2, dev, sp2, mode, s2)
+                a2 = pin_aba(model, data, q2r, v2r, w2r)[None]
+                _stage_with_input(q, v, v2, a2, half_h, u2, dev, sp2, mode, s3)
+                a3 = pin_aba(model, data, q3r, v3r, w3r)[None]
+                _stage_with_input(q, v, v3, a3, h, u3, dev, sp3, mode, s4)
+                a4 = pin_aba(model, data, q4r, v4r, w4r)[None]
+        elif one_arm is None:
             a1 = aba(q, v, u1)
             rk4_stage(q, v, v, a1, half_h, q2, v2)
             a2 = aba(q2, v2, u2)
@@ -809,7 +829,18 @@ def _integrate_tick(
             a3 = aba(q3, v3, u2)
             rk4_stage(q, v, v3, a3, h, q4, v4)
             a4 = aba(q4, v4, u3)
-        new = np.empty((2, *q.shape))  # fresh: the caller keeps the previous state
+        else:
+            u1r = u1[0]
+            u2r = u1r if u2 is u1 else u2[0]
+            u3r = u1r if u3 is u1 else u3[0]
+            a1 = pin_aba(model, data, q[0], v[0], u1r)[None]
+            rk4_stage(q, v, v, a1, half_h, q2, v2)
+            a2 = pin_aba(model, data, q2r, v2r, u2r)[None]
+            rk4_stage(q, v, v2, a2, half_h, q3, v3)
+            a3 = pin_aba(model, data, q3r, v3r, u2r)[None]
+            rk4_stage(q, v, v3, a3, h, q4, v4)
+            a4 = pin_aba(model, data, q4r, v4r, u3r)[None]
+        new = np.empty(block_shape)  # fresh: the caller keeps the previous state
         ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new) and ok
         q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if not ok:
@@ -870,6 +901,11 @@ def _simulate_with_realism(
     # The RK4 stage states and torques, reused every tick: three blocks and their rows' views.
     blocks = tuple(np.empty((3, 3, B, n)))
     buf = (*blocks, *(row for block in blocks for row in block))
+    block_shape = (2, B, n)
+    from .model import RobotModel as _Model
+
+    one = target._aba_one() if B == 1 and isinstance(target, _Model) else None
+    one_arm = None if one is None else (*one, tuple(row[0] for block in blocks for row in block))
 
     if payload is not None:
         target.set_payload_active(payload.active(0.0))
@@ -888,7 +924,10 @@ def _simulate_with_realism(
     recorder = _Recorder(run, n, not dist.is_zero, {**signals, **extra}, state, keep, command=True)
     # The added signals are written here, not merged into the controller's dict every sample.
     qm_rec, vm_rec, u_rec = recorder.take_over(("q_measured", "v_measured", "tau_setpoint"))
-    e_rec, em_rec = recorder.take_over(("e", "e_measured")) if true_error else (None, None)
+    (em_rec,) = recorder.take_over(("e_measured",)) if true_error else (None,)
+    e_rec = recorder.signals.get("e") if true_error else None
+    if e_rec is not None and qm_rec is None:  # q_m is needed for the true error, kept or not
+        qm_rec = np.empty_like(recorder.q)
     record = recorder.record
     measure, actuate = bound.measure, bound.actuate
 
@@ -920,7 +959,7 @@ def _simulate_with_realism(
         if k < n_ticks:
             q_new, v_new, ok = _integrate_tick(
                 aba, mode, dist, q, v, u, dev, first, factors, buf, d0, t, h, substeps,
-                q_bound, v_bound,
+                q_bound, v_bound, block_shape, one_arm,
             )  # fmt: skip
             if not ok:
                 guard.handle(t, ~guard.healthy(q_new, v_new), u, dist, q, v, q_new, v_new)
@@ -940,16 +979,19 @@ def _simulate_with_realism(
                 vm_rec[k_rec] = vm
             if u_rec is not None:
                 u_rec[k_rec] = u
-            if e_rec is not None:
-                np.add(signals["e"], qm - q, out=e_rec[k_rec])
-            if em_rec is not None:
-                em_rec[k_rec] = signals["e"]
         if guard.any_frozen:
             bound.freeze(guard.active)
         q, v, state = q_new, v_new, next_state
 
     # stacklevel 5: warnings name the caller of simulate() (this loop is one frame deeper).
     info = {**(meta or {}), "realism": realism.describe()}
+    if em_rec is not None:
+        em_rec[...] = e_rec
+    if e_rec is not None:
+        assert qm_rec is not None
+        # After the run, in one pass: e = e_m + (q_m - q), sample by sample.
+        e_rec += qm_rec
+        e_rec -= recorder.q
     return _result(run, controller, plant, limits, recorder, guard, payload, info, stacklevel=5)
 
 

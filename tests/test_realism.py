@@ -597,3 +597,24 @@ def test_compare_under_realism_refuses_bad_seeds(robot, seeds):
 
     with pytest.raises(InputError, match="seeds must be a non-empty sequence of ints"):
         compare_under_realism(robot, seeds=seeds)
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_the_one_arm_direct_aba_path_is_the_wrapper_path_bit_for_bit(robot, monkeypatch, substeps):
+    # One arm calls pin.aba on 1-D rows (as the ideal tick); it must be the (B, n) path's bits.
+    from armfuzzy.controllers import make_controller
+
+    sc = get_scenario("realistic", robot).with_(duration=0.2)
+
+    def run():
+        ctrl = make_controller("afsmc", robot, sc.reference)
+        return simulate(
+            robot, ctrl, sc.duration, np.zeros(3), disturbance=sc.disturbance,
+            realism=sc.realism, substeps=substeps,
+        )  # fmt: skip
+
+    direct = run()
+    monkeypatch.setattr(RobotModel, "_aba_one", lambda self: None)
+    wrapped = run()
+    for a, b in ((direct.q, wrapped.q), (direct.v, wrapped.v), (direct.tau, wrapped.tau)):
+        np.testing.assert_array_equal(a, b)
