@@ -94,13 +94,14 @@ def _scenario_with_effects(args: argparse.Namespace, robot):
 
     sc = get_scenario(args.scenario, robot)
     if args.effects is not None:
-        names = [e.strip() for e in args.effects.split(",") if e.strip()]
+        names = [e.strip() for e in args.effects.split(",")]
         if names in (["all"], ["none"]):
             names = list(_EFFECTS) if names == ["all"] else []
         unknown = sorted(set(names) - set(_EFFECTS))
-        if unknown or not args.effects.strip():
+        if unknown:
+            what = "an empty item" if unknown == [""] else f"unknown {unknown}"
             raise InputError(
-                f"--effects {args.effects!r}: unknown {unknown}; give a comma-separated list of "
+                f"--effects {args.effects!r}: {what}; give a comma-separated list of "
                 f"{', '.join(_EFFECTS)}, or all, or none"
             )
         full = sc.realism if sc.realism is not None else realistic_effects(robot)
@@ -109,8 +110,8 @@ def _scenario_with_effects(args: argparse.Namespace, robot):
     if args.seed is not None:
         if sc.realism is None:
             raise InputError(
-                "--seed sets the sensor noise of the realism effects: use --scenario realistic "
-                "or --effects"
+                "--seed sets the sensor noise of the realism effects, and this run has none: "
+                "use --scenario realistic or --effects with at least one effect"
             )
         sc = sc.with_(realism=sc.realism.with_(seed=args.seed))
     return sc

@@ -149,6 +149,12 @@ class JointFriction:
         )
         static = self.coulomb if self.static is None else self.static
         put(self, "static", _per_joint(static, "JointFriction.static", "N m"))
+        if np.any(np.asarray(self.static) < np.asarray(self.coulomb)):
+            # Stribeck friction falls from breakaway to Coulomb; the reverse is not friction.
+            raise InputError(
+                f"JointFriction.static {_short(self.static)} N m must be >= coulomb "
+                f"{_short(self.coulomb)} N m (breakaway friction is the larger)"
+            )
         put(
             self,
             "stribeck_velocity",

@@ -333,6 +333,7 @@ def test_a_realism_that_adds_nothing_is_the_ideal_run_bit_for_bit(robot, realism
         (lambda: Realism(seed="abc"), ["Realism.seed", "abc"]),
         (lambda: Realism(seed=None), ["Realism.seed", "None"]),
         (lambda: Realism().with_(colour=1), ["colour"]),
+        (lambda: JointFriction(coulomb=2.0, static=1.0), ["JointFriction.static", ">= coulomb"]),
     ],
 )
 def test_bad_effect_parameters_are_refused_with_their_name_and_value(make, words):
@@ -428,6 +429,10 @@ def test_cli_realistic_seed(capsys):
     assert "--seed" in capsys.readouterr().err
     assert main([*argv[:-1], "--effects", "friction,wind"]) == 2
     assert "wind" in capsys.readouterr().err
+    assert main([*argv[:-1], "--effects", "friction,,delay"]) == 2
+    assert "an empty item" in capsys.readouterr().err
+    assert main([*argv[:-1], "--effects", "none", "--seed", "2"]) == 2
+    assert "this run has none" in capsys.readouterr().err
 
 
 @pytest.mark.slow
