@@ -908,9 +908,7 @@ def _simulate_with_realism(
     blocks = tuple(np.empty((3, 3, B, n)))
     buf = (*blocks, *(row for block in blocks for row in block))
     block_shape = (2, B, n)
-    from .model import RobotModel as _Model
-
-    one = target._aba_one() if B == 1 and isinstance(target, _Model) else None
+    one = target._aba_one() if B == 1 else None
     one_arm = None if one is None else (*one, tuple(row[0] for block in blocks for row in block))
 
     if payload is not None:

@@ -410,10 +410,15 @@ class _MemberPlants:
     def _aba_fn(self):
         return self._aba
 
+    def _aba_one(self) -> None:
+        """No one-arm fast path: each member has its own model."""
+        return None
+
     def _aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         out = np.empty_like(q)
         for i, member in enumerate(self.members):
-            out[i] = pin.aba(member.model, member.data, q[i], v[i], tau[i])
+            # The member's own ABA: a mimic model's forward dynamics is not pin.aba's.
+            out[i] = member._aba(q[i : i + 1], v[i : i + 1], tau[i : i + 1])[0]
         return out
 
 
@@ -850,6 +855,9 @@ def simulate(
         saturating=saturating,
         placeholder=plant.is_thesis_arm,
     )
+    if isinstance(record, str):
+        raise InputError(f"record must be a sequence of signal names, not the string {record!r}")
+    keep = None if record is None else {str(name) for name in record}
     # ---- realism: its own loop (armfuzzy/realism.py); the ideal loop below is untouched.
     if realism is not None:
         from .realism import Realism as _Realism
@@ -857,8 +865,6 @@ def simulate(
 
         if not isinstance(realism, _Realism):
             raise InputError(f"realism must be an armfuzzy.Realism, got {type(realism).__name__}")
-        if isinstance(record, str):
-            raise InputError(f"record must be a sequence of signal names, not {record!r}")
         return _simulate_with_realism(
             realism,
             run,
@@ -869,7 +875,7 @@ def simulate(
             payload=payload,
             saturating=saturating,
             limits=limits,
-            keep=None if record is None else {str(name) for name in record},
+            keep=keep,
             meta=meta,
         )
     # ---- end realism
@@ -882,9 +888,6 @@ def simulate(
     shape = (B, n)
     h = run.dt / run.substeps
     q_bound, v_bound = run.position_bound, run.velocity_bound
-    if isinstance(record, str):
-        raise InputError(f"record must be a sequence of signal names, not the string {record!r}")
-    keep = None if record is None else {str(name) for name in record}
 
     if payload is not None:
         target.set_payload_active(payload.active(0.0))
@@ -895,7 +898,7 @@ def simulate(
     tau_cmd = tau
     work = tuple(np.empty((6, B, n)))  # the RK4 stage states, reused every tick
     block = (2, B, n)
-    one = target._aba_one() if B == 1 and isinstance(target, RobotModel) else None
+    one = target._aba_one() if B == 1 else None
     one_arm = None if one is None else (*one, tuple(w[0] for w in work))
 
     # Loop invariants as locals: each attribute lookup costs ~30 ns, a tick makes dozens.

@@ -420,3 +420,18 @@ def test_locking_a_mimic_leader_locks_its_follower():
 def test_bad_source_type():
     with pytest.raises(InputError, match="source must be a URDF path"):
         RobotModel(3)
+
+
+def test_mimic_arm_with_per_member_masses_uses_its_own_forward_dynamics(tmp_path):
+    # A (B, n) mass schedule gives each member its own model; a mimic arm's forward dynamics
+    # is not pin.aba's, so the members must use the model's own (unit scales: the plain run).
+    from armfuzzy import OpenLoop, simulate
+
+    path = _small(tmp_path, mimic2='<mimic joint="j1" multiplier="0.5" offset="0.1"/>')
+    arm = RobotModel(path, "tip")
+    q0 = np.array([[0.8], [0.2]])
+    plain = simulate(arm, OpenLoop(np.zeros(1)), 0.05, q0)
+    per_member = simulate(
+        arm, OpenLoop(np.zeros(1)), 0.05, q0, mass_scale=lambda t: np.ones((2, 1))
+    )
+    np.testing.assert_array_equal(per_member.q, plain.q)
