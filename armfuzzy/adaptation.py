@@ -36,16 +36,18 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from .controllers import FSMC
 
+from .controllers import DEFAULT_GAINS
 from .errors import InputError
+from .rules import SUPERVISOR_INPUT_RANGE
 
 #: Relative ITAE difference below which two controllers count as equal.
 TIE = 0.01
-#: The default supervisor input universe (rad, rad/s): rules.SUPERVISOR_INPUT_RANGE.
-DEFAULT_UNIVERSE = 0.01
+#: The default supervisor input universe (rad, rad/s).
+DEFAULT_UNIVERSE = SUPERVISOR_INPUT_RANGE[1]
 CONDITIONS = ("disturbance-1", "campaign/mass-change")
 #: The thesis arm's default switching gain [N m] (K = K_f = the middle of 4000-7500): the unit of
 #: a budget's gain ranges on any other arm (see :func:`gain_scale`).
-THESIS_GAIN = 5750.0
+THESIS_GAIN = float(cast(float, DEFAULT_GAINS["fsmc"]["kf"]))
 
 
 @dataclass(frozen=True)
@@ -70,7 +72,8 @@ class AdaptationBudget:
     pso_particles, pso_iters : int
         PSO budget, the same for AFSMC and FSMC (0 iterations: no PSO).
     fixed_gains : int
-        FSMC comparators: this many fixed gains evenly over each range, ends included (>= 2).
+        FSMC comparators: this many fixed gains evenly over each range, ends and middle
+        included (odd, >= 3).
     """
 
     duration: float | None = None
@@ -228,7 +231,7 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
         universes = gains.pop("_universes", None)
         record = ("e", "edot", "K_f")
     else:
-        gains = {"kf": cfg["kf"] * k if unit is not None else cfg["kf"]}
+        gains = {"kf": cfg["kf"] * k}
         record = ("e", "edot")
     ctrl: Any = make_controller(cfg["controller"], robot, sc.reference, gains)
     if universes is not None and universes[0] is not None:
@@ -370,8 +373,14 @@ def run_adaptation(
 
         if preset not in AFSMC_RULE_PRESETS:
             raise InputError(f"unknown supervisor preset {preset!r}; valid: {AFSMC_RULE_PRESETS}")
-    if isinstance(b.fixed_gains, bool) or not isinstance(b.fixed_gains, int) or b.fixed_gains < 2:
-        raise InputError(f"fixed_gains must be an integer >= 2, got {b.fixed_gains!r}")
+    if (
+        isinstance(b.fixed_gains, bool)
+        or not isinstance(b.fixed_gains, int)
+        or b.fixed_gains < 3
+        or b.fixed_gains % 2 == 0
+    ):
+        # Odd: the spread must contain the middle of the range (the "mid FSMC" comparison).
+        raise InputError(f"fixed_gains must be an odd integer >= 3, got {b.fixed_gains!r}")
     say = say or (lambda line: None)
     ex = executor if executor is not None else InProcessExecutor()
     start = time.perf_counter()

@@ -162,7 +162,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .controllers import CONTROLLERS
 
     default = f"compare_{args.scenario}.png"
-    plot = _figure_path(args.plot or default, default, "--plot") or Path(default)
+    plot = _figure_path(args.plot or default, default, "--plot")
+    assert plot is not None  # a name was given
     gains = _gains_per_controller(args.gains, CONTROLLERS)
 
     from .experiment import compare

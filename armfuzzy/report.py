@@ -449,13 +449,20 @@ def draw_figure(
     return path.name
 
 
-def draw_kf(result, scenario: str, out_dir, variant: str = "", note: str = "") -> dict:
-    """Draw K_f(t) of an AFSMC run (default supervisor range) and say what range it used.
+def draw_kf(
+    result,
+    scenario: str,
+    out_dir,
+    variant: str = "",
+    note: str = "",
+    kf_range: tuple[object, object] | None = None,
+) -> dict:
+    """Draw K_f(t) of an AFSMC run with its supervisor's range and say what range it used.
 
     Parameters
     ----------
     result : SimulationResult
-        An AFSMC run with the default ``kf_min``/``kf_max``.
+        An AFSMC run.
     scenario : str
         Scenario name (file name and title).
     out_dir : str or Path
@@ -464,6 +471,9 @@ def draw_kf(result, scenario: str, out_dir, variant: str = "", note: str = "") -
         File-name suffix (:func:`kf_figure_name`).
     note : str
         Title note.
+    kf_range : (kf_min, kf_max), float or (n,) N m, optional
+        The range of the AFSMC that ran (``(ctrl.kf_min, ctrl.kf_max)``); default the thesis
+        arm's defaults (4000, 7500).
 
     Returns
     -------
@@ -476,17 +486,24 @@ def draw_kf(result, scenario: str, out_dir, variant: str = "", note: str = "") -
     from .controllers import default_gains
     from .plotting import plot_kf
 
-    gains = default_gains("afsmc")
-    lo, hi = float(cast(float, gains["kf_min"])), float(cast(float, gains["kf_max"]))
+    if kf_range is None:
+        gains = default_gains("afsmc")
+        kf_range = (gains["kf_min"], gains["kf_max"])
+    lo_j, hi_j = (np.asarray(cast(Any, x), dtype=float) for x in kf_range)
     kf = result.signal("K_f")
+    span = (
+        f"[{float(lo_j):g}, {float(hi_j):g}]"
+        if lo_j.ndim == 0 and hi_j.ndim == 0
+        else "per-joint ranges"
+    )
     title = f"AFSMC, {scenario}{f' ({note})' if note else ''}: supervisor gain K_f(t)\n"
-    title += "thesis §4.4: K_f in [4000, 7500] N·m, set online from (e, ė); no thesis figure"
+    title += f"thesis §4.4: K_f in {span} N·m, set online from (e, ė); no thesis figure"
     name = kf_figure_name(scenario, variant)
-    plot_kf(result, lo, hi, Path(out_dir) / name, title)
+    plot_kf(result, lo_j, hi_j, Path(out_dir) / name, title)
     return {
         "figure": name,
-        "kf_min": lo,
-        "kf_max": hi,
+        "kf_min": lo_j.tolist(),
+        "kf_max": hi_j.tolist(),
         "min_per_joint": kf.min(axis=0).tolist(),
         "max_per_joint": kf.max(axis=0).tolist(),
     }

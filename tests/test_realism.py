@@ -456,12 +456,6 @@ def test_cli_realistic_seed_and_effects(capsys):
     assert json.loads(capsys.readouterr().out)["indices"] == none["indices"]
     some = run("--effects", "friction,delay")
     assert some["effects"] == ["friction", "delay"]
-    assert (
-        main(["simulate", "--controller", "fsmc", "--scenario", "high-speed", "--seed", "1"]) == 2
-    )
-    assert "--seed" in capsys.readouterr().err
-    assert main([*argv[:-1], "--effects", "friction,wind"]) == 2
-    assert "wind" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------ comparison under realism

@@ -496,7 +496,6 @@ def test_noise_variant_is_rebuilt_from_its_name():
     assert np.all(np.asarray(sc.realism.noise.v_std) > 0) and sc.realism.seed == 123
     assert sc.realism.friction is None and sc.realism.delay is None
     armfuzzy.sweep.Study(controllers=("smc",), scenario=name).check()
-    assert noise_seed(0, "step", "disturbance-2") == noise_seed(0, "step", "disturbance-2")
     assert noise_seed(0, "step", "disturbance-2") != noise_seed(1, "step", "disturbance-2")
     assert noise_seed(0, "step", "disturbance-2") != noise_seed(0, "impulse", "disturbance-2")
 
@@ -523,3 +522,12 @@ def test_summary_noise_section_equals_the_table(noisy_tables):
             for part in row.split("|")[4].split(","):
                 k, v = part.split()
                 assert _close(v, float(ratio.loc[k].median()))
+
+
+@pytest.mark.parametrize("fixed_gains", [2, 4, 1, True])
+def test_adaptation_needs_an_odd_number_of_fixed_gains(fixed_gains):
+    # The "FSMC at the middle of its range" comparison needs the middle among the fixed gains.
+    from armfuzzy.adaptation import AdaptationBudget, run_adaptation
+
+    with pytest.raises(InputError, match="fixed_gains must be an odd integer >= 3"):
+        run_adaptation("thesis", AdaptationBudget(fixed_gains=fixed_gains))

@@ -112,11 +112,10 @@ def test_thesis_arm_scenarios_are_the_thesis_formulas(arms, where):
 
 
 def test_thesis_arm_scenarios_are_the_same_objects_as_before(arms):
+    # get_scenario(name, 3) is thesis_scenarios(3)[name] itself; the URDF arm must match it.
     before = thesis_scenarios(3)
-    for arm in (3, arms["thesis"]):
-        for name in THESIS_SCENARIOS:
-            sc = get_scenario(name, arm)
-            assert sc == before[name]  # same reference, callables and values
+    for name in THESIS_SCENARIOS:
+        assert get_scenario(name, arms["thesis"]) == before[name]  # same callables and values
     assert get_scenario("high-speed", 7).reference.n_joints == 7
 
 
