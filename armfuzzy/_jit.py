@@ -41,11 +41,16 @@ class _Pending:
 
 def compile_module(module_name: str) -> None:
     """Replace every pending kernel of ``module_name`` by its numba dispatcher (all at once: a
-    kernel that calls another needs the other compiled when numba types it)."""
+    kernel that calls another needs the other compiled when numba types it; kernels of other
+    modules it calls are listed in its ``_JIT_DEPENDS``)."""
     import numba
 
+    namespace = vars(sys.modules[module_name])
+    # Kernels calling another module's kernels name that module in _JIT_DEPENDS: numba must
+    # find dispatchers there when it types the callers.
+    for dependency in namespace.get("_JIT_DEPENDS", ()):
+        compile_module(dependency)
     with _LOCK:
-        namespace = vars(sys.modules[module_name])
         for name, value in list(namespace.items()):
             if isinstance(value, _Pending) and value.compiled is None:
                 value.compiled = numba.njit(**value.options)(value.fn)

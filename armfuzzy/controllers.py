@@ -52,6 +52,8 @@ from typing import Any, Literal
 import numpy as np
 
 from . import _fuzzy_kernel as _fk
+from . import _tick_kernel as _tk
+from ._compiled_loop import TickLaw
 from ._validation import as_float_array, choice, positive_float
 from .errors import InputError
 from .fuzzy import MamdaniSystem
@@ -281,6 +283,29 @@ class SlidingModeController:
             if out is not None:
                 return out
         return self.numpy_step(t, q, v, state)
+
+    def tick_law(self) -> TickLaw | None:
+        """This controller's law for the compiled tick of :func:`armfuzzy.simulate` (SMC, FSMC
+        and AFSMC whose step is the fused kernel's), or None: the simulator then calls
+        :meth:`step` every tick."""
+        cls: Any = type(self)
+        if (
+            cls.step is not SlidingModeController.step
+            or cls.initial_state is not SlidingModeController.initial_state
+            or not _own_methods(self)
+        ):
+            return None
+        plan = getattr(self, "_plan", None)
+        if plan is None:
+            plan = self._plan = _make_plan(self)
+        if plan is False:
+            return None
+        rows = {**_SLIDING_ROWS}
+        if plan.law != _fk.SMC:
+            rows["u_f"] = _tk.U_F
+            if plan.law == _fk.AFSMC:
+                rows["K_f"] = _tk.K_F
+        return TickLaw(plan.law, plan.gains, plan.params, rows, self.model, self.reference)
 
     def numpy_step(
         self, t: float, q: np.ndarray, v: np.ndarray, state: State
@@ -565,6 +590,25 @@ class AdaptiveSMC(SlidingModeController):
 
 
 # ------------------------------------------------------------------ the fused sliding step
+def _own_methods(ctrl: object) -> bool:
+    """False if ``step``, ``initial_state`` or a law was replaced on the instance itself."""
+    return not {"step", "initial_state", "switching", "_law"} & set(vars(ctrl))
+
+
+#: Workspace rows of the compiled tick (armfuzzy._tick_kernel) for the sliding laws' records.
+_SLIDING_ROWS = {
+    "q_d": _tk.QD,
+    "v_d": _tk.VD,
+    "e": _tk.E,
+    "edot": _tk.EDOT,
+    "s": _tk.S,
+    "tau_eq": _tk.TAU_EQ,
+    "state.int_e": _tk.S_INT,
+    "state.s_prev": _tk.S_PREV,
+    "state.sdot": _tk.S_SDOT,
+}
+
+
 @dataclass(frozen=True, eq=False)
 class _Plan:
     """What :func:`armfuzzy._fuzzy_kernel.sliding_step` needs besides the tick's inputs."""
@@ -708,6 +752,33 @@ class PID:
 
     def _law(self, q, v, ad, e, ed, int_e) -> np.ndarray:
         return self.kp * e + self.ki * int_e + self.kd * ed
+
+    def tick_law(self) -> TickLaw | None:
+        """This controller's law for the compiled tick of :func:`armfuzzy.simulate` (PID and
+        computed torque as written here), or None (a subclass with its own law or step)."""
+        cls: Any = type(self)
+        if (
+            cls.step is not PID.step
+            or cls.initial_state is not PID.initial_state
+            or not _own_methods(self)
+        ):
+            return None
+        if cls._law is PID._law:
+            law, rnea_model = _tk.PID, None
+        elif cls._law is ComputedTorque._law:
+            law, rnea_model = _tk.CTC, self.model
+        else:
+            return None
+        n = self.model.n
+        rows = self.batch_size or 1
+        gains = np.zeros((3, rows, n))
+        gains[_tk.C_KP] = np.broadcast_to(self.kp, (rows, n))
+        gains[_tk.C_KI] = np.broadcast_to(self.ki, (rows, n))
+        gains[_tk.C_KD] = np.broadcast_to(self.kd, (rows, n))
+        params = _fk.pack_params(law, False, self.dt, _NO_SYSTEM, _NO_SYSTEM)
+        signals = {"q_d": _tk.QD, "v_d": _tk.VD, "e": _tk.E, "edot": _tk.EDOT}
+        return TickLaw(law, gains, params, {**signals, "state.int_e": _tk.S_INT}, rnea_model,
+                       self.reference)  # fmt: skip
 
 
 class ComputedTorque(PID):

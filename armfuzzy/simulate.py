@@ -37,6 +37,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from . import _compiled_loop, _memory
 from . import _rk4_kernel as _rk4
 from ._validation import as_float_array, as_vector_batch, choice, positive_float, positive_int
 from .errors import ArmfuzzyError, ArmfuzzyWarning, InputError, SimulationDiverged
@@ -475,18 +476,20 @@ class _Recorder:
                 f"signals (record=('e',)) or raise memory_budget"
             )
         self.t = np.empty(self.n_rec)
-        self.q = np.empty((self.n_rec, B, n))
-        self.v = np.empty((self.n_rec, B, n))
-        self.tau = np.empty((self.n_rec, B, n))
+        self.q = _memory.empty((self.n_rec, B, n))
+        self.v = _memory.empty((self.n_rec, B, n))
+        self.tau = _memory.empty((self.n_rec, B, n))
         # Without a disturbance tau_d is zero throughout: a read-only view costs no memory.
         self.tau_d = (
-            np.empty((self.n_rec, B, n))
+            _memory.empty((self.n_rec, B, n))
             if has_disturbance
             else np.broadcast_to(0.0, (self.n_rec, B, n))
         )
-        self.signals = {name: np.empty((self.n_rec, *shape)) for name, shape in shapes.items()}
+        self.signals = {
+            name: _memory.empty((self.n_rec, *shape)) for name, shape in shapes.items()
+        }
         if command:
-            self.signals["tau_command"] = np.empty((self.n_rec, B, n))
+            self.signals["tau_command"] = _memory.empty((self.n_rec, B, n))
         self._items = [
             (prefix, key, prefix + key)
             for prefix, values in (("", signals), ("state.", state))
@@ -526,6 +529,23 @@ class _Recorder:
                     f"({exc}); a signal must keep its name and shape "
                     f"{self.signals[name].shape[1:]} for the whole run"
                 ) from None
+
+    def recorded_names(self) -> list[str]:
+        """The names of every recorded ``(T, B, n)`` array but ``tau_d`` (zero without a
+        disturbance): ``q``, ``v``, ``tau`` and the kept signals."""
+        return ["q", "v", "tau", *self.signals]
+
+    def stack(self, names: Sequence[str]) -> np.ndarray:
+        """One ``(len(names), T, B, n)`` block whose rows become the arrays ``names`` (of
+        :meth:`recorded_names`, each ``(T, B, n)``): a compiled loop fills them in one array."""
+        first = self.q
+        block = _memory.empty((len(names), *first.shape))
+        for row, name in zip(block, names):
+            if name in ("q", "v", "tau"):
+                setattr(self, name, row)
+            else:
+                self.signals[name] = row
+        return block
 
     def take_over(self, names: Sequence[str]) -> list[np.ndarray | None]:
         """The buffers of signals ``names`` that the caller fills itself (``buf[k_rec] = x``)
@@ -900,6 +920,16 @@ def simulate(
     block = (2, B, n)
     one = target._aba_one() if B == 1 else None
     one_arm = None if one is None else (*one, tuple(w[0] for w in work))
+    plain = dist.is_zero and isinstance(target, RobotModel) and payload is None
+    if _compiled_loop.ENABLED and plain:
+        tick_law = getattr(controller, "tick_law", None)
+        law = tick_law() if callable(tick_law) else None
+        if law is not None:
+            if _compiled_loop.run(law, run, target, recorder, state, saturating, effort):
+                return _result(run, controller, plant, limits, recorder, guard, None, meta or {})
+            # Not for the compiled tick after all, or an arm diverged: the reference loop
+            # below runs from t = 0 and names what happened.
+            recorder = _Recorder(run, n, False, signals, state, keep, command=saturating)
 
     # Loop invariants as locals: each attribute lookup costs ~30 ns, a tick makes dozens.
     dt, n_ticks, substeps = run.dt, run.n_ticks, run.substeps

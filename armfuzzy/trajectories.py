@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._jit import HAVE_NUMBA, njit
 from ._validation import as_float_array, positive_float
 from .errors import InputError
 
@@ -38,6 +39,15 @@ class Reference:
         """Evaluate at many times: three ``(T, n)`` arrays."""
         rows = [self(float(ti)) for ti in np.asarray(t, dtype=float)]
         return tuple(np.array([r[i] for r in rows]) for i in range(3))  # type: ignore[return-value]
+
+    def tick_values(self, t: np.ndarray) -> np.ndarray:
+        """``(T, 3, n)``: q_d, v_d, a_d at the times ``t: (T,) s``, bit for bit what calls of
+        the reference give (the compiled simulation loop samples its ticks in blocks with it;
+        :meth:`sample` may round differently). This default calls the reference once a time."""
+        out = np.empty((len(t), 3, self.n_joints))
+        for row, ti in zip(out, np.asarray(t, dtype=float).tolist()):
+            row[0], row[1], row[2] = self(ti)
+        return out
 
 
 @dataclass(frozen=True)
@@ -57,6 +67,15 @@ class ScalarProfile(Reference):
         ones = self._ones  # scalar * ones: the cheapest way to a fresh (n,) array
         return q * ones, v * ones, a * ones
 
+    def tick_values(self, t: np.ndarray) -> np.ndarray:
+        """As :meth:`Reference.tick_values`; compiled for the thesis profiles."""
+        f = _profile_values(self.profile, t)
+        if f is None:
+            return super().tick_values(t)
+        out = np.empty((f.shape[1], 3, self.n_joints))
+        out[...] = f.T[:, :, None]  # x * 1.0 == x: the values __call__ gives
+        return out
+
 
 def _high_speed(t: float) -> tuple[float, float, float]:
     pt = math.pi * t
@@ -71,6 +90,47 @@ def _pick_and_place(t: float) -> tuple[float, float, float]:
     th = math.tanh(z)
     sech2 = 1.0 - th * th
     return 1.0 + th, sech2 * dz, sech2 * ddz - 2.0 * th * sech2 * dz * dz
+
+
+# The thesis profiles compiled (numba calls the C library's cos, sin and tanh, as math does):
+# the reference values of a block of ticks in one call instead of one Python call a tick.
+_high_speed_compiled = njit(cache=True, nogil=True)(_high_speed)
+_pick_and_place_compiled = njit(cache=True, nogil=True)(_pick_and_place)
+
+
+@njit(cache=True, nogil=True)
+def _sample_high_speed(t, out):
+    for i in range(t.size):
+        out[0, i], out[1, i], out[2, i] = _high_speed_compiled(t[i])
+
+
+@njit(cache=True, nogil=True)
+def _sample_pick_and_place(t, out):
+    for i in range(t.size):
+        out[0, i], out[1, i], out[2, i] = _pick_and_place_compiled(t[i])
+
+
+_SAMPLERS = {_high_speed: "_sample_high_speed", _pick_and_place: "_sample_pick_and_place"}
+#: Samplers checked against the Python profile in this process (name -> agrees bit for bit).
+_SAMPLER_AGREES: dict[str, bool] = {}
+
+
+def _profile_values(profile, t: np.ndarray) -> np.ndarray | None:
+    """``(3, T)`` f, f', f'' of a thesis profile at ``t``, computed by its compiled sampler;
+    None for any other profile, without numba, or if the sampler's first block did not agree
+    bit for bit with the Python profile (then it is never used in this process)."""
+    name = _SAMPLERS.get(profile)
+    if name is None or not HAVE_NUMBA or _SAMPLER_AGREES.get(name) is False:
+        return None
+    t = np.ascontiguousarray(t, dtype=float)
+    out = np.empty((3, t.size))
+    globals()[name](t, out)  # the module attribute: the dispatcher once compiled
+    if name not in _SAMPLER_AGREES:
+        expected = np.array([profile(ti) for ti in t.tolist()]).reshape(-1, 3).T
+        _SAMPLER_AGREES[name] = bool(np.array_equal(out, expected))
+        if not _SAMPLER_AGREES[name]:
+            return None
+    return out
 
 
 def high_speed(n_joints: int = 3) -> ScalarProfile:
@@ -153,6 +213,17 @@ class ShapedProfile(Reference):
     def __call__(self, t: float):
         f, df, ddf = self.profile(t / self.time_scale)
         return self._base + f * self.amplitude, df * self._amp_v, ddf * self._amp_a
+
+    def tick_values(self, t: np.ndarray) -> np.ndarray:
+        """As :meth:`Reference.tick_values`; compiled for the thesis profiles."""
+        f = _profile_values(self.profile, np.asarray(t, dtype=float) / self.time_scale)
+        if f is None:
+            return super().tick_values(t)
+        out = np.empty((f.shape[1], 3, self.n_joints))
+        out[:, 0] = self._base + f[0][:, None] * self.amplitude
+        out[:, 1] = f[1][:, None] * self._amp_v
+        out[:, 2] = f[2][:, None] * self._amp_a
+        return out
 
 
 @dataclass(frozen=True)

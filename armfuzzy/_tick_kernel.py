@@ -1,0 +1,175 @@
+"""The compiled tick of :mod:`armfuzzy._compiled_loop`: a whole control period in five numba calls
+around Pinocchio's five (one RNEA, four ABA).
+
+Everything a tick keeps lives in one workspace ``W`` of shape ``(N_ROWS, B, n)`` (rows below):
+the state, the RK4 stage states and slopes, the torques, the reference broadcast to the batch,
+the controller state and the controller's outputs. The Python loop hands the kernels that one
+array, the reference block and the Pinocchio results (flat ``(B * n,)``), so a call unboxes a
+handful of arguments instead of a dozen arrays, and no array is created or returned per tick.
+
+The arithmetic is that of the reference path (:func:`armfuzzy.simulate` without this loop): the
+same operations on the same operands in the same order, no fast-math -- the sliding laws call
+:func:`armfuzzy._fuzzy_kernel.sliding_step` itself, the RK4 lines repeat
+:mod:`armfuzzy._rk4_kernel`'s -- so the two paths are bit-identical; the tests compare them on
+every law, arm and option this loop takes.
+
+numba's on-disk cache keys a kernel on its own file: after editing ``_fuzzy_kernel.py`` alone,
+delete ``__pycache__`` (an installed release gets fresh timestamps and recompiles).
+"""
+
+from __future__ import annotations
+
+from . import _fuzzy_kernel as _fk
+from ._jit import njit
+
+_JIT_DEPENDS = ("armfuzzy._fuzzy_kernel",)
+
+# ---- rows of the workspace W (each (B, n))
+Q, V, Q2, V2, Q3, V3, Q4, V4 = range(8)
+A1, A2, A3, A4 = 8, 9, 10, 11  # stage accelerations (A4: the batched ABA writes here)
+TAU, TAU_CMD, TAU_EQ = 12, 13, 14  # applied, commanded (before saturation), RNEA output
+QD, VD = 15, 16  # the tick's reference, broadcast to every arm
+S_INT, S_PREV, S_SDOT = 17, 18, 19  # controller state: int_e, s_prev, sdot
+OUT = 20  # the nine rows of sliding_step's output (_fuzzy_kernel.OUT_ROWS) start here
+N_ROWS = OUT + 9
+E, EDOT, S, SDOT, ACC, U_F, K_F, INT_NEXT, TAU_SW = range(OUT, OUT + 9)
+
+#: Laws beyond _fuzzy_kernel's SMC, FSMC, AFSMC (which call sliding_step).
+CTC, PID = 3, 4
+#: Rows of the gain block of CTC and PID (each (R, n)).
+C_KP, C_KI, C_KD = 0, 1, 2
+
+
+@njit(cache=True, nogil=True)
+def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance):
+    """Finish the previous tick's RK4 step (``advance``: W[Q], W[V] += the combined slopes, with
+    ``a4`` the last stage's acceleration) and compute the controller up to its RNEA from the
+    reference row ``ref[i]`` (``(3, n)``: q_d, v_d, a_d). Returns 0, or 1 if an arm left the
+    healthy set (non-finite or beyond the bounds), 2 if a fuzzy input is NaN, -1 on a shape the
+    fused step refuses."""
+    B = W.shape[1]
+    n = W.shape[2]
+    if advance and not combine(a4, W, h, q_bound, v_bound):
+        return 1
+    for b in range(B):
+        for j in range(n):
+            W[QD, b, j] = ref[i, 0, j]
+            W[VD, b, j] = ref[i, 1, j]
+    law = int(P[_fk.P_LAW])
+    if law == CTC or law == PID:
+        dt = P[_fk.P_DT]
+        R = G.shape[1]
+        for b in range(B):
+            r = b if R > 1 else 0
+            for j in range(n):
+                e = ref[i, 0, j] - W[Q, b, j]
+                ed = ref[i, 1, j] - W[V, b, j]
+                int_e = W[S_INT, b, j]
+                W[E, b, j] = e
+                W[EDOT, b, j] = ed
+                if law == CTC:
+                    # ComputedTorque._law: ad + kd ed + kp e + ki int_e, left to right.
+                    W[ACC, b, j] = (
+                        ref[i, 2, j] + G[C_KD, r, j] * ed + G[C_KP, r, j] * e
+                    ) + G[C_KI, r, j] * int_e
+                else:
+                    # PID._law: kp e + ki int_e + kd ed, left to right.
+                    W[TAU_SW, b, j] = (G[C_KP, r, j] * e + G[C_KI, r, j] * int_e) + G[
+                        C_KD, r, j
+                    ] * ed
+                W[INT_NEXT, b, j] = int_e + e * dt
+        return 0
+    n_nan = _fk.sliding_step(
+        W[Q], W[V], ref[i, 0], ref[i, 1], ref[i, 2], W[S_INT], W[S_PREV], W[S_SDOT], G, P,
+        W[OUT : OUT + 9],
+    )  # fmt: skip
+    if n_nan != 0:
+        return 2 if n_nan > 0 else -1
+    return 0
+
+
+@njit(cache=True, nogil=True)
+def finish(tau_eq, W, rec, src, k, every, effort, saturating, law):
+    """The torque from the RNEA output ``tau_eq`` (flat; ignored by PID), saturated to
+    ``effort`` (``(n,)``) if ``saturating``; record sample ``k // every`` into ``rec[:, k //
+    every]`` from the workspace rows ``src`` when ``k % every == 0``; advance the controller
+    state. False if a torque is not finite (nothing recorded)."""
+    B = W.shape[1]
+    n = W.shape[2]
+    finite = True
+    for b in range(B):
+        for j in range(n):
+            if law == PID:
+                tau = W[TAU_SW, b, j]
+            elif law == CTC:
+                tau = tau_eq[b * n + j]
+            else:
+                te = tau_eq[b * n + j]
+                W[TAU_EQ, b, j] = te
+                tau = te + W[TAU_SW, b, j]
+            if saturating:
+                W[TAU_CMD, b, j] = tau
+                # np.minimum(np.maximum(tau, -effort), effort) for a finite tau.
+                lo = -effort[j]
+                tau = tau if tau > lo else lo
+                tau = tau if tau < effort[j] else effort[j]
+            if not (abs(tau) < 1.7976931348623157e308):
+                finite = False
+            W[TAU, b, j] = tau
+    if not finite:
+        return False
+    if k % every == 0:
+        kr = k // every
+        for m in range(src.size):
+            row = src[m]
+            for b in range(B):
+                for j in range(n):
+                    rec[m, kr, b, j] = W[row, b, j]
+    for b in range(B):
+        for j in range(n):
+            W[S_INT, b, j] = W[INT_NEXT, b, j]
+            if law != CTC and law != PID:
+                W[S_PREV, b, j] = W[S, b, j]
+                W[S_SDOT, b, j] = W[SDOT, b, j]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def stage(a, W, which, c):
+    """RK4 stage ``which`` (0, 1, 2) from its acceleration ``a`` (flat): the next stage's state
+    ``q + c v_k, v + c a`` into W[Q2|Q3|Q4], W[V2|V3|V4], and ``a`` kept in W[A1|A2|A3]."""
+    B = W.shape[1]
+    n = W.shape[2]
+    vk = V if which == 0 else (V2 if which == 1 else V3)
+    qo = Q2 + 2 * which
+    ar = A1 + which
+    for b in range(B):
+        for j in range(n):
+            ak = a[b * n + j]
+            W[qo, b, j] = W[Q, b, j] + c * W[vk, b, j]
+            W[qo + 1, b, j] = W[V, b, j] + c * ak
+            W[ar, b, j] = ak
+
+
+@njit(cache=True, nogil=True)
+def combine(a4, W, h, q_bound, v_bound):
+    """The RK4 update of W[Q], W[V] in place from the stage slopes (``a4``: the last stage's
+    acceleration, flat); False if an arm left the healthy set (NaN fails the test)."""
+    B = W.shape[1]
+    n = W.shape[2]
+    h6 = h / 6.0
+    ok = True
+    for b in range(B):
+        for j in range(n):
+            # _rk4_kernel.combine_into's update, operand for operand.
+            qn = W[Q, b, j] + h6 * (
+                W[V, b, j] + 2.0 * W[V2, b, j] + 2.0 * W[V3, b, j] + W[V4, b, j]
+            )
+            vn = W[V, b, j] + h6 * (
+                W[A1, b, j] + 2.0 * W[A2, b, j] + 2.0 * W[A3, b, j] + a4[b * n + j]
+            )
+            W[Q, b, j] = qn
+            W[V, b, j] = vn
+            if not (abs(qn) <= q_bound and abs(vn) <= v_bound):
+                ok = False
+    return ok
