@@ -920,8 +920,8 @@ def simulate(
     block = (2, B, n)
     one = target._aba_one() if B == 1 else None
     one_arm = None if one is None else (*one, tuple(w[0] for w in work))
-    plain = dist.is_zero and isinstance(target, RobotModel) and payload is None
-    if _compiled_loop.ENABLED and plain:
+    plain = dist.is_zero and schedule.fn is None and payload is None
+    if plain and isinstance(target, RobotModel) and _compiled_loop.ENABLED:
         tick_law = getattr(controller, "tick_law", None)
         law = tick_law() if callable(tick_law) else None
         if law is not None:

@@ -1,0 +1,316 @@
+"""The compiled tick (armfuzzy._compiled_loop) against the reference loop it stands in for:
+bit-identical results on every law, arm and option it takes; the reference loop (and its
+diagnostics) for everything else; reference blocks exactly the reference's own values."""
+
+from __future__ import annotations
+
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+import armfuzzy as af
+from armfuzzy import _compiled_loop, _memory, robots, trajectories
+from armfuzzy.controllers import AFSMC, FSMC, PID, make_controller
+from armfuzzy.errors import SimulationDiverged
+from armfuzzy.scenarios import get_scenario
+from armfuzzy.trajectories import (
+    FunctionReference,
+    MinimumJerkReference,
+    SampledReference,
+    ShapedProfile,
+    high_speed,
+    pick_and_place,
+)
+
+
+@pytest.fixture(scope="module")
+def arms():
+    return {name: robots.load(name) for name in ("thesis", "ur5", "panda")}
+
+
+@pytest.fixture
+def compiled_runs(monkeypatch):
+    """A list that gets one entry per compiled attempt: True if it produced the result."""
+    calls: list[bool] = []
+    real = _compiled_loop.run
+
+    def spy(*args, **kwargs):
+        done = real(*args, **kwargs)
+        calls.append(done)
+        return done
+
+    monkeypatch.setattr(_compiled_loop, "run", spy)
+    return calls
+
+
+def _both(monkeypatch, make, robot, duration, q0, v0=None, **kwargs):
+    """The same run through the compiled loop and the reference loop (a fresh controller each)."""
+    out = []
+    for enabled in (True, False):
+        monkeypatch.setattr(_compiled_loop, "ENABLED", enabled)
+        out.append(af.simulate(robot, make(), duration, q0, v0, **kwargs))
+    monkeypatch.setattr(_compiled_loop, "ENABLED", True)
+    return out
+
+
+def _assert_identical(a, b):
+    for name in ("t", "q", "v", "tau", "tau_d", "diverged"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.signals.keys() == b.signals.keys()
+    for name in a.signals:
+        assert np.array_equal(a.signals[name], b.signals[name]), name
+        assert a.signals[name].shape == b.signals[name].shape
+    assert a.meta == b.meta
+
+
+CASES = [
+    ("thesis", "smc", "high-speed", {}),
+    ("thesis", "smc", "high-speed", {"boundary_layer": [0.1, 0.0, 0.2]}),
+    ("thesis", "fsmc", "pick-and-place", {"sdot_filter": 0.01}),
+    ("thesis", "fsmc", "high-speed", {"scale_s": [5.0, 4.0, 3.0]}),
+    ("thesis", "afsmc", "high-speed", {}),
+    ("thesis", "afsmc", "pick-and-place", {"kf_min": [4000.0, 3000.0, 2000.0]}),
+    ("thesis", "ctc", "high-speed", {}),
+    ("thesis", "pid", "high-speed", {}),
+    ("ur5", "afsmc", "high-speed", {}),  # saturating: tau_command recorded
+    ("ur5", "smc", "high-speed", {}),
+    ("panda", "ctc", "high-speed", {}),
+    ("panda", "fsmc", "pick-and-place", {}),
+]
+
+
+@pytest.mark.parametrize(("arm", "name", "scenario", "gains"), CASES)
+def test_one_arm_is_bit_identical_to_the_reference_loop(
+    monkeypatch, compiled_runs, arms, arm, name, scenario, gains
+):
+    robot = arms[arm]
+    sc = get_scenario(scenario, robot)
+    q0, v0 = sc.initial_state(robot.n)
+    fast, ref = _both(
+        monkeypatch, lambda: make_controller(name, robot, sc.reference, gains), robot, 0.6, q0, v0
+    )
+    assert compiled_runs == [True]  # the compiled loop gave the first result, once
+    _assert_identical(fast, ref)
+    if arm != "thesis":
+        assert "tau_command" in fast.signals and fast.limits.saturating
+
+
+@pytest.mark.parametrize("name", ["smc", "afsmc", "ctc", "pid"])
+def test_batch_with_gains_per_arm_is_bit_identical(monkeypatch, compiled_runs, arms, name):
+    robot = arms["thesis"]
+    B = 5
+    kp = np.linspace(5.0, 15.0, B * 3).reshape(B, 3)
+    gains = {"kp": kp} if name != "pid" else {"kp": 100 * kp, "ki": 10.0, "kd": 20.0}
+    sc = get_scenario("high-speed")
+    q0 = np.linspace(-0.2, 0.2, B * 3).reshape(B, 3)
+    fast, ref = _both(
+        monkeypatch, lambda: make_controller(name, robot, sc.reference, gains), robot, 0.4, q0
+    )
+    assert compiled_runs == [True]
+    _assert_identical(fast, ref)
+    assert fast.q.shape == (401, B, 3)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"substeps": 3},
+        {"record_every": 7},
+        {"record": ("e", "K_f", "state.int_e")},
+        {"record": ()},
+        {"saturate": True},
+        {"dt": 2e-3},
+    ],
+)
+def test_run_options_are_bit_identical(monkeypatch, compiled_runs, arms, options):
+    robot = arms["thesis"]
+    sc = get_scenario("high-speed")
+    dt = options.get("dt", 1e-3)
+    fast, ref = _both(
+        monkeypatch, lambda: AFSMC(robot, sc.reference, dt=dt), robot, 0.5, np.zeros(3), **options
+    )
+    assert compiled_runs == [True]
+    _assert_identical(fast, ref)
+
+
+def test_long_run_crosses_reference_blocks(monkeypatch, compiled_runs, arms):
+    robot = arms["thesis"]
+    ticks = 3 * _compiled_loop.REFERENCE_BLOCK + 17
+    fast, ref = _both(
+        monkeypatch,
+        lambda: make_controller("fsmc", robot, pick_and_place()),
+        robot,
+        ticks * 1e-3,
+        np.zeros(3),
+    )
+    assert compiled_runs == [True]
+    _assert_identical(fast, ref)
+
+
+def test_user_references_take_the_compiled_loop_through_calls(monkeypatch, compiled_runs, arms):
+    robot = arms["thesis"]
+    ref = MinimumJerkReference(np.array([[0.0, 0.0, 0.0], [0.5, -0.3, 0.2]]), np.array([0.3]))
+    fast, slow = _both(monkeypatch, lambda: AFSMC(robot, ref), robot, 0.5, np.zeros(3))
+    assert compiled_runs == [True]
+    _assert_identical(fast, slow)
+
+    def wave(t):
+        return math.sin(t), math.cos(t), -math.sin(t)  # scalars: the same on every joint
+
+    pid = lambda: PID(robot, wave, kp=200, ki=5, kd=30)  # noqa: E731
+    fast, slow = _both(monkeypatch, pid, robot, 0.3, np.zeros(3))
+    _assert_identical(fast, slow)
+
+
+# ----------------------------------------------------------------- what takes the reference loop
+def test_disturbance_mass_schedule_and_payload_take_the_reference_loop(compiled_runs, arms):
+    robot = arms["thesis"]
+    sc = get_scenario("high-speed")
+    ctrl = AFSMC(robot, sc.reference)
+    af.simulate(robot, ctrl, 0.05, np.zeros(3), disturbance=lambda t: np.ones(3))
+    af.simulate(robot, ctrl, 0.05, np.zeros(3), mass_scale=lambda t: 1.0)
+    payload = af.Payload(mass=1.0, frame=robot.tool_frame)
+    af.simulate(robot, ctrl, 0.05, np.zeros(3), payload=payload)
+    assert compiled_runs == []
+
+
+def test_subclasses_with_their_own_law_take_the_reference_loop(compiled_runs, arms):
+    robot = arms["thesis"]
+    ref = get_scenario("high-speed").reference
+
+    class Halved(FSMC):
+        def switching(self, s, sdot, e, ed, state):
+            tau, extra = super().switching(s, sdot, e, ed, state)
+            return 0.5 * tau, extra
+
+    class Logged(AFSMC):
+        def step(self, t, q, v, state):
+            return super().step(t, q, v, state)
+
+    patched = AFSMC(robot, ref)
+    patched.switching = lambda *a: (np.zeros((1, 3)), {"u_f": np.zeros((1, 3))})
+    for ctrl in (Halved(robot, ref), Logged(robot, ref), patched):
+        assert ctrl.tick_law() is None
+        af.simulate(robot, ctrl, 0.05, np.zeros(3))
+    assert compiled_runs == []
+
+
+def test_adaptive_smc_and_open_loop_take_the_reference_loop(compiled_runs, arms):
+    robot = arms["thesis"]
+    af.simulate(robot, make_controller("asmc", robot, high_speed()), 0.05, np.zeros(3))
+    af.simulate(robot, af.OpenLoop(np.zeros(3)), 0.05, np.zeros(3))
+    assert compiled_runs == []
+
+
+def test_a_diverging_arm_is_reported_as_by_the_reference_loop(monkeypatch, compiled_runs, arms):
+    robot = arms["thesis"]
+    sc = get_scenario("high-speed")
+    errors = []
+    for enabled in (True, False):
+        monkeypatch.setattr(_compiled_loop, "ENABLED", enabled)
+        ctrl = PID(robot, sc.reference, kp=1e9, ki=0.0, kd=0.0)  # unstable at 1 kHz
+        with pytest.raises(SimulationDiverged) as info:
+            af.simulate(robot, ctrl, 1.0, np.zeros(3))
+        errors.append(info.value)
+    assert compiled_runs == [False]  # tried, gave way
+    fast, ref = errors
+    assert str(fast) == str(ref)
+    assert fast.time == ref.time and fast.causes == ref.causes
+    assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.v, ref.v)
+
+
+@pytest.mark.parametrize("member", [0, 2, 4])
+def test_frozen_member_first_middle_last_as_the_reference_loop(
+    monkeypatch, compiled_runs, arms, member
+):
+    robot = arms["thesis"]
+    kp = np.full((5, 3), 100.0)
+    kp[member] = 1e9
+    fast, ref = _both(
+        monkeypatch,
+        lambda: PID(robot, high_speed(), kp=kp, ki=0.0, kd=20.0),
+        robot,
+        0.3,
+        np.zeros((5, 3)),
+        on_diverge="freeze",
+    )
+    assert compiled_runs == [False]
+    _assert_identical(fast, ref)
+    assert fast.diverged.tolist() == [i == member for i in range(5)]
+
+
+def test_nan_fuzzy_input_is_named_by_the_reference_loop(compiled_runs, arms):
+    robot = arms["thesis"]
+    nan_ref = FunctionReference(lambda t: (np.nan if t > 0.01 else 0.0, 0.0, 0.0), 3)
+    with pytest.raises(af.InputError, match="NaN"):
+        af.simulate(robot, AFSMC(robot, nan_ref), 0.05, np.zeros(3))
+    assert compiled_runs == [False]
+
+
+# ------------------------------------------------------------------------ reference blocks
+REFERENCES = [
+    high_speed(3),
+    pick_and_place(6),
+    ShapedProfile(trajectories._high_speed, np.array([0.1, -0.2]), np.array([0.3, 0.5]), 1.7),
+    ShapedProfile(trajectories._pick_and_place, np.zeros(3), np.ones(3), 2.0),
+    MinimumJerkReference(np.array([[0.0, 1.0], [1.0, -1.0], [0.5, 0.5]]), np.array([0.4, 0.7])),
+    SampledReference(np.linspace(0.0, 1.0, 6), np.linspace(0.0, 1.0, 12).reshape(6, 2)),
+    FunctionReference(lambda t: (t, 2.0 * t, np.array([1.0, 2.0])), 2),
+]
+
+
+@pytest.mark.parametrize("reference", REFERENCES, ids=lambda r: type(r).__name__)
+def test_tick_values_are_the_calls_bit_for_bit(reference):
+    t = np.arange(-3, 40_000) * 1e-3  # before the start, across every segment, beyond the end
+    got = reference.tick_values(t)
+    want = np.array([np.stack([np.broadcast_to(x, (reference.n_joints,)) for x in reference(ti)])
+                     for ti in t.tolist()])  # fmt: skip
+    assert got.shape == (t.size, 3, reference.n_joints)
+    assert np.array_equal(got, want)
+
+
+def test_a_sampler_that_disagrees_is_never_used(monkeypatch):
+    ref = high_speed(3)
+    monkeypatch.setattr(trajectories, "_SAMPLER_AGREES", {})
+
+    def wrong(t, out):
+        out[:] = 0.0
+
+    monkeypatch.setattr(trajectories, "_sample_high_speed", wrong)
+    t = np.arange(100) * 1e-3
+    by_calls = trajectories.Reference.tick_values(ref, t)  # the base class: one call a time
+    assert np.array_equal(ref.tick_values(t), by_calls)
+    assert trajectories._SAMPLER_AGREES["_sample_high_speed"] is False
+    assert trajectories._profile_values(trajectories._high_speed, t) is None
+
+
+# ------------------------------------------------------------------------------ memory
+def test_large_recordings_are_ordinary_writeable_arrays():
+    shape = (1001, 1000, 3)
+    a = _memory.empty(shape)
+    assert a.shape == shape and a.dtype == np.float64 and a.flags.c_contiguous
+    assert a.flags.writeable
+    a[...] = 1.5
+    a[-1, -1, -1] = 2.0
+    b = pickle.loads(pickle.dumps(a))
+    assert np.array_equal(a, b) and b.flags.writeable
+    small = _memory.empty((4, 3))
+    assert small.shape == (4, 3) and small.flags.writeable
+
+
+def test_batched_recording_of_a_thousand_arms_is_the_reference_loops(monkeypatch, arms):
+    robot = arms["thesis"]
+    B = 1000
+    rng = np.random.default_rng(1)
+    gains = {"kp": rng.uniform(8, 12, (B, 3))}
+    fast, ref = _both(
+        monkeypatch,
+        lambda: make_controller("afsmc", robot, high_speed(), gains),
+        robot,
+        0.05,
+        rng.normal(scale=0.05, size=(B, 3)),
+        record=("e",),
+    )
+    _assert_identical(fast, ref)
