@@ -11,6 +11,11 @@ not finite or a fuzzy input is NaN -- takes the reference loop in :mod:`armfuzzy
 which names the problem (the compiled run is then thrown away: its results would be identical,
 its diagnostics are the reference loop's). :data:`ENABLED` False forces the reference loop; the
 tests hold the two bit-identical.
+
+A reference is a function of time: this loop evaluates it in blocks of
+:data:`REFERENCE_BLOCK` ticks ahead of the tick that uses them, and again from t = 0 when it gives
+way. Disturbances stay on the reference loop, so a disturbance with state of its own (a random
+draw per call) is still called exactly once per stage time.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ pick-and-place run, beside the cost of the Pinocchio calls alone in the same run
 Goals (issue 4): AFSMC step <= 50 us median; one simulated second (1 kHz, RK4, AFSMC) <= 0.05 s;
 pick-and-place (12 s) <= 0.6 s. Issue 14: AFSMC step <= 8 us; a simulated second within 2.5x of
 the Pinocchio calls it makes, on the thesis arm, the UR5 and the Panda (one group per arm: the
-ratio is read within the group).
+ratio is read within the group, beside the same second through the reference loop).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from armfuzzy import RobotModel, robots
+from armfuzzy import RobotModel, _compiled_loop, robots
 from armfuzzy.controllers import make_controller
 from armfuzzy.experiment import run_scenario
 from armfuzzy.scenarios import get_scenario
@@ -76,6 +76,20 @@ def test_closed_loop_second(benchmark, arms, arm_name, name):
     ctrl = make_controller(name, arm, scenario.reference)
     q0, v0 = scenario.initial_state(arm.n)
     simulate(arm, ctrl, 1.0, q0, v0)
+    res = benchmark(simulate, arm, ctrl, 1.0, q0, v0)
+    assert res.q.shape == (1001, arm.n)
+
+
+@pytest.mark.parametrize("arm_name", ARMS)
+def test_closed_loop_second_reference_loop(benchmark, arms, arm_name, monkeypatch):
+    """The same AFSMC second through the reference loop (controller.step every tick, the loop
+    the compiled tick is tested against): what the compiled tick saves."""
+    monkeypatch.setattr(_compiled_loop, "ENABLED", False)
+    benchmark.group = f"one simulated second (1 kHz, RK4), {arm_name}"
+    arm = arms[arm_name]
+    scenario = get_scenario("high-speed", arm)
+    ctrl = make_controller("afsmc", arm, scenario.reference)
+    q0, v0 = scenario.initial_state(arm.n)
     res = benchmark(simulate, arm, ctrl, 1.0, q0, v0)
     assert res.q.shape == (1001, arm.n)
 

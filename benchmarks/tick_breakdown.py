@@ -4,10 +4,10 @@ the raw pool calls of the same ticks (``record_every`` 1000 leaves out the recor
 of fresh memory a simulated second for 1,000 arms at every tick).
 
 Prints a Markdown table of the per-call costs (µs, CPU time, best of 15 repetitions) of the
-pieces of one tick of :func:`armfuzzy.simulate` -- the raw Pinocchio calls, the reference, the
-controller step, the ABA wrapper, the RK4 kernels, the recorder -- and the whole tick (a
-simulated second / 1000) against the 1 RNEA + 4 ABA baseline. CPU time, not wall time: on a
-shared machine it is the steadier measure of work done.
+pieces of one tick of :func:`armfuzzy.simulate` -- the raw Pinocchio calls, the compiled loop's
+kernels, the reference loop's reference, controller step, integration and recorder -- and the
+whole tick (a simulated second / 1000) through either loop against the 1 RNEA + 4 ABA baseline.
+CPU time, not wall time: on a shared machine it is the steadier measure of work done.
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ import warnings
 import numpy as np
 import pinocchio as pin
 
-from armfuzzy import _rk4_kernel, robots
+from armfuzzy import _compiled_loop, robots
+from armfuzzy import _tick_kernel as _tk
 from armfuzzy.controllers import make_controller
 from armfuzzy.scenarios import get_scenario
 
@@ -52,47 +53,70 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
     }
     base = rows["pin.rnea"] + 4 * rows["pin.aba"]
     ctrl = make_controller(name, arm, sc.reference)
+    q0, v0 = sc.initial_state(n)
+
+    # The compiled tick's kernels, on a workspace like the loop's.
+    law = ctrl.tick_law()
+    if law is not None:
+        W = np.zeros((_tk.N_ROWS, 1, n))
+        W[_tk.Q, 0], W[_tk.V, 0] = q1, v1
+        ref = law.reference.tick_values(np.arange(_compiled_loop.REFERENCE_BLOCK) * 1e-3)
+        a = W.reshape(_tk.N_ROWS, n)[_tk.A4]
+        rec = np.empty((4, 10, 1, n))
+        src = np.array([_tk.Q, _tk.V, _tk.TAU, _tk.E])
+        effort = np.full(n, np.inf)
+        args = (law.gains, law.params, 1e-3, 1e6, 1e4)
+        rows["compiled: control kernel (RK4 combine + law up to its RNEA)"] = _cpu_us(
+            lambda: _tk.control(a, W, ref, 5, *args, True)
+        )
+        rows["compiled: finish kernel (torque, record, state)"] = _cpu_us(
+            lambda: _tk.finish(a, W, rec, src, 5, 1, effort, False, law.law)
+        )
+        rows["compiled: stage kernel, one of three"] = _cpu_us(lambda: _tk.stage(a, W, 1, 5e-4))
+        rows["compiled: reference block of 512 ticks, per tick"] = (
+            _cpu_us(lambda: law.reference.tick_values(np.arange(512) * 1e-3), calls=200) / 512
+        )
+
+    # The reference loop's pieces.
     q, v = q1[None].copy(), v1[None].copy()
     state = ctrl.initial_state(0.0, q, v)
     tau, _, signals = ctrl.step(0.1, q, v, state)
-    rows["reference(t)"] = _cpu_us(lambda: ctrl.reference(0.1))
-    rows["controller.step (with its RNEA)"] = _cpu_us(lambda: ctrl.step(0.1, q, v, state))
-    rows["_controller_step's checks"] = (
-        _cpu_us(lambda: sim._controller_step(ctrl, 0.1, q, v, state, (1, n)))
-        - rows["controller.step (with its RNEA)"]
+    rows["reference loop: reference(t)"] = _cpu_us(lambda: ctrl.reference(0.1))
+    rows["reference loop: controller.step (with its RNEA)"] = _cpu_us(
+        lambda: ctrl.step(0.1, q, v, state)
     )
     aba = arm._aba_fn()
-    rows["ABA wrapper, one call"] = _cpu_us(lambda: aba(q, v, tau))
     work = tuple(np.empty((6, 1, n)))
     dist = sim._Disturbance(None, (1, n))
     one = arm._aba_one()
     one_arm = None if one is None else (*one, tuple(w[0] for w in work))
-    rows["_integrate_tick (4 ABA, 3 stage + 1 combine kernels)"] = _cpu_us(
+    rows["reference loop: _integrate_tick (4 ABA + RK4 kernels)"] = _cpu_us(
         lambda: sim._integrate_tick(
             aba, dist, q, v, tau, dist.zero, 0.1, 1e-3, 1, 1e6, 1e4, work, (2, 1, n), one_arm
         )
     )
-    a = aba(q, v, tau)
-    new = np.empty((2, 1, n))
-    rows["RK4 stage kernel, one call"] = _cpu_us(
-        lambda: _rk4_kernel.stage_into(q, v, v, a, 5e-4, work[0], work[1])
-    )
-    rows["RK4 combine kernel"] = _cpu_us(
-        lambda: _rk4_kernel.combine_into(q, v, v, v, v, a, a, a, a, 1e-3, 1e6, 1e4, new)
-    )
     run = sim._validate(arm, ctrl, 1.0, q1, None, 1e-3, 1, 1, 1e6, 1e4, "raise", 2**30)
-    rec = sim._Recorder(run, n, False, signals, state, None)
-    rows["recorder.record"] = _cpu_us(
-        lambda: rec.record(5, 0.1, q, v, tau, dist.zero, signals, state, tau)
+    rec_ref = sim._Recorder(run, n, False, signals, state, None)
+    rows["reference loop: recorder.record"] = _cpu_us(
+        lambda: rec_ref.record(5, 0.1, q, v, tau, dist.zero, signals, state, tau)
     )
-    q0, v0 = sc.initial_state(n)
-    tick = _cpu_us(lambda: sim.simulate(arm, ctrl, 1.0, q0, v0), calls=1, repeat=7) / 1000
+
+    def tick(enabled: bool) -> float:
+        _compiled_loop.ENABLED = enabled
+        try:
+            return _cpu_us(lambda: sim.simulate(arm, ctrl, 1.0, q0, v0), calls=1, repeat=9) / 1000
+        finally:
+            _compiled_loop.ENABLED = True
+
+    compiled, reference = tick(True), tick(False)
     print(f"| {arm_name}, {name}: piece | µs |\n|---|---|")
     for key, value in rows.items():
         print(f"| {key} | {value:.2f} |")
-    print(f"| **one tick** (a simulated second / 1000) | **{tick:.2f}** |")
+    print(f"| **one tick, compiled loop** (a simulated second / 1000) | **{compiled:.2f}** |")
+    print(f"| one tick, reference loop | {reference:.2f} |")
     print(f"| baseline: 1 RNEA + 4 ABA | {base:.2f} |")
-    print(f"| ratio | {tick / base:.2f} |")
+    print(f"| ratio compiled / baseline | {compiled / base:.2f} |")
+    print(f"| ratio reference loop / baseline | {reference / base:.2f} |")
 
 
 def batch(arms: int = 1000, repeat: int = 8, record_every: int = 1) -> None:
