@@ -20,6 +20,7 @@ draw per call) is still called exactly once per stage time.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -31,7 +32,7 @@ from ._jit import HAVE_NUMBA
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import RobotModel
-    from .simulate import State, _Recorder, _Run
+    from .simulate import State, _Disturbance, _DivergenceGuard, _Recorder, _Run
 
 #: False: every run takes the reference loop (the tests compare the two paths). Without numba
 #: the kernels would be plain Python, far slower than the reference loop.
@@ -70,20 +71,27 @@ def run(
     state: State,
     saturating: bool,
     effort: np.ndarray,
+    guard: _DivergenceGuard,
+    dist: _Disturbance,
 ) -> bool:
-    """Run the whole simulation into ``recorder``'s arrays (rebound to one stacked block);
-    False, with ``recorder`` unusable, when the run must take the reference loop instead."""
+    """Run the whole simulation into ``recorder``'s arrays (rebound to one stacked block), with
+    ``guard`` raising or freezing diverging arms as in the reference loop (``dist``: the run's
+    zero disturbance, for its diagnosis); False, with ``recorder`` unusable, when the run must
+    take the reference loop instead."""
     names = recorder.recorded_names()
     rows = {**_BASE_ROWS, **law.rows}
+    reference = law.reference
     if (
         any(name not in rows for name in names)
         or any(buf.shape != recorder.q.shape for buf in recorder.signals.values())
         or plant._aba_one() is None
+        or not callable(getattr(reference, "tick_values", None))
     ):
         return False
     B, n = run.q0.shape
     W = np.zeros((_tk.N_ROWS, B, n))
     W[_tk.Q], W[_tk.V] = run.q0, run.v0
+    W[_tk.ACTIVE] = 1.0
     for key, row in (("int_e", _tk.S_INT), ("s_prev", _tk.S_PREV), ("sdot", _tk.S_SDOT)):
         if key in state:
             W[row] = state[key]
@@ -95,85 +103,109 @@ def run(
     qb, vb = run.position_bound, run.velocity_bound
     code, G, P = law.law, law.gains, law.params
     effort = np.ascontiguousarray(effort, dtype=float)
-    reference = law.reference
     control, finish, stage, combine = _tk.control, _tk.finish, _tk.stage, _tk.combine
+    rnea_model = law.rnea_model
+
+    def diverged(t: float) -> bool:
+        """An active arm left the healthy set in the tick from ``t``: the guard raises or
+        freezes (as in the reference loop); frozen arms are held. Whether any is frozen."""
+        q, v = W[_tk.Q], W[_tk.V]
+        guard.handle(t, ~guard.healthy(q, v), W[_tk.TAU].copy(), dist, W[_tk.QP].copy(),
+                     W[_tk.VP].copy(), q.copy(), v.copy())  # fmt: skip
+        held = ~guard.active
+        q[held] = W[_tk.QP][held]
+        v[held] = 0.0
+        for row in (_tk.S_INT, _tk.S_PREV, _tk.S_SDOT):
+            W[row][held] = 0.0
+        W[_tk.ACTIVE] = guard.active[:, None]
+        return guard.any_frozen
+
     # Pinocchio on views of the workspace: 1-D rows for one arm (pin.aba/rnea return fresh
-    # (n,) arrays), column-major (n, B) views for a batch (the pool writes into W).
+    # (n,) arrays), column-major (n, B) views for a batch (the pool writes into W). The two
+    # differ only in these calls.
+    one = B == 1
     flat = W.reshape(_tk.N_ROWS, B * n)
-    if B == 1:
-        m, d = plant.model, plant.data
-        q1, v1, t1 = W[_tk.Q, 0], W[_tk.V, 0], W[_tk.TAU, 0]
-        stages = ((W[_tk.Q2, 0], W[_tk.V2, 0]), (W[_tk.Q3, 0], W[_tk.V3, 0]))
+    a4, tau_eq = flat[_tk.A4], flat[_tk.TAU_EQ]
+    if one:
+        m, d, aba = plant.model, plant.data, pin.aba
+        q1, v1, t1, acc1 = W[_tk.Q, 0], W[_tk.V, 0], W[_tk.TAU, 0], W[_tk.ACC, 0]
+        q2, v2, q3, v3 = W[_tk.Q2, 0], W[_tk.V2, 0], W[_tk.Q3, 0], W[_tk.V3, 0]
         q4, v4 = W[_tk.Q4, 0], W[_tk.V4, 0]
-        acc1 = W[_tk.ACC, 0]
-        aba = pin.aba
-        if law.rnea_model is not None:
-            rm, rd = law.rnea_model.model, law.rnea_model.data
-        a4 = flat[_tk.A4]
-        no_rnea = flat[_tk.TAU_EQ]
-        ref_block = np.empty((0, 3, n))
-        k0 = 0
-        for k in range(n_ticks + 1):
-            i = k - k0
-            if i == ref_block.shape[0]:
-                k0, i = k, 0
-                ref_block = _reference_block(reference, k, n_ticks, dt)
-            if control(a4, W, ref_block, i, G, P, h, qb, vb, k > 0) != 0:
-                return False
-            tau_eq = no_rnea if law.rnea_model is None else pin.rnea(rm, rd, q1, v1, acc1)
-            if not finish(tau_eq, W, rec, src, k, every, effort, saturating, code):
-                return False
-            if k == n_ticks:
-                break
-            for j in range(substeps):
-                stage(aba(m, d, q1, v1, t1), W, 0, half_h)
-                stage(aba(m, d, *stages[0], t1), W, 1, half_h)
-                stage(aba(m, d, *stages[1], t1), W, 2, h)
-                a4 = aba(m, d, q4, v4, t1)
-                if j < substeps - 1 and not combine(a4, W, h, qb, vb):
-                    return False
+        if rnea_model is not None:
+            rm, rd = rnea_model.model, rnea_model.data
     else:
         pool, threads = plant._pool(), plant.threads
-        cols = {row: W[row].T for row in range(_tk.N_ROWS)}  # (n, B) views
-        if law.rnea_model is not None:
-            rpool, rthreads = law.rnea_model._pool(), law.rnea_model.threads
         aba_many, rnea_many = pin.abaInParallel, pin.rneaInParallel
-        qT, vT, tT = cols[_tk.Q], cols[_tk.V], cols[_tk.TAU]
-        stage_in = ((qT, vT), (cols[_tk.Q2], cols[_tk.V2]), (cols[_tk.Q3], cols[_tk.V3]))
+        cols = [W[row].T for row in range(_tk.N_ROWS)]  # (n, B) views
+        stage_in = ((cols[_tk.Q], cols[_tk.V]), (cols[_tk.Q2], cols[_tk.V2]),
+                    (cols[_tk.Q3], cols[_tk.V3]))  # fmt: skip
         stage_out = (cols[_tk.A1], cols[_tk.A2], cols[_tk.A3])
         stage_flat = (flat[_tk.A1], flat[_tk.A2], flat[_tk.A3])
         steps = (half_h, half_h, h)
-        a4, a4T = flat[_tk.A4], cols[_tk.A4]
-        tau_eq, tau_eqT, accT = flat[_tk.TAU_EQ], cols[_tk.TAU_EQ], cols[_tk.ACC]
-        ref_block = np.empty((0, 3, n))
-        k0 = 0
-        for k in range(n_ticks + 1):
-            i = k - k0
-            if i == ref_block.shape[0]:
-                k0, i = k, 0
-                ref_block = _reference_block(reference, k, n_ticks, dt)
-            if control(a4, W, ref_block, i, G, P, h, qb, vb, k > 0) != 0:
+        tT, q4T, v4T, a4T = cols[_tk.TAU], cols[_tk.Q4], cols[_tk.V4], cols[_tk.A4]
+        qT, vT, accT, tau_eqT = cols[_tk.Q], cols[_tk.V], cols[_tk.ACC], cols[_tk.TAU_EQ]
+        if rnea_model is not None:
+            rpool, rthreads = rnea_model._pool(), rnea_model.threads
+    ref_block = np.empty((0, 3, n))
+    k0 = 0
+    pending = False  # the last substep's RK4 combine, done by the next control() call
+    frozen = False
+    for k in range(n_ticks + 1):
+        i = k - k0
+        if i == ref_block.shape[0]:
+            k0, i = k, 0
+            block = _reference_block(reference, k, n_ticks, dt, n)
+            if block is None:
                 return False
-            if law.rnea_model is not None:
+            ref_block = block
+        status = control(a4, W, ref_block, i, G, P, h, qb, vb, pending, frozen)
+        if status == 1:
+            frozen = diverged((k - 1) * dt)
+            status = control(a4, W, ref_block, i, G, P, h, qb, vb, False, frozen)
+        if status != 0:
+            return False
+        if rnea_model is not None:
+            if one:
+                tau_eq = pin.rnea(rm, rd, q1, v1, acc1)
+            else:
                 rnea_many(rthreads, rpool, qT, vT, accT, tau_eqT)
-            if not finish(tau_eq, W, rec, src, k, every, effort, saturating, code):
-                return False
-            if k == n_ticks:
-                break
-            for j in range(substeps):
+        finish(tau_eq, W, rec, src, k, every, effort, saturating, code, frozen)
+        if k == n_ticks:
+            # No integration follows the last sample: check its torque here.
+            tau = W[_tk.TAU]
+            if not math.isfinite(float(np.sum(tau))):
+                q, v = W[_tk.Q].copy(), W[_tk.V].copy()
+                guard.handle(k * dt, ~np.isfinite(tau).all(axis=1), tau.copy(), dist, q, v, q, v)
+            break
+        pending = True
+        for j in range(substeps):
+            if one:
+                stage(aba(m, d, q1, v1, t1), W, 0, half_h)
+                stage(aba(m, d, q2, v2, t1), W, 1, half_h)
+                stage(aba(m, d, q3, v3, t1), W, 2, h)
+                a4 = aba(m, d, q4, v4, t1)
+            else:
                 for which in range(3):
                     aba_many(threads, pool, *stage_in[which], tT, stage_out[which])
                     stage(stage_flat[which], W, which, steps[which])
-                aba_many(threads, pool, cols[_tk.Q4], cols[_tk.V4], tT, a4T)
-                if j < substeps - 1 and not combine(a4, W, h, qb, vb):
-                    return False
+                aba_many(threads, pool, q4T, v4T, tT, a4T)
+            if j < substeps - 1 and not combine(a4, W, h, qb, vb, frozen):
+                # As the reference loop: the later substeps are skipped.
+                frozen = diverged(k * dt)
+                pending = False
+                break
     recorder.t[:] = np.arange(recorder.n_rec) * every * dt
     return True
 
 
-def _reference_block(reference, k0: int, n_ticks: int, dt: float) -> np.ndarray:
+def _reference_block(reference, k0: int, n_ticks: int, dt: float, n: int) -> np.ndarray | None:
     """``(T, 3, n)``: q_d, v_d, a_d at ticks k0, k0 + 1, ... (at most :data:`REFERENCE_BLOCK`,
     none beyond ``n_ticks``), at times ``k dt`` as the reference loop computes them, exactly as
-    calls of the reference would give them."""
+    calls of the reference would give them; None if the reference raises or gives other shapes
+    (per-arm values, say): the reference loop then calls it and names what it does."""
     ticks = np.arange(k0, min(n_ticks + 1, k0 + REFERENCE_BLOCK))
-    return np.ascontiguousarray(reference.tick_values(ticks * dt))
+    try:
+        block = np.ascontiguousarray(reference.tick_values(ticks * dt), dtype=float)
+    except Exception:  # noqa: BLE001 - whatever it is, the reference loop reports it
+        return None
+    return block if block.shape == (ticks.size, 3, n) else None

@@ -31,8 +31,10 @@ TAU, TAU_CMD, TAU_EQ = 12, 13, 14  # applied, commanded (before saturation), RNE
 QD, VD = 15, 16  # the tick's reference, broadcast to every arm
 S_INT, S_PREV, S_SDOT = 17, 18, 19  # controller state: int_e, s_prev, sdot
 OUT = 20  # the nine rows of sliding_step's output (_fuzzy_kernel.OUT_ROWS) start here
-N_ROWS = OUT + 9
 E, EDOT, S, SDOT, ACC, U_F, K_F, INT_NEXT, TAU_SW = range(OUT, OUT + 9)
+QP, VP = 29, 30  # the state at the start of the tick's integration (frozen arms are held there)
+ACTIVE = 31  # 1.0 for an arm still simulated, 0.0 for a frozen one (column 0 is read)
+N_ROWS = 32
 
 #: Laws beyond _fuzzy_kernel's SMC, FSMC, AFSMC (which call sliding_step).
 CTC, PID = 3, 4
@@ -41,15 +43,16 @@ C_KP, C_KI, C_KD = 0, 1, 2
 
 
 @njit(cache=True, nogil=True)
-def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance):
-    """Finish the previous tick's RK4 step (``advance``: W[Q], W[V] += the combined slopes, with
-    ``a4`` the last stage's acceleration) and compute the controller up to its RNEA from the
-    reference row ``ref[i]`` (``(3, n)``: q_d, v_d, a_d). Returns 0, or 1 if an arm left the
-    healthy set (non-finite or beyond the bounds), 2 if a fuzzy input is NaN, -1 on a shape the
-    fused step refuses."""
+def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen):
+    """Finish the previous tick's RK4 step (``advance``: :func:`combine` with ``a4`` the last
+    stage's acceleration and ``frozen`` as there) and compute the controller up to its RNEA from
+    the reference row ``ref[i]`` (``(3, n)``: q_d, v_d, a_d). Returns 0; 1 if an active arm left
+    the healthy set (non-finite or beyond the bounds: nothing else is computed, the caller
+    handles it and calls again without ``advance``); 2 if a fuzzy input is NaN; -1 on a shape
+    the fused step refuses."""
     B = W.shape[1]
     n = W.shape[2]
-    if advance and not combine(a4, W, h, q_bound, v_bound):
+    if advance and not combine(a4, W, h, q_bound, v_bound, frozen):
         return 1
     for b in range(B):
         for j in range(n):
@@ -89,16 +92,20 @@ def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance):
 
 
 @njit(cache=True, nogil=True)
-def finish(tau_eq, W, rec, src, k, every, effort, saturating, law):
-    """The torque from the RNEA output ``tau_eq`` (flat; ignored by PID), saturated to
-    ``effort`` (``(n,)``) if ``saturating``; record sample ``k // every`` into ``rec[:, k //
-    every]`` from the workspace rows ``src`` when ``k % every == 0``; advance the controller
-    state. False if a torque is not finite (nothing recorded)."""
+def finish(tau_eq, W, rec, src, k, every, effort, saturating, law, frozen):
+    """The torque from the RNEA output ``tau_eq`` (flat; ignored by PID) -- zero for the arms
+    ``frozen`` ones (W[ACTIVE] 0), saturated to ``effort`` (``(n,)``) if ``saturating`` --; the
+    state kept in W[QP], W[VP] before the integration; sample ``k // every`` recorded into
+    ``rec[:, k // every]`` from the workspace rows ``src`` when ``k % every == 0``; the
+    controller state advanced (zero for frozen arms). A non-finite torque is passed on, as the
+    reference loop does: the integration and its divergence test see it."""
     B = W.shape[1]
     n = W.shape[2]
-    finite = True
     for b in range(B):
+        held = frozen and W[ACTIVE, b, 0] == 0.0
         for j in range(n):
+            W[QP, b, j] = W[Q, b, j]
+            W[VP, b, j] = W[V, b, j]
             if law == PID:
                 tau = W[TAU_SW, b, j]
             elif law == CTC:
@@ -107,17 +114,16 @@ def finish(tau_eq, W, rec, src, k, every, effort, saturating, law):
                 te = tau_eq[b * n + j]
                 W[TAU_EQ, b, j] = te
                 tau = te + W[TAU_SW, b, j]
+            if held:
+                tau = 0.0
             if saturating:
                 W[TAU_CMD, b, j] = tau
-                # np.minimum(np.maximum(tau, -effort), effort) for a finite tau.
-                lo = -effort[j]
-                tau = tau if tau > lo else lo
-                tau = tau if tau < effort[j] else effort[j]
-            if not (abs(tau) < 1.7976931348623157e308):
-                finite = False
+                # np.minimum(np.maximum(tau, -effort), effort): NaN stays NaN.
+                if tau < -effort[j]:
+                    tau = -effort[j]
+                elif tau > effort[j]:
+                    tau = effort[j]
             W[TAU, b, j] = tau
-    if not finite:
-        return False
     if k % every == 0:
         kr = k // every
         for m in range(src.size):
@@ -125,13 +131,14 @@ def finish(tau_eq, W, rec, src, k, every, effort, saturating, law):
             for b in range(B):
                 for j in range(n):
                     rec[m, kr, b, j] = W[row, b, j]
+    sliding = law != CTC and law != PID
     for b in range(B):
+        held = frozen and W[ACTIVE, b, 0] == 0.0
         for j in range(n):
-            W[S_INT, b, j] = W[INT_NEXT, b, j]
-            if law != CTC and law != PID:
-                W[S_PREV, b, j] = W[S, b, j]
-                W[S_SDOT, b, j] = W[SDOT, b, j]
-    return True
+            W[S_INT, b, j] = 0.0 if held else W[INT_NEXT, b, j]
+            if sliding:
+                W[S_PREV, b, j] = 0.0 if held else W[S, b, j]
+                W[S_SDOT, b, j] = 0.0 if held else W[SDOT, b, j]
 
 
 @njit(cache=True, nogil=True)
@@ -152,15 +159,21 @@ def stage(a, W, which, c):
 
 
 @njit(cache=True, nogil=True)
-def combine(a4, W, h, q_bound, v_bound):
+def combine(a4, W, h, q_bound, v_bound, frozen):
     """The RK4 update of W[Q], W[V] in place from the stage slopes (``a4``: the last stage's
-    acceleration, flat); False if an arm left the healthy set (NaN fails the test)."""
+    acceleration, flat); False if an active arm left the healthy set (NaN fails the test). With
+    ``frozen``, the arms whose W[ACTIVE] is 0 are held at W[QP] with zero velocity instead."""
     B = W.shape[1]
     n = W.shape[2]
     h6 = h / 6.0
     ok = True
     for b in range(B):
+        held = frozen and W[ACTIVE, b, 0] == 0.0
         for j in range(n):
+            if held:
+                W[Q, b, j] = W[QP, b, j]
+                W[V, b, j] = 0.0
+                continue
             # _rk4_kernel.combine_into's update, operand for operand.
             qn = W[Q, b, j] + h6 * (
                 W[V, b, j] + 2.0 * W[V2, b, j] + 2.0 * W[V3, b, j] + W[V4, b, j]

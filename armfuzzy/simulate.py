@@ -925,11 +925,14 @@ def simulate(
         tick_law = getattr(controller, "tick_law", None)
         law = tick_law() if callable(tick_law) else None
         if law is not None:
-            if _compiled_loop.run(law, run, target, recorder, state, saturating, effort):
+            if _compiled_loop.run(
+                law, run, target, recorder, state, saturating, effort, guard, dist
+            ):
                 return _result(run, controller, plant, limits, recorder, guard, None, meta or {})
             # Not for the compiled tick after all, or an arm diverged: the reference loop
             # below runs from t = 0 and names what happened.
             recorder = _Recorder(run, n, False, signals, state, keep, command=saturating)
+            guard = _DivergenceGuard(run)
 
     # Loop invariants as locals: each attribute lookup costs ~30 ns, a tick makes dozens.
     dt, n_ticks, substeps = run.dt, run.n_ticks, run.substeps
@@ -1015,7 +1018,7 @@ def _warn_limits(
     plant: RobotModel, limits: JointLimits, rec: _Recorder, active, stacklevel: int = 3
 ) -> None:
     """One warning naming every joint that left a limit (members that did not diverge)."""
-    if limits.placeholder:
+    if limits.placeholder or not np.any(active):  # every arm diverged: nothing to report
         return
     q, v = rec.q[:, active], rec.v[:, active]
     tau = rec.signals.get("tau_command", rec.tau)[:, active]

@@ -69,7 +69,8 @@ class ScalarProfile(Reference):
 
     def tick_values(self, t: np.ndarray) -> np.ndarray:
         """As :meth:`Reference.tick_values`; compiled for the thesis profiles."""
-        f = _profile_values(self.profile, t)
+        own_call = type(self).__call__ is ScalarProfile.__call__  # a subclass may change it
+        f = _profile_values(self.profile, t) if own_call else None
         if f is None:
             return super().tick_values(t)
         out = np.empty((f.shape[1], 3, self.n_joints))
@@ -216,7 +217,9 @@ class ShapedProfile(Reference):
 
     def tick_values(self, t: np.ndarray) -> np.ndarray:
         """As :meth:`Reference.tick_values`; compiled for the thesis profiles."""
-        f = _profile_values(self.profile, np.asarray(t, dtype=float) / self.time_scale)
+        f = None
+        if type(self).__call__ is ShapedProfile.__call__:  # a subclass may change it
+            f = _profile_values(self.profile, np.asarray(t, dtype=float) / self.time_scale)
         if f is None:
             return super().tick_values(t)
         out = np.empty((f.shape[1], 3, self.n_joints))

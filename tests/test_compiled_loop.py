@@ -33,11 +33,15 @@ def arms():
 @pytest.fixture
 def compiled_runs(monkeypatch):
     """A list that gets one entry per compiled attempt: True if it produced the result."""
-    calls: list[bool] = []
+    calls: list[bool | str] = []
     real = _compiled_loop.run
 
     def spy(*args, **kwargs):
-        done = real(*args, **kwargs)
+        try:
+            done = real(*args, **kwargs)
+        except Exception:
+            calls.append("raised")
+            raise
         calls.append(done)
         return done
 
@@ -214,7 +218,7 @@ def test_a_diverging_arm_is_reported_as_by_the_reference_loop(monkeypatch, compi
         with pytest.raises(SimulationDiverged) as info:
             af.simulate(robot, ctrl, 1.0, np.zeros(3))
         errors.append(info.value)
-    assert compiled_runs == [False]  # tried, gave way
+    assert compiled_runs == ["raised"]  # the compiled loop's guard raised, no second run
     fast, ref = errors
     assert str(fast) == str(ref)
     assert fast.time == ref.time and fast.causes == ref.causes
@@ -236,9 +240,72 @@ def test_frozen_member_first_middle_last_as_the_reference_loop(
         np.zeros((5, 3)),
         on_diverge="freeze",
     )
-    assert compiled_runs == [False]
+    assert compiled_runs == [True]  # frozen in the compiled loop itself
     _assert_identical(fast, ref)
     assert fast.diverged.tolist() == [i == member for i in range(5)]
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_members_freezing_at_different_ticks(monkeypatch, compiled_runs, arms, substeps):
+    robot = arms["thesis"]
+    kp = np.full((6, 3), 1e3)
+    kp[1], kp[3], kp[5] = 1e9, 1e8, 1e7  # unstable at 1 kHz, each at its own rate
+    fast, ref = _both(
+        monkeypatch,
+        lambda: PID(robot, high_speed(), kp=kp, ki=0.0, kd=20.0),
+        robot,
+        0.4,
+        np.zeros((6, 3)),
+        on_diverge="freeze",
+        substeps=substeps,
+    )
+    assert compiled_runs == [True]
+    _assert_identical(fast, ref)
+    times = [fast.meta["divergence"][i]["time"] for i in (1, 3, 5)]
+    assert fast.diverged.tolist() == [False, True, False, True, False, True]
+    assert len(set(times)) == 3
+
+
+def test_nan_torque_under_saturation_diverges_as_the_reference_loop(
+    monkeypatch, compiled_runs, arms
+):
+    robot = arms["ur5"]  # saturating: the clamp must keep NaN (np.maximum/np.minimum do)
+    for mode, B in (("raise", None), ("freeze", 3)):
+
+        def ref(t):
+            return 0.1, 0.0, np.nan if abs(t - 0.201) < 1e-9 else 0.0
+
+        q0 = np.zeros(6) if B is None else np.zeros((B, 6))
+        outcomes = []
+        for enabled in (True, False):
+            monkeypatch.setattr(_compiled_loop, "ENABLED", enabled)
+            ctrl = af.ComputedTorque(robot, ref, kp=400.0, ki=0.0, kd=40.0)
+            try:
+                outcomes.append(af.simulate(robot, ctrl, 0.4, q0, on_diverge=mode))
+            except SimulationDiverged as exc:
+                outcomes.append(exc)
+        fast, slow = outcomes
+        if mode == "raise":
+            assert isinstance(fast, SimulationDiverged) and str(fast) == str(slow)
+        else:
+            _assert_identical(fast, slow)
+            assert fast.diverged.all()
+
+
+def test_infinite_torque_clipped_then_flagged_as_the_reference_loop(monkeypatch, arms):
+    robot = arms["ur5"]
+    ref = FunctionReference(lambda t: (np.inf if t > 0.2 else 0.1, 0.0, 0.0), 6)
+    fast, slow = _both(
+        monkeypatch,
+        lambda: PID(robot, ref, kp=100.0, ki=1.0, kd=10.0),  # no inf * 0: no NaN
+        robot,
+        0.3,
+        np.zeros((2, 6)),
+        on_diverge="freeze",
+    )
+    _assert_identical(fast, slow)
+    # The clamp made the applied torque finite; the final scan flags the infinite command.
+    assert fast.diverged.all() and fast.meta["divergence"][0]["cause"] == "signal"
 
 
 def test_nan_fuzzy_input_is_named_by_the_reference_loop(compiled_runs, arms):
@@ -247,6 +314,60 @@ def test_nan_fuzzy_input_is_named_by_the_reference_loop(compiled_runs, arms):
     with pytest.raises(af.InputError, match="NaN"):
         af.simulate(robot, AFSMC(robot, nan_ref), 0.05, np.zeros(3))
     assert compiled_runs == [False]
+
+
+def test_references_the_compiled_loop_cannot_sample_take_the_reference_loop(
+    monkeypatch, compiled_runs, arms
+):
+    robot = arms["thesis"]
+
+    class Offset(trajectories.ScalarProfile):  # its own __call__: its samples are not the base's
+        def __call__(self, t):
+            q, v, a = super().__call__(t)
+            return q + 0.5, v, a
+
+    fast, slow = _both(
+        monkeypatch,
+        lambda: make_controller("smc", robot, Offset(trajectories._high_speed, 3)),
+        robot,
+        0.3,
+        np.zeros(3),
+    )
+    _assert_identical(fast, slow)
+
+    def replaced():
+        ctrl = make_controller("fsmc", robot, high_speed())
+        ctrl.reference = lambda t: (np.full(3, 0.1), np.zeros(3), np.zeros(3))  # no tick_values
+        return ctrl
+
+    fast, slow = _both(monkeypatch, replaced, robot, 0.3, np.zeros(3))
+    _assert_identical(fast, slow)
+
+    class PerArm(trajectories.Reference):  # (B, n) values: the reference loop broadcasts them
+        n_joints = 3
+
+        def __call__(self, t):
+            return np.array([[0.1] * 3, [0.2] * 3]), np.zeros(3), np.zeros(3)
+
+    fast, slow = _both(monkeypatch, lambda: af.FSMC(robot, PerArm()), robot, 0.2, np.zeros((2, 3)))
+    _assert_identical(fast, slow)
+
+
+def test_a_reference_that_raises_is_named_by_the_reference_loop(monkeypatch, arms):
+    robot = arms["thesis"]
+
+    def ref(t):
+        if t > 0.2005:
+            raise RuntimeError("lost the trajectory server")
+        return 0.1, 0.0, 0.0
+
+    messages = []
+    for enabled in (True, False):
+        monkeypatch.setattr(_compiled_loop, "ENABLED", enabled)
+        with pytest.raises(af.InputError, match="lost the trajectory server") as info:
+            af.simulate(robot, make_controller("afsmc", robot, ref), 0.5, np.zeros(3))
+        messages.append(str(info.value))
+    assert messages[0] == messages[1] and "t = 0.201" in messages[0]
 
 
 # ------------------------------------------------------------------------ reference blocks
