@@ -67,10 +67,10 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
         effort = np.full(n, np.inf)
         args = (law.gains, law.params, 1e-3, 1e6, 1e4)
         rows["compiled: control kernel (RK4 combine + law up to its RNEA)"] = _cpu_us(
-            lambda: _tk.control(a, W, ref, 5, *args, True)
+            lambda: _tk.control(a, W, ref, 5, *args, True, False)
         )
         rows["compiled: finish kernel (torque, record, state)"] = _cpu_us(
-            lambda: _tk.finish(a, W, rec, src, 5, 1, effort, False, law.law)
+            lambda: _tk.finish(a, W, rec, src, 5, 1, effort, False, law.law, False)
         )
         rows["compiled: stage kernel, one of three"] = _cpu_us(lambda: _tk.stage(a, W, 1, 5e-4))
         rows["compiled: reference block of 512 ticks, per tick"] = (
