@@ -17,6 +17,11 @@ The engine is four pieces, each readable and testable alone:
 * :class:`_DivergenceGuard` finds, per batch member, a non-finite or runaway state at the tick it
   happens, names its cause, and raises or freezes that member.
 
+These make the reference loop at the end of :func:`simulate`. A run of a built-in law without a
+disturbance, mass schedule or payload first goes to :mod:`armfuzzy._compiled_loop`, the same
+tick in five numba calls around Pinocchio's, bit-identical to the reference loop (which the tests
+hold it to) and sharing its validation, recorder, guard and result.
+
 Errors: an argument that is wrong (shape, type, value, a disturbance of the wrong shape) is an
 :class:`InputError` raised before the run or at the call that misbehaves; only what happens
 during the run (a non-finite torque from the controller or the disturbance, a non-finite
