@@ -288,12 +288,7 @@ class SlidingModeController:
         """This controller's law for the compiled tick of :func:`armfuzzy.simulate` (SMC, FSMC
         and AFSMC whose step is the fused kernel's), or None: the simulator then calls
         :meth:`step` every tick."""
-        cls: Any = type(self)
-        if (
-            cls.step is not SlidingModeController.step
-            or cls.initial_state is not SlidingModeController.initial_state
-            or not _own_methods(self)
-        ):
+        if not _steps_as(self, SlidingModeController):
             return None
         plan = getattr(self, "_plan", None)
         if plan is None:
@@ -590,9 +585,15 @@ class AdaptiveSMC(SlidingModeController):
 
 
 # ------------------------------------------------------------------ the fused sliding step
-def _own_methods(ctrl: object) -> bool:
-    """False if ``step``, ``initial_state`` or a law was replaced on the instance itself."""
-    return not {"step", "initial_state", "switching", "_law"} & set(vars(ctrl))
+def _steps_as(ctrl: object, base: Any) -> bool:
+    """Whether ``ctrl`` steps as ``base`` writes it: its class keeps ``base``'s ``step`` and
+    ``initial_state``, and the instance replaces neither nor its law (``switching``, ``_law``)."""
+    cls: Any = type(ctrl)
+    return (
+        cls.step is base.step
+        and cls.initial_state is base.initial_state
+        and not {"step", "initial_state", "switching", "_law"} & set(vars(ctrl))
+    )
 
 
 #: Workspace rows of the compiled tick (armfuzzy._tick_kernel) for the sliding laws' records.
@@ -757,11 +758,7 @@ class PID:
         """This controller's law for the compiled tick of :func:`armfuzzy.simulate` (PID and
         computed torque as written here), or None (a subclass with its own law or step)."""
         cls: Any = type(self)
-        if (
-            cls.step is not PID.step
-            or cls.initial_state is not PID.initial_state
-            or not _own_methods(self)
-        ):
+        if not _steps_as(self, PID):
             return None
         if cls._law is PID._law:
             law, rnea_model = _tk.PID, None

@@ -225,31 +225,21 @@ def test_a_diverging_arm_is_reported_as_by_the_reference_loop(monkeypatch, compi
     assert np.array_equal(fast.q, ref.q) and np.array_equal(fast.v, ref.v)
 
 
-@pytest.mark.parametrize("member", [0, 2, 4])
-def test_frozen_member_first_middle_last_as_the_reference_loop(
-    monkeypatch, compiled_runs, arms, member
+UNSTABLE = {1: 1e9, 3: 1e8, 5: 1e7}  # PID gains unstable at 1 kHz, each at its own rate
+
+
+@pytest.mark.parametrize(
+    ("unstable", "substeps"),
+    [({0: 1e9}, 1), ({2: 1e9}, 1), ({5: 1e9}, 1), (UNSTABLE, 1), (UNSTABLE, 3)],
+    ids=["first", "middle", "last", "three-at-three-ticks", "three-substeps"],
+)
+def test_frozen_members_as_the_reference_loop(
+    monkeypatch, compiled_runs, arms, unstable, substeps
 ):
     robot = arms["thesis"]
-    kp = np.full((5, 3), 100.0)
-    kp[member] = 1e9
-    fast, ref = _both(
-        monkeypatch,
-        lambda: PID(robot, high_speed(), kp=kp, ki=0.0, kd=20.0),
-        robot,
-        0.3,
-        np.zeros((5, 3)),
-        on_diverge="freeze",
-    )
-    assert compiled_runs == [True]  # frozen in the compiled loop itself
-    _assert_identical(fast, ref)
-    assert fast.diverged.tolist() == [i == member for i in range(5)]
-
-
-@pytest.mark.parametrize("substeps", [1, 3])
-def test_members_freezing_at_different_ticks(monkeypatch, compiled_runs, arms, substeps):
-    robot = arms["thesis"]
     kp = np.full((6, 3), 1e3)
-    kp[1], kp[3], kp[5] = 1e9, 1e8, 1e7  # unstable at 1 kHz, each at its own rate
+    for member, gain in unstable.items():
+        kp[member] = gain
     fast, ref = _both(
         monkeypatch,
         lambda: PID(robot, high_speed(), kp=kp, ki=0.0, kd=20.0),
@@ -259,11 +249,11 @@ def test_members_freezing_at_different_ticks(monkeypatch, compiled_runs, arms, s
         on_diverge="freeze",
         substeps=substeps,
     )
-    assert compiled_runs == [True]
+    assert compiled_runs == [True]  # frozen in the compiled loop itself, no second run
     _assert_identical(fast, ref)
-    times = [fast.meta["divergence"][i]["time"] for i in (1, 3, 5)]
-    assert fast.diverged.tolist() == [False, True, False, True, False, True]
-    assert len(set(times)) == 3
+    assert fast.diverged.tolist() == [i in unstable for i in range(6)]
+    times = {fast.meta["divergence"][i]["time"] for i in unstable}
+    assert len(times) == len(unstable)
 
 
 def test_nan_torque_under_saturation_diverges_as_the_reference_loop(
