@@ -696,8 +696,12 @@ def _fused_step(ctrl: SlidingModeController, plan: _Plan, t: float, q, v, state:
             q, v, qd, vd, ad, state["int_e"], state["s_prev"], state["sdot"], plan.gains,
             plan.params, out,
         )  # fmt: skip
-    except Exception:  # a type the kernel is not compiled for: the numpy path says what
-        return None
+    except (TypeError, ValueError, AttributeError, KeyError, IndexError):
+        return None  # inputs the kernel is not written for: the numpy path names them
+    except Exception as exc:
+        if type(exc).__module__.startswith("numba"):  # its typing refused them: as above
+            return None
+        raise
     if n_nan:
         return None
     # Indexing, not unpacking: iterating the ndarray costs ~0.25 µs more for nine rows.

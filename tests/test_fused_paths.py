@@ -176,3 +176,28 @@ def test_fused_step_with_user_systems_of_other_sizes(robot):
         assert np.array_equal(got[2]["K_f"], want[2]["K_f"])
         state = got[1]
         q = q + 0.01 * rng.normal(size=q.shape)
+
+
+def test_inputs_numba_cannot_type_take_the_numpy_path(robot):
+    # An object array makes numba's typing fail (a NumbaError, not a TypeError): the fused step
+    # gives way to the numpy path instead of raising.
+    ctrl = make_controller("fsmc", robot, get_scenario("high-speed").reference)
+    q = np.array([[0.3, -0.5, 0.8]])
+    state = ctrl.initial_state(0.0, q, np.zeros((1, 3)))
+    ctrl.step(0.1, q, np.zeros((1, 3)), state)  # builds the plan
+    assert _fused_step(ctrl, ctrl._plan, 0.1, q.astype(object), np.zeros((1, 3)), state) is None
+
+
+def test_a_kernel_failure_is_not_hidden_by_the_numpy_path(robot, monkeypatch):
+    from armfuzzy import _fuzzy_kernel
+
+    ctrl = make_controller("fsmc", robot, get_scenario("high-speed").reference)
+    q = np.array([[0.3, -0.5, 0.8]])
+    state = ctrl.initial_state(0.0, q, np.zeros((1, 3)))
+
+    def broken(*args):
+        raise RuntimeError("kernel bug")
+
+    monkeypatch.setattr(_fuzzy_kernel, "sliding_step", broken)
+    with pytest.raises(RuntimeError, match="kernel bug"):
+        ctrl.step(0.1, q, np.zeros((1, 3)), state)
