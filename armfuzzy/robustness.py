@@ -49,8 +49,9 @@ delay, friction or actuator: only the noise changes). Such a run's scenario is
 ``campaign/noise/L/SEED/BASE`` (BASE any scenario of the table), so a Dask worker rebuilds it
 from the name. SEED comes from the campaign seed and the family and BASE (:func:`noise_seed`):
 reproducible, the same noise for every controller and condition of a study (paired
-comparisons), and the same standard-normal draws scaled at every level. The noisy runs'
-K_f columns are NaN: the supervisor saw the measured errors, which the recorded series lack.
+comparisons), and the same standard-normal draws scaled at every level. The K_f columns come
+from the K_f the supervisor set, recorded with each AFSMC run's series: under noise, from the
+measured errors it saw.
 """
 
 from __future__ import annotations
@@ -801,20 +802,26 @@ def _series_columns(plan: _Plan, table, series: Path, robot) -> dict[str, np.nda
                 continue  # a failed chunk: its rows carry the error
             ids = f["run_id"]
             t, e, v = f["t"], f["e"], f["v"]
+            kf_recorded = f["K_f"] if "K_f" in f.files else None
         rows = np.array([row_of[int(r)] for r in ids])
         if window is not None:
             cols["recovery_time"][rows] = recovery_time(t, e, *window)
         ctrl_name = table["controller"].to_numpy()[rows[0]]
-        if ctrl_name != "afsmc" or plan.noise != 0:
-            continue  # under noise the supervisor saw measured errors the series do not hold
+        # Series without K_f (written before it was recorded) give it from e and v, which is
+        # what the supervisor saw only without noise.
+        if ctrl_name != "afsmc" or (kf_recorded is None and plan.noise != 0):
+            continue
         a = float(table["reference_amplitude"].to_numpy()[rows[0]])
         s = float(table["reference_speed"].to_numpy()[rows[0]])
         ref = sc.reference if (a, s) == (1.0, 1.0) else ScaledReference(sc.reference, a, s)
         ctrl = cast(
             "AFSMC", make_controller("afsmc", robot, ref, dict(study.gains.get("afsmc", {})))
         )
-        vd = np.array([np.broadcast_to(ref(x)[1], (robot.n,)) for x in t])
-        kf = supervisor_gains(ctrl, e, vd[:, None, :] - v)
+        if kf_recorded is not None:
+            kf = kf_recorded
+        else:
+            vd = np.array([np.broadcast_to(ref(x)[1], (robot.n,)) for x in t])
+            kf = supervisor_gains(ctrl, e, vd[:, None, :] - v)
         lo, hi = ctrl.kf_min, ctrl.kf_max
         cols["kf_min_seen"][rows] = kf.min(axis=(0, 2))
         cols["kf_max_seen"][rows] = kf.max(axis=(0, 2))
@@ -1341,22 +1348,29 @@ def _summary(c: Campaign) -> str:
                 f"higher by more than 1 %: {worse}; ratio AFSMC/FSMC min {_fmt(r.min())}, "
                 f"median {_fmt(r.median())}, max {_fmt(r.max())}.",
             ]
-        kf = t[(t["controller"] == "afsmc") & t["kf_range_used"].notna()]
-        if len(kf):
-            lines += [
-                "",
-                "## K_f of AFSMC, per family",
-                "",
-                "| family | runs | K_f min seen [N m] | K_f max seen [N m] | range used median "
-                "| range used max |",
-                "|---|---|---|---|---|---|",
-            ]
-            for fam, sub in kf.groupby("family", sort=False):
-                lines.append(
-                    f"| {fam} | {len(sub)} | {_fmt(sub['kf_min_seen'].min())} | "
-                    f"{_fmt(sub['kf_max_seen'].max())} | {_fmt(sub['kf_range_used'].median())} | "
-                    f"{_fmt(sub['kf_range_used'].max())} |"
-                )
+    kf = t[(t["controller"] == "afsmc") & t["kf_range_used"].notna()]
+    for noisy, title, by in (
+        (False, "## K_f of AFSMC, per family (noise-free runs)", "family"),
+        (True, "## K_f of AFSMC under sensor noise, per level", "sensor_noise"),
+    ):
+        part = kf[(kf["sensor_noise"] > 0) == noisy]
+        if not len(part):
+            continue
+        lines += [
+            "",
+            title,
+            "",
+            f"| {by.replace('_', ' ')} | runs | K_f min seen [N m] | K_f max seen [N m] "
+            "| range used median | range used max |",
+            "|---|---|---|---|---|---|",
+        ]
+        for key, sub in part.groupby(by, sort=False):
+            lines.append(
+                f"| {key if not noisy else _fmt(key)} | {len(sub)} | "
+                f"{_fmt(sub['kf_min_seen'].min())} | {_fmt(sub['kf_max_seen'].max())} | "
+                f"{_fmt(sub['kf_range_used'].median())} | "
+                f"{_fmt(sub['kf_range_used'].max())} |"
+            )
     return "\n".join(lines) + "\n"
 
 

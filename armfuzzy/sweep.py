@@ -881,7 +881,7 @@ def evaluate_chunk(chunk: _Chunk) -> dict[str, np.ndarray]:
 
 
 def _simulate_chunk(chunk: _Chunk) -> dict[str, np.ndarray]:
-    from .controllers import make_controller
+    from .controllers import AFSMC, make_controller
     from .simulate import simulate
 
     sim = _pad(chunk) if chunk.size == 1 else chunk
@@ -895,6 +895,8 @@ def _simulate_chunk(chunk: _Chunk) -> dict[str, np.ndarray]:
     gains.update({g: np.repeat(v[:, None], n, axis=1) for g, v in sim.batched_gains.items()})
     ctrl = make_controller(sim.controller, robot, _reference(sc, sim), gains, dt=sim.dt)
     q0, v0 = sc.initial_state(n)
+    # AFSMC's series carry the K_f its supervisor set (from the errors it measured).
+    series_kf = chunk.keep_series and isinstance(ctrl, AFSMC)
     with warnings.catch_warnings():
         # Limit warnings would repeat per chunk; the limit indices carry that information.
         warnings.simplefilter("ignore", ArmfuzzyWarning)
@@ -909,7 +911,7 @@ def _simulate_chunk(chunk: _Chunk) -> dict[str, np.ndarray]:
             mass_scale=_mass_function(sc, sim, n),
             payload=sc.payload,
             realism=sc.realism,
-            record=("e",),
+            record=("e", "K_f") if series_kf else ("e",),
             on_diverge="freeze",
         )
         values = _index_values(res, sim.indices)
@@ -926,6 +928,9 @@ def _simulate_chunk(chunk: _Chunk) -> dict[str, np.ndarray]:
         for name in SERIES:
             value = res.e if name == "e" else getattr(res, name)
             cols[_SERIES + name] = np.ascontiguousarray(value[:, : chunk.size], dtype=float)
+        if series_kf:
+            kf = res.signals["K_f"][:, : chunk.size]
+            cols[_SERIES + "K_f"] = np.ascontiguousarray(kf, dtype=float)
     return cols
 
 
@@ -1014,7 +1019,8 @@ def load_series(out: str | os.PathLike, run_id: int) -> dict[str, np.ndarray]:
     Returns
     -------
     dict of str to array
-        ``t (T,)`` s and ``q, v, tau, e`` as ``(T, n)``: rad, rad/s, N m, rad.
+        ``t (T,)`` s and ``q, v, tau, e`` as ``(T, n)``: rad, rad/s, N m, rad; for AFSMC
+        also ``K_f (T, n)`` N m, the gain its supervisor set.
 
     Raises
     ------
@@ -1046,7 +1052,8 @@ def load_series(out: str | os.PathLike, run_id: int) -> dict[str, np.ndarray]:
     j = int(np.flatnonzero(data["run_id"] == run_id)[0])
     if "error" in data:
         raise InputError(f"run {run_id} failed ({data['error']}): it has no time series")
-    return {"t": data["t"], **{name: data[name][:, j] for name in SERIES}}
+    names = [*SERIES, *(["K_f"] if "K_f" in data else [])]
+    return {"t": data["t"], **{name: data[name][:, j] for name in names}}
 
 
 def _pyarrow():

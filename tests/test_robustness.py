@@ -398,7 +398,8 @@ def test_cli_tiny_run_on_another_robot(tmp_path, capsys):
     # Disturbance I x1 is a tenth of each joint's usable torque, not the thesis's 98 N m.
     assert (disturbance_peak(ur5) <= 0.1 * ur5.effort_limit + 1e-9).all()
     # The robot preset's range is [0.7, 1.3] K with K at most half the effort limit (sizing).
-    a = t[(t["controller"] == "afsmc") & (t["sensor_noise"] == 0)]  # noisy runs: no K_f
+    a = t[t["controller"] == "afsmc"]  # noisy runs too: K_f is recorded with the series
+    assert a["kf_min_seen"].notna().all()
     assert (a["kf_min_seen"] > 0).all()
     assert (a["kf_max_seen"] <= 1.3 * 0.5 * ur5.effort_limit.max() + 1e-9).all()
     s = pd.read_parquet(tmp_path / "adaptation.parquet")
@@ -455,8 +456,23 @@ def test_noise_column_takes_its_levels(noisy_tables):
     # Noise degrades FSMC's tracking, more at x10 than at x1 (same draws, scaled).
     f = t[t["controller"] == "fsmc"].groupby("sensor_noise")["itae"].median()
     assert f[0.0] < f[1.0] < f[10.0]
-    # The K_f columns are left out where the supervisor saw noisy errors.
-    assert t.loc[t["sensor_noise"] > 0, "kf_range_used"].isna().all()
+
+
+def test_kf_under_noise_is_what_the_supervisor_set():
+    """AFSMC's K_f columns under sensor noise come from the K_f it recorded (the supervisor saw
+    the measured errors): inside its range, and moved by the noise more than without it."""
+    campaign = run_campaign(
+        budget=_noisy_budget((0.0, 1.0)), families=("step",), controllers=("afsmc",),
+        adaptation=False,
+    )  # fmt: skip
+    t = campaign.table
+    assert t["kf_range_used"].notna().all()
+    assert (t["kf_min_seen"] >= 4000.0 - 1e-9).all() and (t["kf_max_seen"] <= 7500.0 + 1e-9).all()
+    used = t.groupby("sensor_noise")["kf_range_used"].median()
+    assert used[1.0] > used[0.0]
+    summary = campaign.summary_markdown()
+    assert "## K_f of AFSMC under sensor noise, per level" in summary
+    assert "## K_f of AFSMC, per family (noise-free runs)" in summary
 
 
 def test_noise_seeds_reproducible_and_distinct(noisy_tables):

@@ -634,10 +634,12 @@ def test_series_files_and_the_unchanged_table(reference, with_series):
     run_ids = []
     for i, chunk in enumerate(sweep._chunks(SMALL)):
         with np.load(folder / f"chunk-{i:06d}.npz") as f:
-            assert sorted(f.files) == ["e", "q", "run_id", "t", "tau", "v"]
+            # AFSMC's chunks also carry the K_f its supervisor set.
+            kf = ["K_f"] if chunk.controller == "afsmc" else []
+            assert sorted(f.files) == sorted(["e", "q", "run_id", "t", "tau", "v", *kf])
             assert np.array_equal(f["run_id"], chunk.run_id)
             T = f["t"].size
-            for name in ("q", "v", "tau", "e"):
+            for name in ("q", "v", "tau", "e", *kf):
                 assert f[name].shape == (T, chunk.size, 3) and f[name].dtype == np.float64
             run_ids += f["run_id"].tolist()
     assert run_ids == list(range(18))  # the lone run 8 too (its padding dropped)
@@ -655,13 +657,14 @@ def test_series_of_a_run_equal_a_hand_built_simulate(with_series):
         0.3,
         np.tile(sc.q0 if sc.q0 is not None else np.zeros(3), (2, 1)),
         disturbance=lambda t: row["disturbance_scale"] * np.asarray(sc.disturbance(t)),
-        record=("e",),
+        record=("e", "K_f"),
     )
     got = sweep.load_series(with_series, 13)
     np.testing.assert_array_equal(got["t"], res.t)
-    for name in ("q", "v", "tau", "e"):
-        want = res.e[:, 0] if name == "e" else getattr(res, name)[:, 0]
+    for name in ("q", "v", "tau", "e", "K_f"):
+        want = res.signals[name][:, 0] if name in ("e", "K_f") else getattr(res, name)[:, 0]
         np.testing.assert_allclose(got[name], want, rtol=1e-9, atol=1e-9)
+    assert "K_f" not in sweep.load_series(with_series, 0)  # an SMC run: no supervisor
     other = sweep.load_series(with_series, 12)
     assert not np.allclose(other["tau"], got["tau"])  # a row of its own, not a neighbour's
     with pytest.raises(InputError, match="run_id 18 is not in the study"):
