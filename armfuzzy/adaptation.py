@@ -137,20 +137,6 @@ class AdaptationStudy:
         return paths
 
 
-def _supervisor(preset: str, lo: float, hi: float, ue: float | None, ued: float | None):
-    from .rules import afsmc_supervisor
-
-    if ue is None or ued is None:
-        return afsmc_supervisor(preset, gain_range=(lo, hi))
-    # The system's inputs are scale x e on the default ±0.01 universe: universe 0.01 / scale.
-    return afsmc_supervisor(
-        preset,
-        gain_range=(lo, hi),
-        scale_e=DEFAULT_UNIVERSE / ue,
-        scale_edot=DEFAULT_UNIVERSE / ued,
-    )
-
-
 def gain_scale(robot, reference) -> np.ndarray | None:
     """Per joint, the robot's default switching gain over :data:`THESIS_GAIN` (None on the
     thesis arm, whose gains are run as given).
@@ -178,13 +164,12 @@ def gain_scale(robot, reference) -> np.ndarray | None:
 
 
 def _afsmc_gains(preset: str, lo, hi, ue: float | None, ued: float | None) -> dict[str, Any]:
-    """AFSMC gains for a range ``lo``, ``hi`` (scalars or per joint) and input universes."""
-    if np.ndim(lo) == 0 or (np.unique(lo).size == 1 and np.unique(hi).size == 1):
-        lo, hi = float(np.max(lo)), float(np.max(hi))
-        return {"supervisor": _supervisor(preset, lo, hi, ue, ued), "kf_min": lo, "kf_max": hi}
-    # A per-joint range: the controller maps a unit-range preset per joint (exact: the centroid
-    # is affine in the output universe); the universes are set on that unit-range system after.
-    return {"supervisor": preset, "kf_min": lo, "kf_max": hi, "_universes": (ue, ued)}
+    """AFSMC gains for a range ``lo``, ``hi`` (scalars or per joint) and input universes
+    (None: the default's)."""
+    gains: dict[str, Any] = {"supervisor": preset, "kf_min": lo, "kf_max": hi}
+    if ue is not None and ued is not None:
+        gains.update(universe_e=ue, universe_edot=ued)
+    return gains
 
 
 def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
@@ -221,28 +206,17 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
     B = scales.size
     unit = gain_scale(robot, sc.reference)
     k = 1.0 if unit is None else unit
-    universes = None
     if cfg["controller"] == "afsmc" and cfg.get("kf_min") is None:
         gains: dict[str, Any] = {}
         record: tuple[str, ...] = ("e", "edot", "K_f")
     elif cfg["controller"] == "afsmc":
         lo, hi = cfg["kf_min"] * k, cfg["kf_max"] * k
         gains = _afsmc_gains(cfg["preset"], lo, hi, cfg["universe_e"], cfg["universe_edot"])
-        universes = gains.pop("_universes", None)
         record = ("e", "edot", "K_f")
     else:
         gains = {"kf": cfg["kf"] * k}
         record = ("e", "edot")
     ctrl: Any = make_controller(cfg["controller"], robot, sc.reference, gains)
-    if universes is not None and universes[0] is not None:
-        from .rules import afsmc_supervisor
-
-        ctrl.supervisor = afsmc_supervisor(
-            cfg["preset"],
-            gain_range=(0.0, 1.0),
-            scale_e=DEFAULT_UNIVERSE / universes[0],
-            scale_edot=DEFAULT_UNIVERSE / universes[1],
-        )
     disturbance = mass = None
     if sc.disturbance is not None:
         base = sc.disturbance

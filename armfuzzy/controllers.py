@@ -58,7 +58,7 @@ from ._validation import as_float_array, choice, positive_float
 from .errors import InputError
 from .fuzzy import MamdaniSystem
 from .model import RobotModel
-from .rules import AFSMC_RULE_PRESETS, afsmc_supervisor, fsmc_system
+from .rules import AFSMC_RULE_PRESETS, SUPERVISOR_INPUT_RANGE, afsmc_supervisor, fsmc_system
 from .simulate import TorqueSource
 from .trajectories import as_reference
 
@@ -164,8 +164,12 @@ def _fsmc_default() -> MamdaniSystem:
 
 
 @functools.lru_cache(maxsize=64)
-def _preset_supervisor(preset: str, low: float, high: float) -> MamdaniSystem:
-    return afsmc_supervisor(preset, gain_range=(low, high))
+def _preset_supervisor(
+    preset: str, low: float, high: float, scale_e: float = 1.0, scale_edot: float = 1.0
+) -> MamdaniSystem:
+    return afsmc_supervisor(
+        preset, gain_range=(low, high), scale_e=scale_e, scale_edot=scale_edot
+    )
 
 
 def _with_scales(system: MamdaniSystem, scale_x: float, scale_y: float) -> MamdaniSystem:
@@ -436,8 +440,10 @@ class AFSMC(FSMC):
     amer2011 rule base on e, ė ∈ [−0.01, 0.01], K_f ∈ [4000, 7500]; see :mod:`armfuzzy.rules`).
     ``kf_min``, ``kf_max`` [N m] (scalars or per joint) set the output range of a preset
     supervisor: the centroid is affine in the output universe, so a per-joint range is the
-    unit-range system mapped per joint, exactly. K_f is a function of the measured state, not an
-    adapted state, and is recorded as ``K_f``.
+    unit-range system mapped per joint, exactly. ``universe_e`` [rad] and ``universe_edot``
+    [rad/s] (scalars, default 0.01 each, the thesis's) set a preset supervisor's input universes:
+    e ∈ [−universe_e, universe_e] spans its seven sets (beyond, the outer set holds). K_f is a
+    function of the measured state, not an adapted state, and is recorded as ``K_f``.
     """
 
     name = "afsmc"
@@ -450,6 +456,8 @@ class AFSMC(FSMC):
         supervisor: MamdaniSystem | str = "amer2011",
         kf_min=4000.0,
         kf_max=7500.0,
+        universe_e: float = SUPERVISOR_INPUT_RANGE[1],
+        universe_edot: float = SUPERVISOR_INPUT_RANGE[1],
         scale_s: float | None = None,
         scale_sdot: float | None = None,
         fuzzy: MamdaniSystem | None = None,
@@ -465,15 +473,29 @@ class AFSMC(FSMC):
             raise InputError(
                 f"need kf_min < kf_max, got {self.kf_min.tolist()} and {self.kf_max.tolist()}"
             )
+        self.universe_e = positive_float(universe_e, "universe_e", "rad")
+        self.universe_edot = positive_float(universe_edot, "universe_edot", "rad/s")
+        # The preset's inputs are scale x e on its own +-0.01 universe (1.0 by default, exactly).
+        scales = (
+            SUPERVISOR_INPUT_RANGE[1] / self.universe_e,
+            SUPERVISOR_INPUT_RANGE[1] / self.universe_edot,
+        )
         self._kf_span: np.ndarray | None = None
         if isinstance(supervisor, MamdaniSystem):
+            if scales != (1.0, 1.0):
+                raise InputError(
+                    "universe_e and universe_edot set a preset supervisor's inputs; a "
+                    "MamdaniSystem supervisor keeps its own (give it input scales instead)"
+                )
             self.supervisor = supervisor
         elif isinstance(supervisor, str):
             lo, hi = np.unique(self.kf_min), np.unique(self.kf_max)
             if lo.size == 1 and hi.size == 1:
-                self.supervisor = _preset_supervisor(supervisor, float(lo[0]), float(hi[0]))
+                self.supervisor = _preset_supervisor(
+                    supervisor, float(lo[0]), float(hi[0]), *scales
+                )
             else:
-                self.supervisor = _preset_supervisor(supervisor, 0.0, 1.0)
+                self.supervisor = _preset_supervisor(supervisor, 0.0, 1.0, *scales)
                 self._kf_span = self.kf_max - self.kf_min
         else:
             raise InputError(
@@ -970,6 +992,8 @@ for _spec in (
             GainSpec("supervisor", "", "supervisor rule preset", False, tuple(AFSMC_RULE_PRESETS)),
             GainSpec("kf_min", "N m", "lower end of the supervisor's K_f range"),
             GainSpec("kf_max", "N m", "upper end of the supervisor's K_f range"),
+            GainSpec("universe_e", "rad", "the supervisor's error universe [-u, u]", False),
+            GainSpec("universe_edot", "rad/s", "the supervisor's error-rate universe", False),
         ),
         DEFAULT_GAINS["afsmc"],
         _sized("afsmc"),

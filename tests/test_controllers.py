@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from armfuzzy import InputError, SimulationDiverged
+from armfuzzy import InputError, RobotModel, SimulationDiverged
 from armfuzzy import metrics as mx
 from armfuzzy.controllers import CONTROLLERS, SMC, make_controller
 from armfuzzy.experiment import run_scenario
@@ -290,3 +290,57 @@ def test_adaptive_smc_update_law_recomputed(robot):
 def test_adaptive_smc_bad_parameters(robot, gains, match):
     with pytest.raises(InputError, match=match):
         make_controller("asmc", robot, high_speed(), gains)
+
+
+def test_afsmc_supervisor_universes_are_gains():
+    """universe_e / universe_edot scale a preset supervisor's inputs: the same K_f as the
+    preset built with input scales 0.01 / u by hand, for a scalar and a per-joint range."""
+    from armfuzzy.controllers import AFSMC
+    from armfuzzy.rules import afsmc_supervisor
+
+    robot = RobotModel()
+    ref = get_scenario("high-speed").reference
+    e = np.array([[1e-4, -3e-4, 2e-3]])
+    ed = np.array([[-2e-3, 5e-4, 1e-4]])
+    for lo, hi in ((4000.0, 7500.0), ([4000.0, 3000.0, 2000.0], [7500.0, 6000.0, 5000.0])):
+        ctrl = AFSMC(robot, ref, kf_min=lo, kf_max=hi, universe_e=1e-3, universe_edot=4e-3)
+        by_hand = afsmc_supervisor(
+            "amer2011",
+            gain_range=(lo, hi) if np.ndim(lo) == 0 else (0.0, 1.0),
+            scale_e=0.01 / 1e-3,
+            scale_edot=0.01 / 4e-3,
+        )
+        want = by_hand(e, ed)
+        if np.ndim(lo):
+            want = np.asarray(lo) + (np.asarray(hi) - np.asarray(lo)) * want
+        _, extra = ctrl.switching(np.zeros((1, 3)), np.zeros((1, 3)), e, ed, {})
+        np.testing.assert_array_equal(extra["K_f"], want)
+        default = AFSMC(robot, ref, kf_min=lo, kf_max=hi)
+        _, base = default.switching(np.zeros((1, 3)), np.zeros((1, 3)), e, ed, {})
+        assert not np.array_equal(base["K_f"], extra["K_f"])  # the universe changed K_f
+
+
+@pytest.mark.parametrize(
+    ("gains", "match"),
+    [
+        ({"universe_e": 0.0}, "universe_e"),
+        ({"universe_edot": -1e-3}, "universe_edot"),
+        ({"universe_e": [1e-3, 1e-3, 1e-3]}, "universe_e"),
+        ({"universe_e": "wide"}, "universe_e"),
+    ],
+)
+def test_afsmc_bad_universes_are_named(gains, match):
+    from armfuzzy.errors import InputError
+
+    with pytest.raises(InputError, match=match):
+        make_controller("afsmc", RobotModel(), get_scenario("high-speed").reference, gains)
+
+
+def test_afsmc_universes_with_a_user_supervisor_are_refused():
+    from armfuzzy.controllers import AFSMC
+    from armfuzzy.errors import InputError
+    from armfuzzy.rules import afsmc_supervisor
+
+    with pytest.raises(InputError, match="keeps its own"):
+        AFSMC(RobotModel(), get_scenario("high-speed").reference,
+              supervisor=afsmc_supervisor(), universe_e=1e-3)  # fmt: skip
