@@ -6,11 +6,12 @@ It takes the runs whose whole tick is known to the kernels: a built-in SMC, FSMC
 computed-torque or PID law (:meth:`tick_law` of those classes, None for subclasses that change
 the law), a reference that samples its ticks exactly (:meth:`Reference.tick_values`), no
 disturbance, mass schedule or payload, Pinocchio's own ABA (no mimic joints), every recorded
-signal one the kernels know. Anything else -- and any run in which an arm diverges, a torque is
-not finite or a fuzzy input is NaN -- takes the reference loop in :mod:`armfuzzy.simulate`,
-which names the problem (the compiled run is then thrown away: its results would be identical,
-its diagnostics are the reference loop's). :data:`ENABLED` False forces the reference loop; the
-tests hold the two bit-identical.
+signal one the kernels know. Arms that diverge go through the run's divergence guard as in the
+reference loop (raise, or freeze and hold). Anything else takes the reference loop in
+:mod:`armfuzzy.simulate`, and so does a run in which a fuzzy input is NaN or the reference raises
+or gives other shapes: the compiled run gives way (it is thrown away) and the reference loop,
+from t = 0, names the problem. :data:`ENABLED` False forces the reference loop; the tests hold
+the two bit-identical.
 
 A reference is a function of time: this loop evaluates it in blocks of
 :data:`REFERENCE_BLOCK` ticks ahead of the tick that uses them, and again from t = 0 when it gives
@@ -65,7 +66,7 @@ class TickLaw:
 
 def run(
     law: TickLaw,
-    run: _Run,
+    checked: _Run,
     plant: RobotModel,
     recorder: _Recorder,
     state: State,
@@ -74,10 +75,10 @@ def run(
     guard: _DivergenceGuard,
     dist: _Disturbance,
 ) -> bool:
-    """Run the whole simulation into ``recorder``'s arrays (rebound to one stacked block), with
-    ``guard`` raising or freezing diverging arms as in the reference loop (``dist``: the run's
-    zero disturbance, for its diagnosis); False, with ``recorder`` unusable, when the run must
-    take the reference loop instead."""
+    """Run the simulation ``checked`` (the simulator's validated arguments) into ``recorder``'s
+    arrays (rebound to one stacked block), with ``guard`` raising or freezing diverging arms as
+    in the reference loop (``dist``: the run's zero disturbance, for its diagnosis); False, with
+    ``recorder`` and ``guard`` unusable, when the run must take the reference loop instead."""
     names = recorder.recorded_names()
     rows = {**_BASE_ROWS, **law.rows}
     reference = law.reference
@@ -88,30 +89,33 @@ def run(
         or not callable(getattr(reference, "tick_values", None))
     ):
         return False
-    B, n = run.q0.shape
+    B, n = checked.q0.shape
     W = np.zeros((_tk.N_ROWS, B, n))
-    W[_tk.Q], W[_tk.V] = run.q0, run.v0
+    W[_tk.Q], W[_tk.V] = checked.q0, checked.v0
     W[_tk.ACTIVE] = 1.0
     for key, row in (("int_e", _tk.S_INT), ("s_prev", _tk.S_PREV), ("sdot", _tk.S_SDOT)):
         if key in state:
             W[row] = state[key]
     rec = recorder.stack(names)
     src = np.array([rows[name] for name in names], dtype=np.int64)
-    dt, n_ticks, every = run.dt, run.n_ticks, run.record_every
-    substeps, h = run.substeps, run.dt / run.substeps
+    dt, n_ticks, every = checked.dt, checked.n_ticks, checked.record_every
+    substeps, h = checked.substeps, checked.dt / checked.substeps
     half_h = 0.5 * h
-    qb, vb = run.position_bound, run.velocity_bound
+    qb, vb = checked.position_bound, checked.velocity_bound
     code, G, P = law.law, law.gains, law.params
     effort = np.ascontiguousarray(effort, dtype=float)
     control, finish, stage, combine = _tk.control, _tk.finish, _tk.stage, _tk.combine
     rnea_model = law.rnea_model
 
-    def diverged(t: float) -> bool:
-        """An active arm left the healthy set in the tick from ``t``: the guard raises or
-        freezes (as in the reference loop); frozen arms are held. Whether any is frozen."""
+    def diverged(t: float, bad: np.ndarray | None = None) -> bool:
+        """An active arm left the healthy set in the tick from ``t`` (``bad``: those that did
+        at some substep; default: those unhealthy now): the guard raises or freezes (as in the
+        reference loop); frozen arms are held. Whether any is frozen."""
         q, v = W[_tk.Q], W[_tk.V]
-        guard.handle(t, ~guard.healthy(q, v), W[_tk.TAU].copy(), dist, W[_tk.QP].copy(),
-                     W[_tk.VP].copy(), q.copy(), v.copy())  # fmt: skip
+        if bad is None:
+            bad = ~guard.healthy(q, v)
+        guard.handle(t, bad, W[_tk.TAU].copy(), dist, W[_tk.QP].copy(), W[_tk.VP].copy(),
+                     q.copy(), v.copy())  # fmt: skip
         held = ~guard.active
         q[held] = W[_tk.QP][held]
         v[held] = 0.0
@@ -177,7 +181,7 @@ def run(
                 q, v = W[_tk.Q].copy(), W[_tk.V].copy()
                 guard.handle(k * dt, ~np.isfinite(tau).all(axis=1), tau.copy(), dist, q, v, q, v)
             break
-        pending = True
+        bad = None  # the arms that left the healthy set at a substep before the last
         for j in range(substeps):
             if one:
                 stage(aba(m, d, q1, v1, t1), W, 0, half_h)
@@ -190,10 +194,15 @@ def run(
                     stage(stage_flat[which], W, which, steps[which])
                 aba_many(threads, pool, q4T, v4T, tT, a4T)
             if j < substeps - 1 and not combine(a4, W, h, qb, vb, frozen):
-                # As the reference loop: the later substeps are skipped.
-                frozen = diverged(k * dt)
-                pending = False
-                break
+                # As the reference loop: every substep runs for every arm; the guard acts at
+                # the end of the tick on every arm that left the healthy set at any substep.
+                now = ~guard.healthy(W[_tk.Q], W[_tk.V])
+                bad = now if bad is None else bad | now
+        pending = bad is None  # the last substep's combine is left to the next control()
+        if bad is not None:
+            if not combine(a4, W, h, qb, vb, frozen):
+                bad |= ~guard.healthy(W[_tk.Q], W[_tk.V])
+            frozen = diverged(k * dt, bad)
     recorder.t[:] = np.arange(recorder.n_rec) * every * dt
     return True
 

@@ -93,12 +93,12 @@ def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen):
 
 @njit(cache=True, nogil=True)
 def finish(tau_eq, W, rec, src, k, every, effort, saturating, law, frozen):
-    """The torque from the RNEA output ``tau_eq`` (flat; ignored by PID) -- zero for the arms
-    ``frozen`` ones (W[ACTIVE] 0), saturated to ``effort`` (``(n,)``) if ``saturating`` --; the
-    state kept in W[QP], W[VP] before the integration; sample ``k // every`` recorded into
-    ``rec[:, k // every]`` from the workspace rows ``src`` when ``k % every == 0``; the
-    controller state advanced (zero for frozen arms). A non-finite torque is passed on, as the
-    reference loop does: the integration and its divergence test see it."""
+    """The torque from the RNEA output ``tau_eq`` (flat; ignored by PID), zero for frozen arms
+    (with ``frozen``: those whose W[ACTIVE] is 0), saturated to ``effort`` (``(n,)``) if
+    ``saturating``; the state kept in W[QP], W[VP] before the integration; sample ``k // every``
+    recorded into ``rec[:, k // every]`` from the workspace rows ``src`` when ``k % every ==
+    0``; the controller state advanced (zero for frozen arms). A non-finite torque is passed on,
+    as the reference loop does: the integration and its divergence test see it."""
     B = W.shape[1]
     n = W.shape[2]
     for b in range(B):

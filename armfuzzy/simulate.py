@@ -584,8 +584,10 @@ def _integrate_tick(
     one_arm: tuple[object, object, tuple[np.ndarray, ...]] | None = None,
 ):
     """Advance ``(q, v)`` over one control period with ``substeps`` RK4 steps of ``h`` under the
-    held torque ``tau`` plus the disturbance at the stage times; ``(q, v, ok)`` where ``ok`` is
-    False if any member's new state is non-finite or beyond the bounds.
+    held torque ``tau`` plus the disturbance at the stage times; ``(q, v, bad)`` where ``bad``
+    is None if every member stayed finite and within the bounds at every substep, else the
+    ``(B,)`` mask of those that did not (at any substep). Every substep runs for every member
+    whatever another does: a member leaving the bounds must not shorten the others' tick.
 
     ``work``: six ``(B, n)`` scratch arrays for the three intermediate stage states, reused from
     tick to tick (allocated here if None). The new ``q``, ``v`` are rows of a fresh ``(2, B, n)``
@@ -606,7 +608,7 @@ def _integrate_tick(
     rk4_stage, rk4_combine = _rk4.stage_into, _rk4.combine_into
     pin_aba = pin.aba
     half_h = 0.5 * h
-    ok = True
+    bad = None
     for j in range(substeps):
         ts = t + j * h
         if dist.is_zero:
@@ -637,11 +639,19 @@ def _integrate_tick(
             rk4_stage(q, v, v3, a3, h, q4, v4)
             a4 = pin_aba(model, data, q4r, v4r, u3r)[None]
         new = np.empty(block_shape)
-        ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new) and ok
+        ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new)
         q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if not ok:
-            break  # later substeps would only spread the non-finite values
-    return q, v, ok
+            now = unhealthy(q, v, q_bound, v_bound)
+            bad = now if bad is None else bad | now
+    return q, v, bad
+
+
+def unhealthy(q: np.ndarray, v: np.ndarray, q_bound: float, v_bound: float) -> np.ndarray:
+    """``(B,)`` True where some |q| or |v| of ``(B, n)`` states is non-finite or beyond its
+    bound (NaN fails every comparison)."""
+    with np.errstate(invalid="ignore"):
+        return ~((np.abs(q) <= q_bound).all(axis=1) & (np.abs(v) <= v_bound).all(axis=1))
 
 
 # ------------------------------------------------------------------------------- divergence
@@ -658,10 +668,7 @@ class _DivergenceGuard:
 
     def healthy(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``(B,)`` True where every |q| and |v| is finite and within the bounds."""
-        with np.errstate(invalid="ignore"):
-            return (np.abs(q) <= self.run.position_bound).all(axis=1) & (
-                np.abs(v) <= self.run.velocity_bound
-            ).all(axis=1)
+        return ~unhealthy(q, v, self.run.position_bound, self.run.velocity_bound)
 
     def _cause(self, i: int, tau, dist: _Disturbance, q, v) -> tuple[str, str]:
         if not np.all(np.isfinite(tau[i])):
@@ -934,8 +941,8 @@ def simulate(
                 law, run, target, recorder, state, saturating, effort, guard, dist
             ):
                 return _result(run, controller, plant, limits, recorder, guard, None, meta or {})
-            # Not for the compiled tick after all, or an arm diverged: the reference loop
-            # below runs from t = 0 and names what happened.
+            # A NaN fuzzy input, or a reference the compiled tick cannot sample: the reference
+            # loop below runs from t = 0 and names what happened.
             recorder = _Recorder(run, n, False, signals, state, keep, command=saturating)
             guard = _DivergenceGuard(run)
 
@@ -963,11 +970,11 @@ def simulate(
             dist.tick_values.clear()
             d0 = dist(t)
         if k < n_ticks:
-            q_new, v_new, ok = _integrate_tick(
+            q_new, v_new, bad = _integrate_tick(
                 aba, dist, q, v, tau, d0, t, h, substeps, q_bound, v_bound, work, block, one_arm
             )
-            if not ok:
-                guard.handle(t, ~guard.healthy(q_new, v_new), tau, dist, q, v, q_new, v_new)
+            if bad is not None:
+                guard.handle(t, bad, tau, dist, q, v, q_new, v_new)
             if guard.any_frozen:
                 q_new, v_new, next_state = guard.hold(q, q_new, v_new, next_state)
         else:

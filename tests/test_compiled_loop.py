@@ -256,6 +256,52 @@ def test_frozen_members_as_the_reference_loop(
     assert len(times) == len(unstable)
 
 
+@pytest.mark.parametrize("loop", ["compiled", "reference", "realism"])
+def test_a_diverging_arm_does_not_shorten_the_others_tick(monkeypatch, arms, loop):
+    """Member 0 leaves the bound in an intermediate substep; member 1's run is its run alone
+    (each loop; all three used to cut every arm's tick to the substeps before the divergence)."""
+    monkeypatch.setattr(_compiled_loop, "ENABLED", loop == "compiled")
+    robot = arms["thesis"]
+    q0, v0 = np.zeros((2, 3)), np.zeros((2, 3))
+    q0[0, 0], v0[0, 0] = 0.99, 30.0  # crosses position_bound = 1 in the first substeps
+    kwargs: dict = dict(substeps=3, position_bound=1.0)
+    if loop == "realism":
+        kwargs["realism"] = af.Realism(friction=af.JointFriction(viscous=[2.0, 1.0, 0.5]))
+    pid = lambda: PID(robot, high_speed(), kp=100.0, ki=0.0, kd=20.0)  # noqa: E731
+    pair = af.simulate(robot, pid(), 0.2, q0, v0, on_diverge="freeze", **kwargs)
+    alone = af.simulate(robot, pid(), 0.2, q0[1], v0[1], **kwargs)
+    assert pair.diverged.tolist() == [True, False]
+    # To rounding: a batch member's ABA is the pool's, the lone arm's pin.aba (the bug this
+    # guards against moved the arm by ~1e-4 rad).
+    np.testing.assert_allclose(pair.q[:, 1], alone.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pair.tau[:, 1], alone.tau, rtol=1e-12, atol=1e-9)
+
+
+@pytest.mark.parametrize("enabled", [True, False], ids=["compiled", "reference"])
+def test_a_frozen_arm_does_not_shorten_the_others_tick(monkeypatch, arms, enabled):
+    """A frozen arm held near a tight bound, which gravity takes across it within a substep
+    every tick: the healthy arm's run is its run alone."""
+    monkeypatch.setattr(_compiled_loop, "ENABLED", enabled)
+    robot = arms["thesis"]
+    held = np.array([0.0, 1.0, 0.0])
+    acc = robot.forward_dynamics(held, np.zeros(3), np.zeros(3))
+    j = int(np.argmax(np.abs(acc)))
+    held[j] = np.sign(acc[j]) * 1.0
+    acc = robot.forward_dynamics(held, np.zeros(3), np.zeros(3))
+    h = 1e-3 / 3
+    kwargs = dict(substeps=3, position_bound=1.0 + 0.25 * abs(acc[j]) * h * h)
+    kp, kd = np.array([[0.0] * 3, [100.0] * 3]), np.array([[0.0] * 3, [20.0] * 3])
+    ref = FunctionReference(lambda t: (0.0, 0.0, 0.0), 3)
+    pair = af.simulate(robot, PID(robot, ref, kp=kp, ki=0.0, kd=kd), 0.05,
+                       np.array([held, np.zeros(3)]), on_diverge="freeze", **kwargs)  # fmt: skip
+    alone = af.simulate(robot, PID(robot, ref, kp=100.0, ki=0.0, kd=20.0), 0.05, np.zeros(3),
+                        **kwargs)  # fmt: skip
+    assert pair.diverged.tolist() == [True, False]
+    # To rounding (pool ABA against pin.aba); the bug ran the healthy arm at a third of real
+    # time, 9x too little displacement.
+    np.testing.assert_allclose(pair.q[:, 1], alone.q, rtol=0, atol=1e-12)
+
+
 def test_nan_torque_under_saturation_diverges_as_the_reference_loop(
     monkeypatch, compiled_runs, arms
 ):
@@ -280,9 +326,12 @@ def test_nan_torque_under_saturation_diverges_as_the_reference_loop(
         else:
             _assert_identical(fast, slow)
             assert fast.diverged.all()
+    assert compiled_runs == ["raised", True]  # raised, then froze, in the compiled loop
 
 
-def test_infinite_torque_clipped_then_flagged_as_the_reference_loop(monkeypatch, arms):
+def test_infinite_torque_clipped_then_flagged_as_the_reference_loop(
+    monkeypatch, compiled_runs, arms
+):
     robot = arms["ur5"]
     ref = FunctionReference(lambda t: (np.inf if t > 0.2 else 0.1, 0.0, 0.0), 6)
     fast, slow = _both(
@@ -296,6 +345,7 @@ def test_infinite_torque_clipped_then_flagged_as_the_reference_loop(monkeypatch,
     _assert_identical(fast, slow)
     # The clamp made the applied torque finite; the final scan flags the infinite command.
     assert fast.diverged.all() and fast.meta["divergence"][0]["cause"] == "signal"
+    assert compiled_runs == [True]
 
 
 def test_nan_fuzzy_input_is_named_by_the_reference_loop(compiled_runs, arms):
@@ -306,9 +356,10 @@ def test_nan_fuzzy_input_is_named_by_the_reference_loop(compiled_runs, arms):
     assert compiled_runs == [False]
 
 
-def test_references_the_compiled_loop_cannot_sample_take_the_reference_loop(
-    monkeypatch, compiled_runs, arms
-):
+def test_references_the_compiled_loop_cannot_sample_itself(monkeypatch, compiled_runs, arms):
+    """A profile subclass with its own __call__ is sampled by calls (still compiled); a
+    reference without tick_values, or one giving per-arm values, gives way to the reference
+    loop."""
     robot = arms["thesis"]
 
     class Offset(trajectories.ScalarProfile):  # its own __call__: its samples are not the base's
@@ -341,9 +392,12 @@ def test_references_the_compiled_loop_cannot_sample_take_the_reference_loop(
 
     fast, slow = _both(monkeypatch, lambda: af.FSMC(robot, PerArm()), robot, 0.2, np.zeros((2, 3)))
     _assert_identical(fast, slow)
+    assert compiled_runs == [True, False, False]
 
 
-def test_a_reference_that_raises_is_named_by_the_reference_loop(monkeypatch, arms):
+def test_a_reference_that_raises_is_named_by_the_reference_loop(
+    monkeypatch, compiled_runs, arms
+):
     robot = arms["thesis"]
 
     def ref(t):
@@ -358,6 +412,7 @@ def test_a_reference_that_raises_is_named_by_the_reference_loop(monkeypatch, arm
             af.simulate(robot, make_controller("afsmc", robot, ref), 0.5, np.zeros(3))
         messages.append(str(info.value))
     assert messages[0] == messages[1] and "t = 0.201" in messages[0]
+    assert compiled_runs == [False]  # its block raised: the reference loop named it
 
 
 # ------------------------------------------------------------------------ reference blocks

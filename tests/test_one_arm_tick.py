@@ -27,11 +27,11 @@ def test_rows_path_is_bit_identical_to_the_closure(disturbed, substeps):
         dist = sim._Disturbance(fn, (1, n))
         work = tuple(np.empty((6, 1, n)))
         one_arm = (*robot._aba_one(), tuple(w[0] for w in work)) if rows else None
-        q1, v1, ok = sim._integrate_tick(
+        q1, v1, bad = sim._integrate_tick(
             robot._aba_fn(), dist, q, v, tau, dist(0.0), 0.0, 1e-3 / substeps, substeps,
             1e6, 1e4, work, (2, 1, n), one_arm,
         )  # fmt: skip
-        assert ok
+        assert bad is None
         results.append((q1, v1))
     (qa, va), (qb, vb) = results
     assert qa.shape == qb.shape == (1, n)
