@@ -503,6 +503,9 @@ class AFSMC(FSMC):
                 f"got {type(supervisor).__name__} {supervisor!r}"
             )
 
+    def _gain_arrays(self):
+        return [*super()._gain_arrays(), self.kf_min, self.kf_max]
+
     def switching(
         self, s: np.ndarray, sdot: np.ndarray, e: np.ndarray, ed: np.ndarray, state: State
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:

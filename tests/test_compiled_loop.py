@@ -101,12 +101,14 @@ def test_one_arm_is_bit_identical_to_the_reference_loop(
         assert "tau_command" in fast.signals and fast.limits.saturating
 
 
-@pytest.mark.parametrize("name", ["smc", "afsmc", "ctc", "pid"])
+@pytest.mark.parametrize("name", ["smc", "afsmc", "ctc", "pid", "afsmc-range"])
 def test_batch_with_gains_per_arm_is_bit_identical(monkeypatch, compiled_runs, arms, name):
     robot = arms["thesis"]
     B = 5
     kp = np.linspace(5.0, 15.0, B * 3).reshape(B, 3)
     gains = {"kp": kp} if name != "pid" else {"kp": 100 * kp, "ki": 10.0, "kd": 20.0}
+    if name == "afsmc-range":  # a K_f range per arm: the supervisor mapped per arm and joint
+        name, gains = "afsmc", {"kf_min": 300.0 * kp, "kf_max": 800.0 * kp}
     sc = get_scenario("high-speed")
     q0 = np.linspace(-0.2, 0.2, B * 3).reshape(B, 3)
     fast, ref = _both(

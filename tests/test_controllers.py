@@ -344,3 +344,22 @@ def test_afsmc_universes_with_a_user_supervisor_are_refused():
     with pytest.raises(InputError, match="keeps its own"):
         AFSMC(RobotModel(), get_scenario("high-speed").reference,
               supervisor=afsmc_supervisor(), universe_e=1e-3)  # fmt: skip
+
+
+def test_afsmc_k_f_range_per_arm_of_a_batch():
+    """kf_min / kf_max given per arm ``(B, n)`` make a batch (they were left out of batch_size,
+    so the run failed on a broadcast); each arm runs as it would alone."""
+    robot = RobotModel()
+    ref = get_scenario("high-speed").reference
+    lo = np.array([[4000.0] * 3, [3000.0] * 3])
+    ctrl = make_controller("afsmc", robot, ref, {"kf_min": lo})
+    assert ctrl.batch_size == 2
+    both = simulate(robot, ctrl, 0.3, np.zeros((2, 3)), record=("K_f",))
+    for arm in range(2):
+        alone = simulate(
+            robot, make_controller("afsmc", robot, ref, {"kf_min": lo[arm]}), 0.3, np.zeros(3),
+            record=("K_f",),
+        )  # fmt: skip
+        # To rounding: the batch's ABA is Pinocchio's pool, the lone arm's pin.aba.
+        np.testing.assert_allclose(both.signals["K_f"][:, arm], alone.signals["K_f"], rtol=1e-12)
+    assert not np.allclose(both.signals["K_f"][:, 0], both.signals["K_f"][:, 1])
