@@ -19,6 +19,7 @@ import numpy as np
 
 from ._io import check_output_dir, check_output_file, dumps
 from .errors import ArmfuzzyError, InputError
+from .realism import EFFECTS as _EFFECTS
 from .report import indices_table
 
 _JSON_HELP = (
@@ -86,7 +87,6 @@ def _robot(args: argparse.Namespace):
     return load(args.robot)
 
 
-_EFFECTS = ("friction", "actuator", "encoder", "noise", "velocity", "delay")
 
 
 def _scenario_with_effects(args: argparse.Namespace, robot):

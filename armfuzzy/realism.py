@@ -371,6 +371,11 @@ class Delay:
 Seed = int | np.random.Generator | Sequence[int | np.random.Generator]
 
 
+#: The effects a :class:`Realism` bundles, in the order of its fields (the CLI's ``--effects``).
+EFFECTS = ("friction", "actuator", "encoder", "noise", "velocity", "delay")
+_EFFECT_TYPES = (JointFriction, Actuator, Encoder, SensorNoise, VelocityEstimator, Delay)
+
+
 @dataclass(frozen=True, eq=False)
 class Realism:
     """A combination of plant, actuator and sensor effects for :func:`~armfuzzy.simulate.simulate`.
@@ -405,14 +410,7 @@ class Realism:
     seed: Seed = 0
 
     def __post_init__(self):
-        for name, kind in (
-            ("friction", JointFriction),
-            ("actuator", Actuator),
-            ("encoder", Encoder),
-            ("noise", SensorNoise),
-            ("velocity", VelocityEstimator),
-            ("delay", Delay),
-        ):
+        for name, kind in zip(EFFECTS, _EFFECT_TYPES):
             value = getattr(self, name)
             if value is not None and not isinstance(value, kind):
                 raise InputError(
@@ -430,7 +428,7 @@ class Realism:
             ``friction``, ``actuator``, ``encoder``, ``noise``, ``velocity``, ``delay``,
             ``seed``.
         """
-        valid = ("friction", "actuator", "encoder", "noise", "velocity", "delay", "seed")
+        valid = (*EFFECTS, "seed")
         unknown = sorted(set(changes) - set(valid))
         if unknown:
             raise InputError(f"unknown Realism fields {unknown}; valid: {', '.join(valid)}")
@@ -441,11 +439,7 @@ class Realism:
     @property
     def effects(self) -> tuple[str, ...]:
         """Names of the effects switched on (not None)."""
-        return tuple(
-            name
-            for name in ("friction", "actuator", "encoder", "noise", "velocity", "delay")
-            if getattr(self, name) is not None
-        )
+        return tuple(name for name in EFFECTS if getattr(self, name) is not None)
 
     def describe(self) -> dict[str, object]:
         """The effects and their parameters as plain data (for ``result.meta``)."""
