@@ -77,3 +77,22 @@ def test_check_output_file_and_dir(tmp_path):
     with pytest.raises(InputError, match="is a file"):
         check_output_dir(a_file)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt"]  # no probe file left
+
+
+def test_atomic_writes_honour_the_umask(tmp_path):
+    """A report file gets the permissions of any other file written (0666 less the umask), not
+    mkstemp's 0600: others who can read the folder can read it."""
+    import os
+    import stat
+
+    from armfuzzy._io import write_text_atomic
+
+    old = os.umask(0o022)
+    try:
+        path = write_text_atomic(tmp_path / "summary.json", "{}")
+        plain = tmp_path / "plain.txt"
+        plain.write_text("x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == stat.S_IMODE(plain.stat().st_mode) == 0o644
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plain.txt", "summary.json"]
