@@ -79,6 +79,8 @@ def run(
     arrays (rebound to one stacked block), with ``guard`` raising or freezing diverging arms as
     in the reference loop (``dist``: the run's zero disturbance, for its diagnosis); False, with
     ``recorder`` and ``guard`` unusable, when the run must take the reference loop instead."""
+    from .simulate import _Failure  # here: simulate imports this module
+
     names = recorder.recorded_names()
     rows = {**_BASE_ROWS, **law.rows}
     reference = law.reference
@@ -107,15 +109,16 @@ def run(
     control, finish, stage, combine = _tk.control, _tk.finish, _tk.stage, _tk.combine
     rnea_model = law.rnea_model
 
-    def diverged(t: float, bad: np.ndarray | None = None) -> bool:
-        """An active arm left the healthy set in the tick from ``t`` (``bad``: those that did
-        at some substep; default: those unhealthy now): the guard raises or freezes (as in the
-        reference loop); frozen arms are held. Whether any is frozen."""
+    def diverged(t: float, failure: _Failure | None = None) -> bool:
+        """An active arm left the healthy set in the tick from ``t`` (``failure``: those that
+        did at some substep, with their state then; default: those unhealthy now): the guard
+        raises or freezes (as in the reference loop); frozen arms are held. Whether any is
+        frozen."""
         q, v = W[_tk.Q], W[_tk.V]
-        if bad is None:
-            bad = ~guard.healthy(q, v)
-        guard.handle(t, bad, W[_tk.TAU].copy(), dist, W[_tk.QP].copy(), W[_tk.VP].copy(),
-                     q.copy(), v.copy())  # fmt: skip
+        if failure is None:
+            failure = _Failure.note(None, q, v, qb, vb)
+        guard.handle(t, failure.members, W[_tk.TAU].copy(), dist, W[_tk.QP].copy(),
+                     W[_tk.VP].copy(), failure.q, failure.v)  # fmt: skip
         held = ~guard.active
         q[held] = W[_tk.QP][held]
         v[held] = 0.0
@@ -181,7 +184,7 @@ def run(
                 q, v = W[_tk.Q].copy(), W[_tk.V].copy()
                 guard.handle(k * dt, ~np.isfinite(tau).all(axis=1), tau.copy(), dist, q, v, q, v)
             break
-        bad = None  # the arms that left the healthy set at a substep before the last
+        failure = None  # the arms that left the healthy set at a substep before the last
         for j in range(substeps):
             if one:
                 stage(aba(m, d, q1, v1, t1), W, 0, half_h)
@@ -196,13 +199,12 @@ def run(
             if j < substeps - 1 and not combine(a4, W, h, qb, vb, frozen):
                 # As the reference loop: every substep runs for every arm; the guard acts at
                 # the end of the tick on every arm that left the healthy set at any substep.
-                now = ~guard.healthy(W[_tk.Q], W[_tk.V])
-                bad = now if bad is None else bad | now
-        pending = bad is None  # the last substep's combine is left to the next control()
-        if bad is not None:
+                failure = _Failure.note(failure, W[_tk.Q], W[_tk.V], qb, vb)
+        pending = failure is None  # the last substep's combine is left to the next control()
+        if failure is not None:
             if not combine(a4, W, h, qb, vb, frozen):
-                bad |= ~guard.healthy(W[_tk.Q], W[_tk.V])
-            frozen = diverged(k * dt, bad)
+                failure = _Failure.note(failure, W[_tk.Q], W[_tk.V], qb, vb)
+            frozen = diverged(k * dt, failure)
     recorder.t[:] = np.arange(recorder.n_rec) * every * dt
     return True
 

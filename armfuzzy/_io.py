@@ -12,6 +12,7 @@ import json
 import math
 import os
 import secrets
+import stat
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -122,6 +123,8 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     tmp = p.with_name(f".{p.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
+        if p.exists():  # an overwritten file keeps its mode, as open(p, "w") would
+            os.chmod(tmp, stat.S_IMODE(p.stat().st_mode))
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
         os.replace(tmp, p)

@@ -87,8 +87,6 @@ def _robot(args: argparse.Namespace):
     return load(args.robot)
 
 
-
-
 def _scenario_with_effects(args: argparse.Namespace, robot):
     """The scenario of ``--scenario`` with the realism of ``--effects`` and ``--seed``."""
     from .scenarios import get_scenario, realistic_effects

@@ -780,7 +780,7 @@ def _integrate_tick(
     stage blocks: Pinocchio's ``aba`` is then called on 1-D rows directly, as in the ideal tick
     (the same call on the same numbers, so the same bits)."""
     half_h = 0.5 * h
-    bad = None
+    failure = None
     zero = dist.is_zero
     # Looked up on the module, not imported by name: numba compiles them at the first call.
     rk4_stage, rk4_combine = _rk4.stage_into, _rk4.combine_into
@@ -844,11 +844,10 @@ def _integrate_tick(
         ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new)
         q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if not ok:  # as the ideal tick: every substep runs for every member
-            from .simulate import unhealthy  # the rare path: imported here, as the loop does
+            from .simulate import _Failure  # the rare path: imported here, as the loop does
 
-            now = unhealthy(q, v, q_bound, v_bound)
-            bad = now if bad is None else bad | now
-    return q, v, bad
+            failure = _Failure.note(failure, q, v, q_bound, v_bound)
+    return q, v, failure
 
 
 def _simulate_with_realism(
@@ -958,12 +957,12 @@ def _simulate_with_realism(
             dist.tick_values.clear()
             d0 = dist(t)
         if k < n_ticks:
-            q_new, v_new, bad = _integrate_tick(
+            q_new, v_new, failure = _integrate_tick(
                 aba, mode, dist, q, v, u, dev, first, factors, buf, d0, t, h, substeps,
                 q_bound, v_bound, block_shape, one_arm,
             )  # fmt: skip
-            if bad is not None:
-                guard.handle(t, bad, u, dist, q, v, q_new, v_new)
+            if failure is not None:
+                guard.handle(t, failure.members, u, dist, q, v, failure.q, failure.v)
             if guard.any_frozen:
                 q_new, v_new, next_state = guard.hold(q, q_new, v_new, next_state)
         else:

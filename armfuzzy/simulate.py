@@ -584,10 +584,11 @@ def _integrate_tick(
     one_arm: tuple[object, object, tuple[np.ndarray, ...]] | None = None,
 ):
     """Advance ``(q, v)`` over one control period with ``substeps`` RK4 steps of ``h`` under the
-    held torque ``tau`` plus the disturbance at the stage times; ``(q, v, bad)`` where ``bad``
-    is None if every member stayed finite and within the bounds at every substep, else the
-    ``(B,)`` mask of those that did not (at any substep). Every substep runs for every member
-    whatever another does: a member leaving the bounds must not shorten the others' tick.
+    held torque ``tau`` plus the disturbance at the stage times; ``(q, v, failure)`` where
+    ``failure`` is None if every member stayed finite and within the bounds at every substep,
+    else a :class:`_Failure` (which members did not, and their state at the substep they first
+    did). Every substep runs for every member whatever another does: a member leaving the
+    bounds must not shorten the others' tick.
 
     ``work``: six ``(B, n)`` scratch arrays for the three intermediate stage states, reused from
     tick to tick (allocated here if None). The new ``q``, ``v`` are rows of a fresh ``(2, B, n)``
@@ -608,7 +609,7 @@ def _integrate_tick(
     rk4_stage, rk4_combine = _rk4.stage_into, _rk4.combine_into
     pin_aba = pin.aba
     half_h = 0.5 * h
-    bad = None
+    failure = None
     for j in range(substeps):
         ts = t + j * h
         if dist.is_zero:
@@ -642,9 +643,31 @@ def _integrate_tick(
         ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new)
         q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if not ok:
-            now = unhealthy(q, v, q_bound, v_bound)
-            bad = now if bad is None else bad | now
-    return q, v, bad
+            failure = _Failure.note(failure, q, v, q_bound, v_bound)
+    return q, v, failure
+
+
+@dataclass
+class _Failure:
+    """The members that left the healthy set during a tick (``members: (B,)``) and the state
+    ``q, v: (B, n)`` each had at the substep it first did (other rows unset): the divergence is
+    diagnosed there, not after the substeps that ran on from it."""
+
+    members: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+
+    @staticmethod
+    def note(failure: _Failure | None, q, v, q_bound: float, v_bound: float) -> _Failure:
+        """``failure`` with the members unhealthy in ``q, v: (B, n)`` added (new ones with
+        this state)."""
+        now = unhealthy(q, v, q_bound, v_bound)
+        if failure is None:
+            failure = _Failure(np.zeros_like(now), np.empty_like(q), np.empty_like(v))
+        first = now & ~failure.members
+        failure.q[first], failure.v[first] = q[first], v[first]
+        failure.members |= now
+        return failure
 
 
 def unhealthy(q: np.ndarray, v: np.ndarray, q_bound: float, v_bound: float) -> np.ndarray:
@@ -970,11 +993,11 @@ def simulate(
             dist.tick_values.clear()
             d0 = dist(t)
         if k < n_ticks:
-            q_new, v_new, bad = _integrate_tick(
+            q_new, v_new, failure = _integrate_tick(
                 aba, dist, q, v, tau, d0, t, h, substeps, q_bound, v_bound, work, block, one_arm
             )
-            if bad is not None:
-                guard.handle(t, bad, tau, dist, q, v, q_new, v_new)
+            if failure is not None:
+                guard.handle(t, failure.members, tau, dist, q, v, failure.q, failure.v)
             if guard.any_frozen:
                 q_new, v_new, next_state = guard.hold(q, q_new, v_new, next_state)
         else:

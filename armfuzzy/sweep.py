@@ -1020,7 +1020,8 @@ def load_series(out: str | os.PathLike, run_id: int) -> dict[str, np.ndarray]:
     -------
     dict of str to array
         ``t (T,)`` s and ``q, v, tau, e`` as ``(T, n)``: rad, rad/s, N m, rad; for AFSMC
-        also ``K_f (T, n)`` N m, the gain its supervisor set.
+        also ``K_f (T, n)`` N m, the gain its supervisor set (not in series written before
+        armfuzzy recorded it, which a resumed study may mix with new ones).
 
     Raises
     ------

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from armfuzzy import OpenLoop, SimulationDiverged, simulate
+import armfuzzy
+from armfuzzy import OpenLoop, RobotModel, SimulationDiverged, simulate
 from armfuzzy.experiment import run_scenario
 from armfuzzy.scenarios import get_scenario
 
@@ -190,3 +191,30 @@ def test_fsmc_batch_with_infinite_disturbance_on_one_member(robot, bad):
         assert _all_finite(res, i)
         if i != bad:
             np.testing.assert_allclose(res.q[:, i], single.q, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("loop", ["reference", "compiled", "realism"])
+def test_cause_is_read_at_the_substep_that_left_the_bound(loop, monkeypatch):
+    """Every substep runs on after a member leaves the bound; its cause is still the bound it
+    left, with the value it had there -- not 'dynamics' from the NaN the later substeps made."""
+    from armfuzzy import _compiled_loop
+    from armfuzzy.controllers import SMC
+    from armfuzzy.trajectories import high_speed
+
+    robot = RobotModel()
+    kwargs: dict = dict(substeps=10, velocity_bound=100.0)
+    if loop == "compiled":
+        ctrl = SMC(robot, high_speed(), k=1e13)
+    else:
+        monkeypatch.setattr(_compiled_loop, "ENABLED", False)
+
+        def torque(t, q, v):
+            return np.where(np.arange(3) == 1, 1e12 if t >= 0.05 - 1e-12 else 0.0, 0.0)
+
+        ctrl = OpenLoop(torque)
+        if loop == "realism":
+            kwargs["realism"] = armfuzzy.Realism(friction=armfuzzy.JointFriction(viscous=1.0))
+    with pytest.raises(SimulationDiverged) as info:
+        simulate(robot, ctrl, 0.2, np.zeros(3), **kwargs)
+    assert info.value.causes == ["bound"]
+    assert "> velocity_bound = 100" in str(info.value)

@@ -96,3 +96,6 @@ def test_atomic_writes_honour_the_umask(tmp_path):
         os.umask(old)
     assert stat.S_IMODE(path.stat().st_mode) == stat.S_IMODE(plain.stat().st_mode) == 0o644
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plain.txt", "summary.json"]
+    path.chmod(0o600)  # an overwrite keeps the mode the file has
+    write_text_atomic(path, "{}")
+    assert stat.S_IMODE(path.stat().st_mode) == 0o600
