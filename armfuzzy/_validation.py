@@ -78,6 +78,20 @@ def nonnegative_float(x: object, name: str, unit: str = "") -> float:
     return val
 
 
+def check_sign(
+    arr: np.ndarray, label: str, shown: str, *, unit: str = "", positive: bool = False
+) -> None:
+    """Raise :class:`InputError` unless every value of ``arr`` is finite and >= 0 (> 0 with
+    ``positive``): ``"{label} must be finite [unit], got {shown}"`` and the like."""
+    tail = f" [{unit}]" if unit else ""
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{label} must be finite{tail}, got {shown}")
+    if positive and np.any(arr <= 0):
+        raise InputError(f"{label} must be > 0{tail}, got {shown}")
+    if np.any(arr < 0):
+        raise InputError(f"{label} must be >= 0{tail}, got {shown}")
+
+
 def positive_int(x: object, name: str) -> int:
     """An integer >= 1 (an integral float such as 2.0 is accepted; bools are not)."""
     if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):

@@ -54,7 +54,7 @@ import numpy as np
 from . import _fuzzy_kernel as _fk
 from . import _tick_kernel as _tk
 from ._compiled_loop import TickLaw
-from ._validation import as_float_array, choice, positive_float
+from ._validation import as_float_array, check_sign, choice, positive_float
 from .errors import InputError
 from .fuzzy import MamdaniSystem
 from .model import RobotModel
@@ -81,12 +81,7 @@ def _gain(value: object, n: int, name: str, *, positive: bool = False) -> np.nda
         raise InputError(
             f"gain {name} must be a scalar, ({n},) or (batch, {n}); got shape {arr.shape}"
         )
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"gain {name} must be finite, got {arr.tolist()}")
-    if positive and np.any(arr <= 0):
-        raise InputError(f"gain {name} must be > 0, got {arr.tolist()}")
-    if np.any(arr < 0):
-        raise InputError(f"gain {name} must be >= 0, got {arr.tolist()}")
+    check_sign(arr, f"gain {name}", str(arr.tolist()), positive=positive)
     return arr
 
 
@@ -279,14 +274,20 @@ class SlidingModeController:
         other case (a subclass's own switching law, a sampled or numpy fuzzy system, unusual
         input shapes, NaN inputs) takes :meth:`numpy_step`.
         """
-        plan = getattr(self, "_plan", None)  # a subclass may skip our __init__
-        if plan is None:
-            plan = self._plan = _make_plan(self)
+        # Built once; the attribute read first keeps the per-tick cost at one lookup.
+        plan = getattr(self, "_plan", None) or self._fused_plan()
         if plan is not False:
             out = _fused_step(self, plan, t, q, v, state)
             if out is not None:
                 return out
         return self.numpy_step(t, q, v, state)
+
+    def _fused_plan(self) -> _Plan | Literal[False]:
+        """The fused kernel's inputs, built at the first use (False: the numpy path)."""
+        plan = getattr(self, "_plan", None)  # a subclass may skip our __init__
+        if plan is None:
+            plan = self._plan = _make_plan(self)
+        return plan
 
     def tick_law(self) -> TickLaw | None:
         """This controller's law for the compiled tick of :func:`armfuzzy.simulate` (SMC, FSMC
@@ -294,9 +295,7 @@ class SlidingModeController:
         :meth:`step` every tick."""
         if not _steps_as(self, SlidingModeController):
             return None
-        plan = getattr(self, "_plan", None)
-        if plan is None:
-            plan = self._plan = _make_plan(self)
+        plan = self._fused_plan()
         if plan is False:
             return None
         rows = {**_SLIDING_ROWS}

@@ -68,7 +68,7 @@ from numpy.typing import ArrayLike
 
 from . import _rk4_kernel as _rk4
 from ._jit import njit
-from ._validation import _short, as_float_array, nonnegative_float
+from ._validation import _short, as_float_array, check_sign, nonnegative_float
 from .errors import InputError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -88,12 +88,7 @@ def _per_joint(value: object, name: str, unit: str, *, positive: bool = False) -
         raise InputError(
             f"{name} must be a scalar or (n,) per joint [{unit}], got shape {arr.shape}"
         )
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"{name} must be finite [{unit}], got {_short(value)}")
-    if positive and np.any(arr <= 0):
-        raise InputError(f"{name} must be > 0 [{unit}], got {_short(value)}")
-    if np.any(arr < 0):
-        raise InputError(f"{name} must be >= 0 [{unit}], got {_short(value)}")
+    check_sign(arr, name, _short(value), unit=unit, positive=positive)
     return arr.copy()
 
 
