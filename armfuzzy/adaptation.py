@@ -238,6 +238,8 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
             np.tile(v0, (B, 1)),
             disturbance=disturbance,
             mass_scale=mass,
+            payload=sc.payload,  # none on today's conditions: kept, not dropped, if one has
+            realism=sc.realism,
             record=record,
             on_diverge="freeze",
         )

@@ -18,6 +18,7 @@ from armfuzzy.controllers import make_controller
 from armfuzzy.experiment import run_scenario
 from armfuzzy.scenarios import get_scenario
 from armfuzzy.simulate import simulate
+from benchmarks import tick_breakdown
 
 Q = np.array([[0.3, -0.5, 0.8]])
 V = np.array([[0.4, 0.2, -0.6]])
@@ -106,26 +107,13 @@ def test_pick_and_place_afsmc(benchmark, robot):
 def test_batched_raw_pool_calls(benchmark, robot):
     """Baseline of the batch: the pool calls the simulator makes per tick at B = 1000 (1 RNEA +
     4 ABA), 1000 ticks; read beside test_batched_simulate (goal, issue 14: <= 1.15x)."""
-    B = 1000
-    pool = pin.ModelPool(robot.model, 1)
-    x = np.asfortranarray(np.random.default_rng(1).normal(scale=0.1, size=(3, B)))
-    out = np.empty((3, B), order="F")
-
-    def second():
-        for _ in range(1000):
-            pin.rneaInParallel(1, pool, x, x, x)
-            for _ in range(4):
-                pin.abaInParallel(1, pool, x, x, x, out)
-
-    benchmark.pedantic(second, rounds=3, iterations=1)
+    benchmark.pedantic(tick_breakdown.pool_calls_second(robot, 1000), rounds=3, iterations=1)
 
 
 @pytest.mark.benchmark(group="batched 1,000 arms, AFSMC, 1 simulated second")
 def test_batched_simulate(benchmark, robot):
     B = 1000
-    rng = np.random.default_rng(1)
-    gains = {"kp": rng.uniform(8, 12, (B, 3)), "ki": rng.uniform(20, 30, (B, 3))}
-    ctrl = make_controller("afsmc", robot, get_scenario("high-speed").reference, gains)
+    ctrl = tick_breakdown.batched_afsmc(robot, B)
     res = benchmark.pedantic(
         simulate, (robot, ctrl, 1.0, np.zeros((B, 3))), {"record": ("e",)}, rounds=3, iterations=1
     )

@@ -24,14 +24,6 @@ def _import_time(stmt: str) -> float:
     "stmt", ["import numpy, pinocchio", "import armfuzzy"], ids=["numpy+pinocchio", "armfuzzy"]
 )
 def test_import_time(benchmark, stmt):
+    # What `import armfuzzy` leaves unloaded is tests/test_fused_paths.py's to check.
     seconds = benchmark.pedantic(_import_time, (stmt,), rounds=3, iterations=1)
     assert seconds > 0
-    if stmt == "import armfuzzy":
-        loaded = subprocess.run(
-            [sys.executable, "-c", "import sys, armfuzzy; print(sorted(sys.modules))"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout
-        for lazy in ("scipy", "numba", "matplotlib", "meshcat", "pandas"):
-            assert f"'{lazy}'" not in loaded, lazy

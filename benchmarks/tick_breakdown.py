@@ -119,6 +119,31 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
     print(f"| ratio reference loop / baseline | {reference / base:.2f} |")
 
 
+def batched_afsmc(robot, arms: int):
+    """An AFSMC with its own K_p, K_i per arm (``(arms, n)``) on the high-speed reference: the
+    batch the batched benchmarks time."""
+    rng = np.random.default_rng(1)
+    n = robot.n
+    gains = {"kp": rng.uniform(8, 12, (arms, n)), "ki": rng.uniform(20, 30, (arms, n))}
+    return make_controller("afsmc", robot, get_scenario("high-speed", robot).reference, gains)
+
+
+def pool_calls_second(robot, arms: int):
+    """The raw Pinocchio calls of one simulated second of ``arms`` arms as the simulator makes
+    them (1 RNEA + 4 ABA per tick through the model pool, 1000 ticks), as a callable."""
+    pool = pin.ModelPool(robot.model, 1)
+    x = np.asfortranarray(np.random.default_rng(1).normal(scale=0.1, size=(robot.n, arms)))
+    out = np.empty((robot.n, arms), order="F")
+
+    def second() -> None:
+        for _ in range(1000):
+            pin.rneaInParallel(1, pool, x, x, x)
+            for _ in range(4):
+                pin.abaInParallel(1, pool, x, x, x, out)
+
+    return second
+
+
 def batch(arms: int = 1000, repeat: int = 8, record_every: int = 1) -> None:
     """CPU time of one simulated second of ``arms`` AFSMC arms against the pool calls it makes
     (1 RNEA + 4 ABA per tick at that batch size), interleaved, best and median of ``repeat``;
@@ -126,18 +151,8 @@ def batch(arms: int = 1000, repeat: int = 8, record_every: int = 1) -> None:
     from armfuzzy import RobotModel
 
     robot = RobotModel()
-    rng = np.random.default_rng(1)
-    gains = {"kp": rng.uniform(8, 12, (arms, 3)), "ki": rng.uniform(20, 30, (arms, 3))}
-    ctrl = make_controller("afsmc", robot, get_scenario("high-speed").reference, gains)
-    pool = pin.ModelPool(robot.model, 1)
-    x = np.asfortranarray(rng.normal(scale=0.1, size=(3, arms)))
-    out = np.empty((3, arms), order="F")
-
-    def raw():
-        for _ in range(1000):
-            pin.rneaInParallel(1, pool, x, x, x)
-            for _ in range(4):
-                pin.abaInParallel(1, pool, x, x, x, out)
+    ctrl = batched_afsmc(robot, arms)
+    raw = pool_calls_second(robot, arms)
 
     def run():
         sim.simulate(robot, ctrl, 1.0, np.zeros((arms, 3)), record=("e",), record_every=every)
