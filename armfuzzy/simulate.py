@@ -661,7 +661,7 @@ class _Failure:
     def note(failure: _Failure | None, q, v, q_bound: float, v_bound: float) -> _Failure:
         """``failure`` with the members unhealthy in ``q, v: (B, n)`` added (new ones with
         this state)."""
-        now = unhealthy(q, v, q_bound, v_bound)
+        now = _unhealthy(q, v, q_bound, v_bound)
         if failure is None:
             failure = _Failure(np.zeros_like(now), np.empty_like(q), np.empty_like(v))
         first = now & ~failure.members
@@ -670,7 +670,7 @@ class _Failure:
         return failure
 
 
-def unhealthy(q: np.ndarray, v: np.ndarray, q_bound: float, v_bound: float) -> np.ndarray:
+def _unhealthy(q: np.ndarray, v: np.ndarray, q_bound: float, v_bound: float) -> np.ndarray:
     """``(B,)`` True where some |q| or |v| of ``(B, n)`` states is non-finite or beyond its
     bound (NaN fails every comparison)."""
     with np.errstate(invalid="ignore"):
@@ -691,7 +691,7 @@ class _DivergenceGuard:
 
     def healthy(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``(B,)`` True where every |q| and |v| is finite and within the bounds."""
-        return ~unhealthy(q, v, self.run.position_bound, self.run.velocity_bound)
+        return ~_unhealthy(q, v, self.run.position_bound, self.run.velocity_bound)
 
     def _cause(self, i: int, tau, dist: _Disturbance, q, v) -> tuple[str, str]:
         if not np.all(np.isfinite(tau[i])):
@@ -955,13 +955,13 @@ def simulate(
     block = (2, B, n)
     one = target._aba_one() if B == 1 else None
     one_arm = None if one is None else (*one, tuple(w[0] for w in work))
-    plain = dist.is_zero and schedule.fn is None and payload is None
-    if plain and isinstance(target, RobotModel) and _compiled_loop.ENABLED:
+    if _compiled_loop.ENABLED and dist.is_zero and schedule.fn is None and payload is None:
         tick_law = getattr(controller, "tick_law", None)
         law = tick_law() if callable(tick_law) else None
         if law is not None:
+            # No schedule: the plant itself is the dynamics' target.
             if _compiled_loop.run(
-                law, run, target, recorder, state, saturating, effort, guard, dist
+                law, run, plant, recorder, state, saturating, effort, guard, dist
             ):
                 return _result(run, controller, plant, limits, recorder, guard, None, meta or {})
             # A NaN fuzzy input, or a reference the compiled tick cannot sample: the reference
