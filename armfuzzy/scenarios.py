@@ -718,7 +718,7 @@ def realistic_effects(
             f"realistic effects are sized from a RobotModel's dynamics, got {robot!r:.60}"
         )
     if reference is None or duration is None:
-        high_speed_scenario = scenarios_for(robot)["high-speed"]
+        high_speed_scenario = _scenarios(robot, realistic=False)["high-speed"]
         reference = reference or high_speed_scenario.reference
         duration = duration or high_speed_scenario.duration
     t = np.linspace(0.0, positive_float(duration, "duration", "s"), 121)
@@ -778,6 +778,12 @@ def scenarios_for(robot) -> dict[str, Scenario]:
         int is a thesis-like arm of that many joints (the thesis scenarios, as
         :func:`thesis_scenarios`, and rest-to-rest sized from the thesis URDF's limits).
     """
+    return _scenarios(robot, realistic=True)
+
+
+def _scenarios(robot, *, realistic: bool) -> dict[str, Scenario]:
+    """:func:`scenarios_for`, with ``realistic`` (sized from the robot's dynamics, ~1 ms) only
+    when asked for."""
     if _is_int(robot) or getattr(robot, "is_thesis_arm", False):
         n = positive_int(robot if _is_int(robot) else robot.n, "n_joints")
         limits = _thesis_limits(n) if _is_int(robot) else robot
@@ -785,9 +791,11 @@ def scenarios_for(robot) -> dict[str, Scenario]:
         scenarios["rest-to-rest"] = _sized_rest_to_rest(
             limits, home_configuration(limits), _room(limits)
         )
-        model = robot if not _is_int(robot) else (_thesis_model() if n == 3 else None)
-        if model is not None:  # a thesis-like int arm of n != 3 joints has no dynamics to size
-            scenarios["realistic"] = _realistic(model, scenarios["disturbance-1"])
+        if realistic:
+            model = robot if not _is_int(robot) else (_thesis_model() if n == 3 else None)
+            # A thesis-like int arm of n != 3 joints has no dynamics to size realism from.
+            if model is not None:
+                scenarios["realistic"] = _realistic(model, scenarios["disturbance-1"])
         return scenarios
     for attr in ("n", "position_lower", "position_upper", "velocity_limit", "effort_limit"):
         if not hasattr(robot, attr):
@@ -796,7 +804,7 @@ def scenarios_for(robot) -> dict[str, Scenario]:
                 f"{robot!r:.60}"
             )
     scenarios = _sized_scenarios(robot)
-    if hasattr(robot, "mass"):
+    if hasattr(robot, "mass") and realistic:
         scenarios["realistic"] = _realistic(robot, scenarios["disturbance-1"])
     return scenarios
 
@@ -829,4 +837,4 @@ def get_scenario(name: str, robot_or_n_joints=3) -> Scenario:
                 f"the realistic scenario is sized from a robot's dynamics: pass a RobotModel, "
                 f"not {n} joints (an int means the 3-joint thesis arm)"
             )
-    return scenarios_for(robot_or_n_joints)[name]
+    return _scenarios(robot_or_n_joints, realistic=name == "realistic")[name]
