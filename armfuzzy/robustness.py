@@ -703,24 +703,9 @@ def n_runs(
     families : sequence of str
         A subset of :data:`FAMILIES`.
     """
-    b = _budget(budget)
-    n = 0
-    for noise in _levels(b):
-        per = {
-            "disturbance-payload": len(b.disturbance_scales) * len(b.payload_scales),
-            "mass-change": len(b.mass_change_scales),
-            "model-error": b.model_error_samples,
-            "sinusoid": len(b.amplitudes) * len(b.speeds),
-            "rest-to-rest": len(b.rest_amplitudes),
-            "step": len(b.shock_scales),
-            "impulse": len(b.shock_scales),
-            "sine-disturbance": len(b.shock_scales),
-            "tool-mass": len(b.tool_masses),
-            "initial-offset": len(b.offsets),
-        }
-        fams = [f for f in families if noise == 0 or f in b.noise_families]
-        n += sum(per[f] for f in fams) * len(controllers)
-    return n
+    # Counted from the campaign's own studies (the robot does not change the counts).
+    plans = _plans("thesis", _budget(budget), 0, controllers, families)
+    return sum(plan.study.n_runs for plan in plans)
 
 
 # ----------------------------------------------------------------------- series indices
@@ -801,27 +786,23 @@ def _series_columns(plan: _Plan, table, series: Path, robot) -> dict[str, np.nda
             if "t" not in f.files:
                 continue  # a failed chunk: its rows carry the error
             ids = f["run_id"]
-            t, e, v = f["t"], f["e"], f["v"]
-            kf_recorded = f["K_f"] if "K_f" in f.files else None
+            t, e = f["t"], f["e"]
+            # AFSMC's chunks record the K_f its supervisor set (the campaign's series are
+            # always fresh: it never resumes a study).
+            kf = f["K_f"] if "K_f" in f.files else None
         rows = np.array([row_of[int(r)] for r in ids])
         if window is not None:
             cols["recovery_time"][rows] = recovery_time(t, e, *window)
-        ctrl_name = table["controller"].to_numpy()[rows[0]]
-        # Series without K_f (written before it was recorded) give it from e and v, which is
-        # what the supervisor saw only without noise.
-        if ctrl_name != "afsmc" or (kf_recorded is None and plan.noise != 0):
+        if kf is None:
             continue
+        # The range it swept is read against the controller's own (sized along the run's
+        # reference on another arm).
         a = float(table["reference_amplitude"].to_numpy()[rows[0]])
         s = float(table["reference_speed"].to_numpy()[rows[0]])
         ref = sc.reference if (a, s) == (1.0, 1.0) else ScaledReference(sc.reference, a, s)
         ctrl = cast(
             "AFSMC", make_controller("afsmc", robot, ref, dict(study.gains.get("afsmc", {})))
         )
-        if kf_recorded is not None:
-            kf = kf_recorded
-        else:
-            vd = np.array([np.broadcast_to(ref(x)[1], (robot.n,)) for x in t])
-            kf = supervisor_gains(ctrl, e, vd[:, None, :] - v)
         lo, hi = ctrl.kf_min, ctrl.kf_max
         cols["kf_min_seen"][rows] = kf.min(axis=(0, 2))
         cols["kf_max_seen"][rows] = kf.max(axis=(0, 2))
