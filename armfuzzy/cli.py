@@ -116,6 +116,11 @@ def _scenario_with_effects(args: argparse.Namespace, robot):
     return sc
 
 
+def _print_effects(sc) -> None:
+    if sc.realism is not None:
+        print(f"effects: {', '.join(sc.realism.effects)} (seed {sc.realism.seed})")
+
+
 def _effects_doc(sc) -> dict:
     if sc.realism is None:
         return {"effects": [], "seed": None}
@@ -149,8 +154,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(dumps(doc))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s, {args.substeps} RK4 substep(s)")
-        if sc.realism is not None:
-            print(f"effects: {', '.join(sc.realism.effects)} (seed {sc.realism.seed})")
+        _print_effects(sc)
         print(indices_table({args.controller: indices}))
         if plot is not None:
             print(f"figure: {plot}")
@@ -179,8 +183,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         print(dumps({**doc, "indices": indices, "plot": str(plot)}))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s")
-        if sc.realism is not None:
-            print(f"effects: {', '.join(sc.realism.effects)} (seed {sc.realism.seed})")
+        _print_effects(sc)
         print(indices_table(indices))
         print(f"figure: {plot}")
     return 0
