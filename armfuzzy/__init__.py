@@ -23,6 +23,7 @@ from .controllers import (
 from .errors import (
     ArmfuzzyError,
     ArmfuzzyWarning,
+    FrozenError,
     InputError,
     SimulationDiverged,
     UnreachableError,
@@ -78,6 +79,7 @@ __all__ = [
     "ComputedTorque",
     "ControllerSpec",
     "GainSpec",
+    "FrozenError",
     "InputError",
     "JointLimits",
     "OpenLoop",

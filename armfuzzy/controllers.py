@@ -56,6 +56,7 @@ from . import _tick_kernel as _tk
 from ._compiled_loop import TickLaw
 from ._validation import as_float_array, check_sign, choice, positive_float
 from .errors import InputError
+from .frozen import FrozenController, readonly
 from .fuzzy import MamdaniSystem
 from .model import RobotModel
 from .rules import AFSMC_RULE_PRESETS, SUPERVISOR_INPUT_RANGE, afsmc_supervisor, fsmc_system
@@ -82,7 +83,7 @@ def _gain(value: object, n: int, name: str, *, positive: bool = False) -> np.nda
             f"gain {name} must be a scalar, ({n},) or (batch, {n}); got shape {arr.shape}"
         )
     check_sign(arr, f"gain {name}", str(arr.tolist()), positive=positive)
-    return arr
+    return readonly(np.array(arr, dtype=float))  # a copy: the caller's array stays its own
 
 
 def _check_batch(gain_batch: int | None, run_batch: int) -> None:
@@ -178,7 +179,7 @@ def _default_with_scales(scale_x: float, scale_y: float) -> MamdaniSystem:
     return _fsmc_default().with_scales(scale_x, scale_y)
 
 
-class SlidingModeController:
+class SlidingModeController(FrozenController):
     """Base of SMC, FSMC and AFSMC: the sliding surface and the equivalent control.
 
     Parameters
@@ -215,13 +216,13 @@ class SlidingModeController:
         self.ki = _gain(ki, n, "ki")
         self.kd = _gain(kd, n, "kd", positive=True)
         self.sdot_filter = _gain(sdot_filter, n, "sdot_filter")
-        self._alpha = self.dt / (self.sdot_filter + self.dt)
+        self._alpha = readonly(self.dt / (self.sdot_filter + self.dt))
         # The fused kernel's inputs, built at the first step (when every subclass has set its
         # gains); False: this controller takes the numpy path.
         self._plan: _Plan | Literal[False] | None = None
         with np.errstate(over="ignore"):
-            self._kp_over_kd = self.kp / self.kd
-            self._ki_over_kd = self.ki / self.kd
+            self._kp_over_kd = readonly(self.kp / self.kd)
+            self._ki_over_kd = readonly(self.ki / self.kd)
         if not (np.all(np.isfinite(self._kp_over_kd)) and np.all(np.isfinite(self._ki_over_kd))):
             raise InputError(
                 f"kp / kd and ki / kd overflow: kd = {self.kd.tolist()} is too small for "
@@ -286,7 +287,9 @@ class SlidingModeController:
         """The fused kernel's inputs, built at the first use (False: the numpy path)."""
         plan = getattr(self, "_plan", None)  # a subclass may skip our __init__
         if plan is None:
-            plan = self._plan = _make_plan(self)
+            # A cache of immutable parameters (the controller is frozen): set past the freeze.
+            plan = _make_plan(self)
+            object.__setattr__(self, "_plan", plan)
         return plan
 
     def tick_law(self) -> TickLaw | None:
@@ -355,7 +358,7 @@ class SMC(SlidingModeController):
         self.boundary_layer = _gain(boundary_layer, model.n, "boundary_layer")
         layered = self.boundary_layer > 0
         self._layer = "none" if not layered.any() else ("all" if layered.all() else "some")
-        self._phi = np.where(layered, self.boundary_layer, 1.0)
+        self._phi = readonly(np.where(layered, self.boundary_layer, 1.0))
 
     def _gain_arrays(self):
         return [*super()._gain_arrays(), self.k, self.boundary_layer]
@@ -408,8 +411,8 @@ class FSMC(SlidingModeController):
         sy = sy if scale_sdot is None else _gain(scale_sdot, n, "scale_sdot", positive=True)
         if np.ndim(sx) == 2 or np.ndim(sy) == 2:
             raise InputError("scale_s and scale_sdot are per joint (n,), not per batch member")
-        self.scale_s = np.broadcast_to(np.asarray(sx, dtype=float), (n,)).copy()
-        self.scale_sdot = np.broadcast_to(np.asarray(sy, dtype=float), (n,)).copy()
+        self.scale_s = readonly(np.broadcast_to(np.asarray(sx, dtype=float), (n,)).copy())
+        self.scale_sdot = readonly(np.broadcast_to(np.asarray(sy, dtype=float), (n,)).copy())
         # One scale for every joint stays inside the fuzzy system (the thesis path, one kernel
         # call); per-joint scales are applied here and the system sees scaled inputs.
         self._uniform_scales = bool(np.ptp(self.scale_s) == 0 and np.ptp(self.scale_sdot) == 0)
@@ -495,7 +498,7 @@ class AFSMC(FSMC):
                 )
             else:
                 self.supervisor = _preset_supervisor(supervisor, 0.0, 1.0, *scales)
-                self._kf_span = self.kf_max - self.kf_min
+                self._kf_span = readonly(self.kf_max - self.kf_min)
         else:
             raise InputError(
                 "supervisor must be a preset name ('amer2011', 'symmetric') or a MamdaniSystem, "
@@ -741,7 +744,7 @@ def _fused_step(ctrl: SlidingModeController, plan: _Plan, t: float, q, v, state:
     return tau_eq + tau_sw, {"int_e": int_e_next, "s_prev": s, "sdot": sdot}, signals
 
 
-class PID:
+class PID(FrozenController):
     """Independent-joint PID, τ = K_p e + K_i ∫e + K_d ė (no model). Gains in N m/rad, N m/(rad s),
     N m s/rad."""
 

@@ -21,6 +21,11 @@ class InputError(ArmfuzzyError, ValueError):
     """An argument has the wrong shape, is not finite or is out of its valid range."""
 
 
+class FrozenError(ArmfuzzyError, AttributeError):
+    """A frozen object (a controller) was assigned a parameter after construction: build a new
+    one with its ``with_(...)`` instead."""
+
+
 class UnreachableError(ArmfuzzyError, ValueError):
     """An inverse-kinematics target lies outside the arm's workspace."""
 

@@ -195,9 +195,10 @@ def test_subclasses_with_their_own_law_take_the_reference_loop(compiled_runs, ar
         def step(self, t, q, v, state):
             return super().step(t, q, v, state)
 
-    patched = AFSMC(robot, ref)
-    patched.switching = lambda *a: (np.zeros((1, 3)), {"u_f": np.zeros((1, 3))})
-    for ctrl in (Halved(robot, ref), Logged(robot, ref), patched):
+    # An instance cannot replace its law: controllers are frozen.
+    with pytest.raises(af.FrozenError, match="switching"):
+        AFSMC(robot, ref).switching = lambda *a: (np.zeros((1, 3)), {"u_f": np.zeros((1, 3))})
+    for ctrl in (Halved(robot, ref), Logged(robot, ref)):
         assert ctrl.tick_law() is None
         af.simulate(robot, ctrl, 0.05, np.zeros(3))
     assert compiled_runs == []
@@ -378,13 +379,9 @@ def test_references_the_compiled_loop_cannot_sample_itself(monkeypatch, compiled
     )
     _assert_identical(fast, slow)
 
-    def replaced():
-        ctrl = make_controller("fsmc", robot, high_speed())
-        ctrl.reference = lambda t: (np.full(3, 0.1), np.zeros(3), np.zeros(3))  # no tick_values
-        return ctrl
-
-    fast, slow = _both(monkeypatch, replaced, robot, 0.3, np.zeros(3))
-    _assert_identical(fast, slow)
+    # A controller's reference cannot be swapped for one without tick_values: it is frozen.
+    with pytest.raises(af.FrozenError, match="reference"):
+        make_controller("fsmc", robot, high_speed()).reference = lambda t: (0.1, 0.0, 0.0)
 
     class PerArm(trajectories.Reference):  # (B, n) values: the reference loop broadcasts them
         n_joints = 3
@@ -394,7 +391,7 @@ def test_references_the_compiled_loop_cannot_sample_itself(monkeypatch, compiled
 
     fast, slow = _both(monkeypatch, lambda: af.FSMC(robot, PerArm()), robot, 0.2, np.zeros((2, 3)))
     _assert_identical(fast, slow)
-    assert compiled_runs == [True, False, False]
+    assert compiled_runs == [True, False]
 
 
 def test_a_reference_that_raises_is_named_by_the_reference_loop(
