@@ -29,11 +29,13 @@ import numpy as np
 import pinocchio as pin
 
 from . import _tick_kernel as _tk
+from . import waveforms as _wf
 from ._jit import HAVE_NUMBA
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import RobotModel
-    from .simulate import State, _Disturbance, _DivergenceGuard, _Recorder, _Run
+    from .payload import Payload
+    from .simulate import State, _Disturbance, _DivergenceGuard, _MassSchedule, _Recorder, _Run
 
 #: False: every run takes the reference loop (the tests compare the two paths). Without numba
 #: the kernels would be plain Python, far slower than the reference loop.
@@ -42,7 +44,13 @@ ENABLED = HAVE_NUMBA
 REFERENCE_BLOCK = 512
 
 #: Workspace rows of the recorder's own arrays.
-_BASE_ROWS = {"q": _tk.Q, "v": _tk.V, "tau": _tk.TAU, "tau_command": _tk.TAU_CMD}
+_BASE_ROWS = {
+    "q": _tk.Q,
+    "v": _tk.V,
+    "tau": _tk.TAU,
+    "tau_command": _tk.TAU_CMD,
+    "tau_d": _tk.TAU_D,
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,7 +61,9 @@ class TickLaw:
     :mod:`armfuzzy._tick_kernel` (CTC, PID); ``gains``, ``params``: the kernel's gain block
     ``(rows, R, n)`` and parameter vector; ``rows``: recorded name -> workspace row, for every
     signal and state entry the controller reports; ``rnea_model``: the nominal model whose RNEA
-    the law calls (None: no RNEA); ``reference``: the controller's reference.
+    the law calls (None: no RNEA); ``reference``: the controller's reference; ``state_rows``:
+    each entry of the controller's state -> the workspace row that holds it (loaded from
+    ``initial_state``, zeroed for a frozen arm, as the reference loop's hold does).
     """
 
     law: int
@@ -62,6 +72,7 @@ class TickLaw:
     rows: dict[str, int]
     rnea_model: RobotModel | None
     reference: object
+    state_rows: dict[str, int]
 
 
 def run(
@@ -74,11 +85,20 @@ def run(
     effort: np.ndarray,
     guard: _DivergenceGuard,
     dist: _Disturbance,
+    schedule: _MassSchedule | None = None,
+    payload: Payload | None = None,
 ) -> bool:
     """Run the simulation ``checked`` (the simulator's validated arguments) into ``recorder``'s
     arrays (rebound to one stacked block), with ``guard`` raising or freezing diverging arms as
-    in the reference loop (``dist``: the run's zero disturbance, for its diagnosis); False, with
-    ``recorder`` and ``guard`` unusable, when the run must take the reference loop instead."""
+    in the reference loop; False, with ``recorder`` and ``guard`` unusable (and the plant's
+    masses and payload left as at the last tick run), when the run must take the reference loop
+    instead.
+
+    ``dist``: the run's disturbance, zero or a :class:`~armfuzzy.waveforms.Waveform` (evaluated
+    by the kernels at every RK4 stage time, as the reference loop calls it); ``schedule``: a
+    mass schedule that is a waveform of scalar or ``(n,)`` values, applied to ``plant`` at each
+    tick where its value changes (the reference loop applies it every tick; an unchanged value
+    leaves the model as it is); ``payload``: switched in and out at its window's ticks."""
     from .simulate import _Failure  # here: simulate imports this module
 
     names = recorder.recorded_names()
@@ -92,12 +112,20 @@ def run(
     ):
         return False
     B, n = checked.q0.shape
+    D = _wf.NONE_PACKED if dist.is_zero else dist.packed()
+    Dw = np.empty(max(1, int(D[0])))
+    disturbed = not dist.is_zero
+    sched_fn = None if schedule is None else schedule.fn
+    last_scale = None if sched_fn is None else sched_fn(0.0)
+    last_active = None if payload is None else payload.active(0.0)
     W = np.zeros((_tk.N_ROWS, B, n))
     W[_tk.Q], W[_tk.V] = checked.q0, checked.v0
     W[_tk.ACTIVE] = 1.0
-    for key, row in (("int_e", _tk.S_INT), ("s_prev", _tk.S_PREV), ("sdot", _tk.S_SDOT)):
-        if key in state:
-            W[row] = state[key]
+    if set(state) != set(law.state_rows):
+        return False
+    for key, row in law.state_rows.items():
+        W[row] = state[key]
+    state_rows = tuple(law.state_rows.values())
     rec = recorder.stack(names)
     src = np.array([rows[name] for name in names], dtype=np.int64)
     dt, n_ticks, every = checked.dt, checked.n_ticks, checked.record_every
@@ -107,6 +135,7 @@ def run(
     code, G, P = law.law, law.gains, law.params
     effort = np.ascontiguousarray(effort, dtype=float)
     control, finish, stage, combine = _tk.control, _tk.finish, _tk.stage, _tk.combine
+    inputs = _tk.inputs
     rnea_model = law.rnea_model
 
     def diverged(t: float, failure: _Failure | None = None) -> bool:
@@ -122,7 +151,7 @@ def run(
         held = ~guard.active
         q[held] = W[_tk.QP][held]
         v[held] = 0.0
-        for row in (_tk.S_INT, _tk.S_PREV, _tk.S_SDOT):
+        for row in state_rows:
             W[row][held] = 0.0
         W[_tk.ACTIVE] = guard.active[:, None]
         return guard.any_frozen
@@ -136,6 +165,8 @@ def run(
     if one:
         m, d, aba = plant.model, plant.data, pin.aba
         q1, v1, t1, acc1 = W[_tk.Q, 0], W[_tk.V, 0], W[_tk.TAU, 0], W[_tk.ACC, 0]
+        # The plant's torque at the stage times: the controller's, plus the disturbance.
+        u1, u2, u3 = (W[_tk.U1, 0], W[_tk.U2, 0], W[_tk.U3, 0]) if disturbed else (t1, t1, t1)
         q2, v2, q3, v3 = W[_tk.Q2, 0], W[_tk.V2, 0], W[_tk.Q3, 0], W[_tk.V3, 0]
         q4, v4 = W[_tk.Q4, 0], W[_tk.V4, 0]
         if rnea_model is not None:
@@ -150,6 +181,11 @@ def run(
         stage_flat = (flat[_tk.A1], flat[_tk.A2], flat[_tk.A3])
         steps = (half_h, half_h, h)
         tT, q4T, v4T, a4T = cols[_tk.TAU], cols[_tk.Q4], cols[_tk.V4], cols[_tk.A4]
+        stage_tau = (
+            (cols[_tk.U1], cols[_tk.U2], cols[_tk.U2], cols[_tk.U3])
+            if disturbed
+            else (tT, tT, tT, tT)
+        )
         qT, vT, accT, tau_eqT = cols[_tk.Q], cols[_tk.V], cols[_tk.ACC], cols[_tk.TAU_EQ]
         if rnea_model is not None:
             rpool, rthreads = rnea_model._pool(), rnea_model.threads
@@ -171,12 +207,27 @@ def run(
             status = control(a4, W, ref_block, i, G, P, h, qb, vb, False, frozen)
         if status != 0:
             return False
+        t = k * dt
+        if k > 0 and sched_fn is not None:
+            scale = sched_fn(t)
+            if scale is not last_scale and not np.array_equal(scale, last_scale):
+                schedule.apply(t)  # type: ignore[union-attr]
+                last_scale = scale
+                if not one:
+                    pool = plant._pool()  # rebuilt with the new masses
+        if k > 0 and payload is not None:
+            active = payload.active(t)
+            if active != last_active:
+                plant.set_payload_active(active)
+                last_active = active
+                if not one:
+                    pool = plant._pool()
         if rnea_model is not None:
             if one:
                 tau_eq = pin.rnea(rm, rd, q1, v1, acc1)
             else:
                 rnea_many(rthreads, rpool, qT, vT, accT, tau_eqT)
-        finish(tau_eq, W, rec, src, k, every, effort, saturating, code, frozen)
+        finish(tau_eq, W, rec, src, k, every, effort, saturating, code, frozen, D, Dw, t, half_h, h)
         if k == n_ticks:
             # No integration follows the last sample: check its torque here.
             tau = W[_tk.TAU]
@@ -186,16 +237,18 @@ def run(
             break
         failure = None  # the arms that left the healthy set at a substep before the last
         for j in range(substeps):
+            if j > 0 and disturbed:
+                inputs(D, Dw, t + j * h, half_h, h, W)
             if one:
-                stage(aba(m, d, q1, v1, t1), W, 0, half_h)
-                stage(aba(m, d, q2, v2, t1), W, 1, half_h)
-                stage(aba(m, d, q3, v3, t1), W, 2, h)
-                a4 = aba(m, d, q4, v4, t1)
+                stage(aba(m, d, q1, v1, u1), W, 0, half_h)
+                stage(aba(m, d, q2, v2, u2), W, 1, half_h)
+                stage(aba(m, d, q3, v3, u2), W, 2, h)
+                a4 = aba(m, d, q4, v4, u3)
             else:
                 for which in range(3):
-                    aba_many(threads, pool, *stage_in[which], tT, stage_out[which])
+                    aba_many(threads, pool, *stage_in[which], stage_tau[which], stage_out[which])
                     stage(stage_flat[which], W, which, steps[which])
-                aba_many(threads, pool, q4T, v4T, tT, a4T)
+                aba_many(threads, pool, q4T, v4T, stage_tau[3], a4T)
             if j < substeps - 1 and not combine(a4, W, h, qb, vb, frozen):
                 # As the reference loop: every substep runs for every arm; the guard acts at
                 # the end of the tick on every arm that left the healthy set at any substep.

@@ -29,6 +29,9 @@ __all__ = ["HAVE_NUMBA", "mamdani_exact", "pack_system", "sliding_step"]
 
 #: Switching laws of :func:`sliding_step`.
 SMC, FSMC, AFSMC = 0, 1, 2
+#: The Lyapunov-adaptive SMC: everything but its switching torque, which the compiled tick forms
+#: from its adapted gain (armfuzzy._tick_kernel; tau_sw is left 0 here).
+ASMC = 3
 #: Rows of the gain block ``G`` of :func:`sliding_step` (each ``(R, n)``, R = 1 or the batch).
 G_KP, G_KI, G_KP_KD, G_KI_KD, G_ALPHA, G_K, G_PHI, G_LAYER, G_SCALE_S, G_SCALE_SD = range(10)
 G_KF_MIN, G_KF_SPAN = 10, 11
@@ -191,7 +194,7 @@ def sliding_step(q, v, qd, vd, ad, int_e, s_prev, sdot_prev, G, P, out):
         or qd.size != n
         or vd.size != n
         or ad.size != n
-        or G.shape[0] != N_GAIN_ROWS
+        or G.shape[0] < N_GAIN_ROWS
         or G.shape[2] != n
         or not (R == 1 or R == B)
         or out.shape[0] != 9
@@ -219,7 +222,9 @@ def sliding_step(q, v, qd, vd, ad, int_e, s_prev, sdot_prev, G, P, out):
             acc = ad[j] + G[G_KP_KD, r, j] * ed + G[G_KI_KD, r, j] * e
             u = 0.0
             kf = 0.0
-            if law == SMC:
+            if law == ASMC:
+                tau_sw = 0.0
+            elif law == SMC:
                 k = G[G_K, r, j]
                 if G[G_LAYER, r, j] > 0.0:
                     tau_sw = k * _clip1(s / G[G_PHI, r, j])

@@ -19,6 +19,8 @@ delete ``__pycache__`` (an installed release gets fresh timestamps and recompile
 
 from __future__ import annotations
 
+import math
+
 from . import _fuzzy_kernel as _fk
 from ._jit import njit
 
@@ -34,12 +36,19 @@ OUT = 20  # the nine rows of sliding_step's output (_fuzzy_kernel.OUT_ROWS) star
 E, EDOT, S, SDOT, ACC, U_F, K_F, INT_NEXT, TAU_SW = range(OUT, OUT + 9)
 QP, VP = 29, 30  # the state at the start of the tick's integration (frozen arms are held there)
 ACTIVE = 31  # 1.0 for an arm still simulated, 0.0 for a frozen one (column 0 is read)
-N_ROWS = 32
+U1, U2, U3 = 32, 33, 34  # plant torques at the RK4 stage times: torque + disturbance
+TAU_D = 35  # the disturbance at the tick (recorded)
+S_KHAT, KHAT_NEXT = 36, 37  # ASMC: the adapted gain, and its value at the next tick
+N_ROWS = 38
 
 #: Laws beyond _fuzzy_kernel's SMC, FSMC, AFSMC (which call sliding_step).
-CTC, PID = 3, 4
+CTC, PID = 4, 5
 #: Rows of the gain block of CTC and PID (each (R, n)).
 C_KP, C_KI, C_KD = 0, 1, 2
+#: ASMC's rows after _fuzzy_kernel's gain block: saturation width, dead zone, adaptation rate,
+#: leakage, bounds of the gain.
+A_PHI, A_DEAD, A_GAMMA, A_LEAK, A_KMIN, A_KMAX = range(_fk.N_GAIN_ROWS, _fk.N_GAIN_ROWS + 6)
+N_ASMC_ROWS = _fk.N_GAIN_ROWS + 6
 
 
 @njit(cache=True, nogil=True)
@@ -88,17 +97,59 @@ def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen):
     )  # fmt: skip
     if n_nan != 0:
         return 2 if n_nan > 0 else -1
+    if law == _fk.ASMC:
+        _adapt(W, G, P[_fk.P_DT])
     return 0
 
 
 @njit(cache=True, nogil=True)
-def finish(tau_eq, W, rec, src, k, every, effort, saturating, law, frozen):
+def _max(a, b):
+    # np.maximum: a NaN in either is NaN.
+    if a != a or b != b:
+        return a + b
+    return a if a >= b else b
+
+
+@njit(cache=True, nogil=True)
+def _min(a, b):
+    # np.minimum: a NaN in either is NaN.
+    if a != a or b != b:
+        return a + b
+    return a if a <= b else b
+
+
+@njit(cache=True, nogil=True)
+def _adapt(W, G, dt):
+    """AdaptiveSMC's switching torque K_hat sat(s / phi) into W[TAU_SW] and one Euler step of
+    its update law into W[KHAT_NEXT], as :class:`armfuzzy.controllers.AdaptiveSMC` writes them
+    with numpy (np.clip = minimum(maximum(x, lo), hi))."""
+    B = W.shape[1]
+    n = W.shape[2]
+    R = G.shape[1]
+    for b in range(B):
+        r = b if R > 1 else 0
+        for j in range(n):
+            s = W[S, b, j]
+            k_hat = W[S_KHAT, b, j]
+            W[TAU_SW, b, j] = k_hat * _min(_max(s / G[A_PHI, r, j], -1.0), 1.0)
+            rate = G[A_GAMMA, r, j] * _max(abs(s) - G[A_DEAD, r, j], 0.0) - G[A_LEAK, r, j] * (
+                k_hat - G[A_KMIN, r, j]
+            )
+            W[KHAT_NEXT, b, j] = _min(_max(k_hat + dt * rate, G[A_KMIN, r, j]), G[A_KMAX, r, j])
+
+
+@njit(cache=True, nogil=True)
+def finish(tau_eq, W, rec, src, k, every, effort, saturating, law, frozen, D, Dw, t, half_h, h):
     """The torque from the RNEA output ``tau_eq`` (flat; ignored by PID), zero for frozen arms
     (with ``frozen``: those whose W[ACTIVE] is 0), saturated to ``effort`` (``(n,)``) if
     ``saturating``; the state kept in W[QP], W[VP] before the integration; sample ``k // every``
     recorded into ``rec[:, k // every]`` from the workspace rows ``src`` when ``k % every ==
     0``; the controller state advanced (zero for frozen arms). A non-finite torque is passed on,
-    as the reference loop does: the integration and its divergence test see it."""
+    as the reference loop does: the integration and its divergence test see it.
+
+    ``D``: the packed disturbance (:meth:`armfuzzy.waveforms.Waveform.packed`; no terms: none)
+    with its scratch ``Dw``; with one, W[TAU_D] = d(t) and the first substep's stage torques
+    W[U1|U2|U3] = torque + d at ``t``, ``t + half_h``, ``t + h``."""
     B = W.shape[1]
     n = W.shape[2]
     for b in range(B):
@@ -124,6 +175,13 @@ def finish(tau_eq, W, rec, src, k, every, effort, saturating, law, frozen):
                 elif tau > effort[j]:
                     tau = effort[j]
             W[TAU, b, j] = tau
+    if D[0] > 0.0:
+        _disturb(D, Dw, t, W, TAU_D, False)
+        for b in range(B):
+            for j in range(n):
+                W[U1, b, j] = W[TAU, b, j] + W[TAU_D, b, j]
+        _disturb(D, Dw, t + half_h, W, U2, True)
+        _disturb(D, Dw, t + h, W, U3, True)
     if k % every == 0:
         kr = k // every
         for m in range(src.size):
@@ -132,6 +190,7 @@ def finish(tau_eq, W, rec, src, k, every, effort, saturating, law, frozen):
                 for j in range(n):
                     rec[m, kr, b, j] = W[row, b, j]
     sliding = law != CTC and law != PID
+    adaptive = law == _fk.ASMC
     for b in range(B):
         held = frozen and W[ACTIVE, b, 0] == 0.0
         for j in range(n):
@@ -139,6 +198,8 @@ def finish(tau_eq, W, rec, src, k, every, effort, saturating, law, frozen):
             if sliding:
                 W[S_PREV, b, j] = 0.0 if held else W[S, b, j]
                 W[S_SDOT, b, j] = 0.0 if held else W[SDOT, b, j]
+            if adaptive:
+                W[S_KHAT, b, j] = 0.0 if held else W[KHAT_NEXT, b, j]
 
 
 @njit(cache=True, nogil=True)
@@ -186,3 +247,62 @@ def combine(a4, W, h, q_bound, v_bound, frozen):
             if not (abs(qn) <= q_bound and abs(vn) <= v_bound):
                 ok = False
     return ok
+
+
+@njit(cache=True, nogil=True)
+def inputs(D, Dw, ts, half_h, h, W):
+    """The stage torques W[U1|U2|U3] = torque + d at ``ts``, ``ts + half_h``, ``ts + h`` of a
+    substep after the first (the first's are set by :func:`finish`)."""
+    _disturb(D, Dw, ts, W, U1, True)
+    _disturb(D, Dw, ts + half_h, W, U2, True)
+    _disturb(D, Dw, ts + h, W, U3, True)
+
+
+@njit(cache=True, nogil=True)
+def _disturb(D, Dw, t, W, row, plus_torque):
+    """W[row] = d(t) (+ W[TAU] if ``plus_torque``) for the packed waveform ``D``: the operations
+    of :meth:`armfuzzy.waveforms.Waveform.__call__` in its order (terms summed left to right,
+    then the joint scale, then the member scale); ``Dw`` holds each term's factor of time."""
+    B = W.shape[1]
+    n = W.shape[2]
+    nt = int(D[0])
+    stride = 4 + 2 * n
+    head = 4
+    for k in range(nt):
+        o = head + k * stride
+        kind = int(D[o])
+        if kind == 1:  # sine
+            Dw[k] = math.sin(D[o + 1] * (t - D[o + 2]))
+        elif kind == 2:  # step
+            Dw[k] = 1.0 if t >= D[o + 1] else 0.0
+        elif kind == 3:  # window
+            Dw[k] = 1.0 if (D[o + 1] <= t and t < D[o + 2]) else 0.0
+    js = head + nt * stride
+    scaled = D[2] != 0.0
+    ms = js + (n if scaled else 0)
+    m_len = int(D[3])
+    for j in range(n):
+        x = 0.0
+        for k in range(nt):
+            o = head + k * stride
+            kind = int(D[o])
+            a = D[o + 4 + j]
+            if kind == 0:
+                y = a
+            elif kind == 1:
+                y = a * Dw[k]
+            elif kind == 2:
+                y = a if Dw[k] != 0.0 else 0.0
+            else:
+                y = a if Dw[k] != 0.0 else D[o + 4 + n + j]
+            x = y if k == 0 else x + y
+        if scaled:
+            x = x * D[js + j]
+        for b in range(B):
+            if m_len == 0:
+                value = x
+            elif m_len == 1:
+                value = D[ms] * x
+            else:
+                value = D[ms + b] * x
+            W[row, b, j] = W[TAU, b, j] + value if plus_torque else value

@@ -36,6 +36,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from .controllers import FSMC
 
+from . import waveforms as wf
 from .controllers import DEFAULT_GAINS
 from .errors import InputError
 from .rules import SUPERVISOR_INPUT_RANGE
@@ -220,13 +221,20 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
     disturbance = mass = None
     if sc.disturbance is not None:
         base = sc.disturbance
-        col = scales[:, None] * np.ones((1, n))
-        disturbance = lambda t: col * np.asarray(base(t), dtype=float)  # noqa: E731
+        if isinstance(base, wf.Waveform) and base.member_scale is None:
+            disturbance = base.per_member(np.asarray(scales, dtype=float), n)  # data: compiled
+        else:
+            col = scales[:, None] * np.ones((1, n))
+            disturbance = lambda t: col * np.asarray(base(t), dtype=float)  # noqa: E731
     if sc.mass_scale is not None:
-        window = sc.mass_scale
+        bounds = sc.mass_scale.window_bounds() if isinstance(sc.mass_scale, wf.Waveform) else None
+        if bounds is None:
+            raise InputError(f"scenario {sc.name}'s mass schedule is not a window")
+        start, stop = bounds
+        # One plant per arm (a (B, n) mass scale): the reference loop.
         inside = scales[:, None] * np.ones((1, n))
         outside = np.ones((B, n))
-        mass = lambda t: inside if window.start <= t < window.stop else outside  # noqa: E731
+        mass = lambda t: inside if start <= t < stop else outside  # noqa: E731
     q0, v0 = sc.initial_state(n)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ArmfuzzyWarning)

@@ -306,7 +306,9 @@ class SlidingModeController(FrozenController):
             rows["u_f"] = _tk.U_F
             if plan.law == _fk.AFSMC:
                 rows["K_f"] = _tk.K_F
-        return TickLaw(plan.law, plan.gains, plan.params, rows, self.model, self.reference)
+        return TickLaw(
+            plan.law, plan.gains, plan.params, rows, self.model, self.reference, _SLIDING_STATE
+        )
 
     def numpy_step(
         self, t: float, q: np.ndarray, v: np.ndarray, state: State
@@ -610,6 +612,42 @@ class AdaptiveSMC(SlidingModeController):
         k_hat = state["k_hat"]
         return k_hat * np.clip(s / self.boundary_layer, -1.0, 1.0), {"K_hat": k_hat}
 
+    def tick_law(self) -> TickLaw | None:
+        """This controller's law for the compiled tick (the surface and equivalent control of
+        :func:`armfuzzy._fuzzy_kernel.sliding_step`, the switching torque and update law of
+        ``_tick_kernel._adapt``), or None for a subclass that changes its law."""
+        cls: Any = type(self)
+        if not (
+            _fk.HAVE_NUMBA
+            and _steps_as(self, AdaptiveSMC)
+            and cls.switching is AdaptiveSMC.switching
+            and cls.numpy_step is SlidingModeController.numpy_step
+            and cls.equivalent_control is SlidingModeController.equivalent_control
+        ):
+            return None
+        n = self.model.n
+        rows = self.batch_size or 1
+        block = {
+            _fk.G_KP: self.kp,
+            _fk.G_KI: self.ki,
+            _fk.G_KP_KD: self._kp_over_kd,
+            _fk.G_KI_KD: self._ki_over_kd,
+            _fk.G_ALPHA: self._alpha,
+            _tk.A_PHI: self.boundary_layer,
+            _tk.A_DEAD: self.dead_zone,
+            _tk.A_GAMMA: self.gamma,
+            _tk.A_LEAK: self.leak,
+            _tk.A_KMIN: self.k_min,
+            _tk.A_KMAX: self.k_max,
+        }
+        gains = np.zeros((_tk.N_ASMC_ROWS, rows, n))
+        for row, value in block.items():
+            gains[row] = np.broadcast_to(value, (rows, n))
+        params = _fk.pack_params(_fk.ASMC, False, self.dt, _NO_SYSTEM, _NO_SYSTEM)
+        recorded = {**_SLIDING_ROWS, "K_hat": _tk.S_KHAT, "state.k_hat": _tk.S_KHAT}
+        state = {**_SLIDING_STATE, "k_hat": _tk.S_KHAT}
+        return TickLaw(_fk.ASMC, gains, params, recorded, self.model, self.reference, state)
+
 
 # ------------------------------------------------------------------ the fused sliding step
 def _steps_as(ctrl: object, base: Any) -> bool:
@@ -635,6 +673,10 @@ _SLIDING_ROWS = {
     "state.s_prev": _tk.S_PREV,
     "state.sdot": _tk.S_SDOT,
 }
+
+
+#: The sliding laws' state entries and their workspace rows.
+_SLIDING_STATE = {"int_e": _tk.S_INT, "s_prev": _tk.S_PREV, "sdot": _tk.S_SDOT}
 
 
 @dataclass(frozen=True, eq=False)
@@ -806,7 +848,7 @@ class PID(FrozenController):
         params = _fk.pack_params(law, False, self.dt, _NO_SYSTEM, _NO_SYSTEM)
         signals = {"q_d": _tk.QD, "v_d": _tk.VD, "e": _tk.E, "edot": _tk.EDOT}
         return TickLaw(law, gains, params, {**signals, "state.int_e": _tk.S_INT}, rnea_model,
-                       self.reference)  # fmt: skip
+                       self.reference, {"int_e": _tk.S_INT})  # fmt: skip
 
 
 class ComputedTorque(PID):

@@ -71,6 +71,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from .controllers import AFSMC
 
+from . import waveforms as wf
 from ._io import check_output_dir, write_text_atomic
 from .errors import InputError
 
@@ -321,27 +322,14 @@ def parse_variant(name: str) -> tuple[str, float | None]:
     return kind, number
 
 
-@dataclass(frozen=True, eq=False)
-class _Pulse:
+def _pulse(height: np.ndarray, start: float, width: float) -> wf.Waveform:
     """``height`` (n,) N m for ``start <= t < start + width``, else 0."""
-
-    height: np.ndarray
-    start: float
-    width: float
-
-    def __call__(self, t: float) -> np.ndarray:
-        return self.height if self.start <= t < self.start + self.width else 0.0 * self.height
+    return wf.waveform(wf.window(height, 0.0 * height, start, start + width))
 
 
-@dataclass(frozen=True, eq=False)
-class _Sine:
+def _sine(amplitude: np.ndarray, hz: float) -> wf.Waveform:
     """``amplitude (n,) sin(2 pi f t)`` N m."""
-
-    amplitude: np.ndarray
-    hz: float
-
-    def __call__(self, t: float) -> np.ndarray:
-        return self.amplitude * math.sin(2.0 * math.pi * self.hz * t)
+    return wf.waveform(wf.sine(amplitude, 2.0 * math.pi * hz))
 
 
 def disturbance_peak(robot) -> np.ndarray:
@@ -376,7 +364,7 @@ def variant_scenario(name: str, robot, duration: float | None = None):
     Scenario
     """
     from .payload import Payload
-    from .scenarios import Window, get_scenario
+    from .scenarios import get_scenario
 
     kind, value = parse_variant(name)
     if kind == "noise":
@@ -397,14 +385,16 @@ def variant_scenario(name: str, robot, duration: float | None = None):
         base = base.with_(duration=duration)
     T = base.duration
     if kind == "impulse":
-        pulse = _Pulse(IMPULSE_FACTOR * disturbance_peak(robot), T / 3, IMPULSE_WIDTH)
+        pulse = _pulse(IMPULSE_FACTOR * disturbance_peak(robot), T / 3, IMPULSE_WIDTH)
         return base.with_(name=name, disturbance=pulse, description="impulse at T/3")
     if kind == "sine-disturbance":
-        sine = _Sine(disturbance_peak(robot), SINE_DISTURBANCE_HZ)
+        sine = _sine(disturbance_peak(robot), SINE_DISTURBANCE_HZ)
         return base.with_(name=name, disturbance=sine, description="sinusoidal disturbance")
     if kind == "mass-change":
         return base.with_(
-            name=name, mass_scale=Window(1.5, 1.0, T / 3, 2 * T / 3), description="mass x1.5"
+            name=name,
+            mass_scale=wf.waveform(wf.window(1.5, 1.0, T / 3, 2 * T / 3)),
+            description="mass x1.5",
         )
     if kind == "tool-mass":
         assert value is not None
@@ -744,12 +734,11 @@ def recovery_time(t: np.ndarray, e: np.ndarray, start: float, stop: float) -> np
 
 
 def _window(sc) -> tuple[float, float] | None:
-    from .scenarios import Window
 
     if sc.payload is not None:
         return sc.payload.start, sc.payload.stop
-    if isinstance(sc.mass_scale, Window):
-        return sc.mass_scale.start, sc.mass_scale.stop
+    if isinstance(sc.mass_scale, wf.Waveform):
+        return sc.mass_scale.window_bounds()
     return None
 
 

@@ -96,6 +96,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from . import waveforms as wf
 from ._validation import choice, positive_float, positive_int
 from .errors import InputError
 from .payload import Payload
@@ -267,80 +268,21 @@ def with_tool_payload(
 
 
 # ------------------------------------------------------------------ thesis time functions
-def disturbance_1(t: float) -> float:
-    """Thesis Fig. 5.20 disturbance [N m] (same on every joint).
+# Waveforms are data (armfuzzy.waveforms): a run with them keeps the compiled loop.
 
-    Parameters
-    ----------
-    t : float s
-    """
-    return (
-        20.0
-        + 20.0 * math.sin(20.0 * (t - 1.0))
-        + 30.0 * math.sin(10.0 * (t - 0.5))
-        + (20.0 if t >= 0.5 else 0.0)
-        + (20.0 if t >= 1.0 else 0.0)
-    )
-
-
-def disturbance_2(t: float) -> float:
-    """Thesis Fig. 5.21 disturbance [N m]: 30 for 2 ≤ t < 4 s.
-
-    Parameters
-    ----------
-    t : float s
-    """
-    return 30.0 if 2.0 <= t < 4.0 else 0.0
-
-
-def payload_mass_scale(t: float) -> float:
-    """Thesis Table 5.1: plant link masses × 1.5 for 2 ≤ t < 4 s.
-
-    Parameters
-    ----------
-    t : float s
-    """
-    return 1.5 if 2.0 <= t < 4.0 else 1.0
-
-
-@dataclass(frozen=True, eq=False)
-class ScaledDisturbance:
-    """``scale · shape(t)`` [N m]: a thesis waveform scaled per joint.
-
-    Parameters
-    ----------
-    shape : callable ``t -> float``
-        Scalar waveform (e.g. :func:`disturbance_1`).
-    scale : (n,)
-        Per-joint factor.
-    """
-
-    shape: Callable[[float], float]
-    scale: np.ndarray
-
-    def __call__(self, t: float) -> np.ndarray:
-        return self.shape(t) * self.scale
-
-
-@dataclass(frozen=True, eq=False)
-class Window:
-    """``inside`` for ``start <= t < stop`` [s], else ``outside`` (a step disturbance, a mass
-    schedule).
-
-    Parameters
-    ----------
-    inside, outside : float or (n,)
-        Values in and out of the window.
-    start, stop : float s
-    """
-
-    inside: float | np.ndarray
-    outside: float | np.ndarray
-    start: float
-    stop: float
-
-    def __call__(self, t: float):
-        return self.inside if self.start <= t < self.stop else self.outside
+#: Thesis Fig. 5.20 disturbance [N m] (same on every joint):
+#: 20 + 20 sin(20 (t - 1)) + 30 sin(10 (t - 0.5)) + 20 u(t - 0.5) + 20 u(t - 1).
+disturbance_1 = wf.waveform(
+    wf.constant(20.0),
+    wf.sine(20.0, 20.0, 1.0),
+    wf.sine(30.0, 10.0, 0.5),
+    wf.step(20.0, 0.5),
+    wf.step(20.0, 1.0),
+)
+#: Thesis Fig. 5.21 disturbance [N m]: 30 for 2 <= t < 4 s.
+disturbance_2 = wf.waveform(wf.window(30.0, 0.0, 2.0, 4.0))
+#: Thesis Table 5.1: plant link masses x 1.5 for 2 <= t < 4 s.
+payload_mass_scale = wf.waveform(wf.window(1.5, 1.0, 2.0, 4.0))
 
 
 def robustness(reference: Reference, duration: float, prefix: str = "") -> dict[str, Scenario]:
@@ -618,7 +560,7 @@ def _sized_scenarios(robot) -> dict[str, Scenario]:
     def tracking(name: str, desc: str, **kw) -> Scenario:
         return Scenario(name, hs, t_hs, hs(0.0)[0], zeros.copy(), description=desc, **kw)
 
-    step = DISTURBANCE_FRACTION * effort
+    height = DISTURBANCE_FRACTION * effort
     return {
         "high-speed": tracking(
             "high-speed",
@@ -640,18 +582,18 @@ def _sized_scenarios(robot) -> dict[str, Scenario]:
             "disturbance-1",
             f"high-speed + Disturbance I scaled to a peak of {DISTURBANCE_FRACTION:.0%} of each "
             "joint's effort limit",
-            disturbance=ScaledDisturbance(disturbance_1, step / DISTURBANCE_1_PEAK),
+            disturbance=disturbance_1.scaled(height / DISTURBANCE_1_PEAK),
         ),
         "disturbance-2": tracking(
             "disturbance-2",
             f"high-speed + {DISTURBANCE_FRACTION:.0%} of each joint's effort limit for "
             f"{third[0]:g}-{third[1]:g} s",
-            disturbance=Window(step, zeros, *third),
+            disturbance=wf.waveform(wf.window(height, zeros, *third)),
         ),
         "payload": tracking(
             "payload",
             f"high-speed; plant masses x1.5 for {third[0]:g}-{third[1]:g} s, nominal controller",
-            mass_scale=Window(1.5, 1.0, *third),
+            mass_scale=wf.waveform(wf.window(1.5, 1.0, *third)),
         ),
         "rest-to-rest": _sized_rest_to_rest(robot, home, room),
     }

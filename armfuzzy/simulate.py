@@ -49,6 +49,7 @@ from .errors import ArmfuzzyError, ArmfuzzyWarning, InputError, SimulationDiverg
 from .model import RobotModel
 from .payload import Payload
 from .result import JointLimits, SimulationResult
+from .waveforms import Waveform
 
 if TYPE_CHECKING:  # pragma: no cover
     from .realism import Realism
@@ -309,6 +310,24 @@ class _Disturbance:
             ) from None
         self.value_shape = np.shape(first)
 
+    def packed(self) -> np.ndarray:
+        """The disturbance as the compiled loop's kernels take it (a :class:`Waveform` only:
+        see :attr:`compiled`)."""
+        assert isinstance(self.fn, Waveform)
+        return self.fn.packed(self.shape[1])
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the compiled loop can evaluate this disturbance itself: none, or a
+        :class:`~armfuzzy.waveforms.Waveform` whose values fit the batch (any other callable is
+        called by the reference loop, once per stage time)."""
+        if self.fn is None:
+            return True
+        if not isinstance(self.fn, Waveform):
+            return False
+        shape = self.fn.value_shape(self.shape[1])
+        return len(shape) < 2 or shape == self.shape
+
     def _call(self, t: float) -> float | np.ndarray:
         assert self.fn is not None
         try:
@@ -536,9 +555,9 @@ class _Recorder:
                 ) from None
 
     def recorded_names(self) -> list[str]:
-        """The names of every recorded ``(T, B, n)`` array but ``tau_d`` (zero without a
-        disturbance): ``q``, ``v``, ``tau`` and the kept signals."""
-        return ["q", "v", "tau", *self.signals]
+        """The names of every recorded ``(T, B, n)`` array: ``q``, ``v``, ``tau``, ``tau_d``
+        (with a disturbance; zero without) and the kept signals."""
+        return ["q", "v", "tau", *(["tau_d"] if self.has_disturbance else []), *self.signals]
 
     def stack(self, names: Sequence[str]) -> np.ndarray:
         """One ``(len(names), T, B, n)`` block whose rows become the arrays ``names`` (of
@@ -546,7 +565,7 @@ class _Recorder:
         first = self.q
         block = _memory.empty((len(names), *first.shape))
         for row, name in zip(block, names):
-            if name in ("q", "v", "tau"):
+            if name in ("q", "v", "tau", "tau_d"):
                 setattr(self, name, row)
             else:
                 self.signals[name] = row
@@ -955,18 +974,30 @@ def simulate(
     block = (2, B, n)
     one = target._aba_one() if B == 1 else None
     one_arm = None if one is None else (*one, tuple(w[0] for w in work))
-    if _compiled_loop.ENABLED and dist.is_zero and schedule.fn is None and payload is None:
+    # Time functions that are data (waveforms) and one plant for the batch: the compiled loop.
+    if (
+        _compiled_loop.ENABLED
+        and dist.compiled
+        and (schedule.fn is None or (isinstance(schedule.fn, Waveform) and target is plant))
+    ):
         tick_law = getattr(controller, "tick_law", None)
         law = tick_law() if callable(tick_law) else None
         if law is not None:
-            # No schedule: the plant itself is the dynamics' target.
+            sched = schedule if schedule.fn is not None else None
             if _compiled_loop.run(
-                law, run, plant, recorder, state, saturating, effort, guard, dist
+                law, run, plant, recorder, state, saturating, effort, guard, dist, sched, payload
             ):
-                return _result(run, controller, plant, limits, recorder, guard, None, meta or {})
+                return _result(
+                    run, controller, plant, limits, recorder, guard, payload, meta or {}
+                )
             # A NaN fuzzy input, or a reference the compiled tick cannot sample: the reference
-            # loop below runs from t = 0 and names what happened.
-            recorder = _Recorder(run, n, False, signals, state, keep, command=saturating)
+            # loop below runs from t = 0 (the plant as at t = 0) and names what happened.
+            schedule.apply(0.0)
+            if payload is not None:
+                target.set_payload_active(payload.active(0.0))
+            recorder = _Recorder(
+                run, n, not dist.is_zero, signals, state, keep, command=saturating
+            )
             guard = _DivergenceGuard(run)
 
     # Loop invariants as locals: each attribute lookup costs ~30 ns, a tick makes dozens.

@@ -85,6 +85,7 @@ from typing import Any
 
 import numpy as np
 
+from . import waveforms as wf
 from ._executors import DASK_HINT, Executor, make_executor
 from ._io import check_output_file, write_text_atomic
 from .errors import ArmfuzzyWarning, InputError
@@ -731,14 +732,11 @@ def _scenario(robot: str, name: str, duration: float | None):
 def _payload_window(sc) -> tuple[float, float]:
     """The window in which ``payload_scale`` applies: the scenario's mass schedule's, or the
     whole run for a scenario without one."""
-    from .scenarios import Window, payload_mass_scale
-
     if sc.mass_scale is None:
         return (-math.inf, math.inf)
-    if isinstance(sc.mass_scale, Window):
-        return (sc.mass_scale.start, sc.mass_scale.stop)
-    if sc.mass_scale is payload_mass_scale:
-        return (2.0, 4.0)
+    bounds = sc.mass_scale.window_bounds() if isinstance(sc.mass_scale, wf.Waveform) else None
+    if bounds is not None:
+        return bounds
     raise _fail("payload_scale", f"scenario {sc.name}'s mass schedule has no payload window")
 
 
@@ -796,8 +794,7 @@ def _mass_function(sc, chunk: _Chunk, n: int) -> Callable[[float], Any] | None:
         inside = me * chunk.params["payload_scale"]
         if np.all(inside == inside[0]) and np.all(me == me[0]):
             # One plant for every arm: keep the batched dynamics (no per-arm models).
-            a, b = float(inside[0]), float(me[0])
-            return lambda t: a if start <= t < stop else b
+            return wf.waveform(wf.window(float(inside[0]), float(me[0]), start, stop))
         inside_bn = np.repeat(inside[:, None], n, axis=1)
         outside_bn = np.repeat(me[:, None], n, axis=1)
         return lambda t: inside_bn if start <= t < stop else outside_bn
@@ -806,7 +803,11 @@ def _mass_function(sc, chunk: _Chunk, n: int) -> Callable[[float], Any] | None:
         return base
     if np.all(me == me[0]):
         k = float(me[0])
-        return (lambda t: k) if base is None else (lambda t: k * np.asarray(base(t), float))
+        if base is None:
+            return wf.waveform(wf.constant(k))
+        if isinstance(base, wf.Waveform) and base.member_scale is None:
+            return base.per_member(k)
+        return lambda t: k * np.asarray(base(t), float)
     me_b1 = me[:, None]
     ones = np.ones((1, n))
     if base is None:
@@ -820,6 +821,11 @@ def _disturbance_function(sc, chunk: _Chunk, n: int) -> Callable[[float], Any] |
     if base is None or "disturbance_scale" not in chunk.varied:
         return base
     ds = chunk.params["disturbance_scale"]
+    if isinstance(base, wf.Waveform) and base.member_scale is None:
+        # Data: the run keeps the compiled loop (the same products as the callables below).
+        if np.all(ds == ds[0]):
+            return base.per_member(float(ds[0]))
+        return base.per_member(np.asarray(ds, dtype=float), n)
     if np.all(ds == ds[0]):
         k = float(ds[0])
         return lambda t: k * np.asarray(base(t), dtype=float)

@@ -5,6 +5,9 @@ Goals (issue 4): AFSMC step <= 50 us median; one simulated second (1 kHz, RK4, A
 pick-and-place (12 s) <= 0.6 s. Issue 14: AFSMC step <= 8 us; a simulated second within 2.5x of
 the Pinocchio calls it makes, on the thesis arm, the UR5 and the Panda (one group per arm: the
 ratio is read within the group, beside the same second through the reference loop).
+Issue 19: AFSMC on disturbance-1 (the thesis's Table 5.2 run) and ASMC within 2.0x of the
+Pinocchio calls, high-speed within 1.9x (thesis arm's group); a 10-particle PSO swarm on
+disturbance-1 within 1.3x of its pool calls (its own group).
 """
 
 from __future__ import annotations
@@ -81,6 +84,23 @@ def test_closed_loop_second(benchmark, arms, arm_name, name):
     assert res.q.shape == (1001, arm.n)
 
 
+@pytest.mark.parametrize(
+    ("name", "scenario_name"), [("afsmc", "disturbance-1"), ("asmc", "high-speed")]
+)
+def test_closed_loop_second_thesis_runs(benchmark, arms, name, scenario_name):
+    """AFSMC under Disturbance I (a waveform the compiled tick evaluates at each RK4 stage) and
+    the Lyapunov-adaptive SMC, in the thesis arm's group."""
+    benchmark.group = "one simulated second (1 kHz, RK4), thesis"
+    arm = arms["thesis"]
+    sc = get_scenario(scenario_name, arm)
+    ctrl = make_controller(name, arm, sc.reference)
+    q0, v0 = sc.initial_state(arm.n)
+    kwargs = {"disturbance": sc.disturbance}
+    simulate(arm, ctrl, 1.0, q0, v0, **kwargs)
+    res = benchmark(simulate, arm, ctrl, 1.0, q0, v0, **kwargs)
+    assert res.q.shape == (1001, arm.n)
+
+
 @pytest.mark.parametrize("arm_name", ARMS)
 def test_closed_loop_second_reference_loop(benchmark, arms, arm_name, monkeypatch):
     """The same AFSMC second through the reference loop (controller.step every tick, the loop
@@ -118,3 +138,30 @@ def test_batched_simulate(benchmark, robot):
         simulate, (robot, ctrl, 1.0, np.zeros((B, 3))), {"record": ("e",)}, rounds=3, iterations=1
     )
     assert res.q.shape == (1001, B, 3)
+
+
+@pytest.mark.benchmark(group="PSO swarm of 10 particles, disturbance-1 (6 s), AFSMC")
+def test_swarm_pool_calls(benchmark, robot):
+    """Baseline: the pool calls of the swarm's batched run (10 arms, 6 simulated seconds)."""
+    second = tick_breakdown.pool_calls_second(robot, 10)
+
+    def six():
+        for _ in range(6):
+            second()
+
+    benchmark.pedantic(six, rounds=3, iterations=1)
+
+
+@pytest.mark.benchmark(group="PSO swarm of 10 particles, disturbance-1 (6 s), AFSMC")
+def test_swarm_evaluation(benchmark, robot):
+    """One PSO iteration's objective: every particle's ITAE from one batched run."""
+    from armfuzzy.tuning import THESIS_LOWER, THESIS_UPPER, evaluate_swarm
+
+    rng = np.random.default_rng(0)
+    positions = rng.uniform(THESIS_LOWER, THESIS_UPPER, (10, 9))
+    sc = get_scenario("disturbance-1")
+    evaluate_swarm("afsmc", sc, robot, positions)
+    costs, _ = benchmark.pedantic(
+        evaluate_swarm, ("afsmc", sc, robot, positions), rounds=3, iterations=1
+    )
+    assert costs.shape == (10,)

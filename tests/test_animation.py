@@ -469,7 +469,9 @@ def test_labels_and_clock_in_headless_chromium(runs, page, tmp_path):
         match = re.fullmatch(r"t = (\d+\.\d\d) s / 3\.00 s", text)
         assert match, text
         shown.append(float(match.group(1)))
-        assert shown[-1] == pytest.approx(animator_time, abs=0.005)  # the animator's clock
+        # The animator's clock, to the label's rounding (0.005 s) and one frame (1/60 s): the
+        # probe reads both between frames, and the clock runs on while a loaded machine paints.
+        assert shown[-1] == pytest.approx(animator_time, abs=0.005 + 1 / 60)
     assert all(np.diff(shown) >= 0) and shown[-1] > shown[0], shown  # it advanced
 
     # In a screenshot (a taller viewport than --dump-dom's, so other pixel places): each label is

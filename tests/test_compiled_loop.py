@@ -14,7 +14,7 @@ import armfuzzy as af
 from armfuzzy import _compiled_loop, _memory, robots, trajectories
 from armfuzzy.controllers import AFSMC, FSMC, PID, make_controller
 from armfuzzy.errors import SimulationDiverged
-from armfuzzy.scenarios import get_scenario
+from armfuzzy.scenarios import SCENARIOS, get_scenario
 from armfuzzy.trajectories import (
     FunctionReference,
     MinimumJerkReference,
@@ -170,15 +170,152 @@ def test_user_references_take_the_compiled_loop_through_calls(monkeypatch, compi
     _assert_identical(fast, slow)
 
 
+# ------------------------------------------------ scenarios: disturbances, schedules, payloads
+LAWS = ("smc", "fsmc", "afsmc", "asmc", "pid", "ctc")
+
+
+@pytest.mark.parametrize("scenario", sorted(set(SCENARIOS) - {"realistic"}))
+@pytest.mark.parametrize("name", LAWS)
+@pytest.mark.parametrize("batch", [None, 3])
+def test_every_builtin_scenario_and_law_is_bit_identical(
+    monkeypatch, compiled_runs, arms, scenario, name, batch
+):
+    """The thesis's own runs (Table 5.2's Disturbance I, PSO's objective, the payload scenario)
+    take the compiled loop: waveform disturbances and mass windows are data its kernels
+    evaluate at every RK4 stage time."""
+    robot = arms["thesis"]
+    sc = get_scenario(scenario, robot)
+    q0, v0 = sc.initial_state(robot.n)
+    if batch:
+        q0 = q0 + np.linspace(-0.05, 0.05, batch)[:, None]
+    # Windows at 2-4 s: run past their start (and the disturbance steps at 0.5 and 1 s).
+    duration = 2.1 if scenario in ("disturbance-2", "payload") else 1.1
+    fast, ref = _both(
+        monkeypatch,
+        lambda: make_controller(name, robot, sc.reference),
+        robot,
+        duration,
+        q0,
+        v0,
+        disturbance=sc.disturbance,
+        mass_scale=sc.mass_scale,
+        payload=sc.payload,
+    )
+    assert compiled_runs == [True]
+    _assert_identical(fast, ref)
+    if sc.disturbance is not None:
+        assert np.abs(fast.tau_d).max() > 0
+
+
+@pytest.mark.parametrize("arm", ["ur5", "panda"])
+@pytest.mark.parametrize("scenario", ["disturbance-1", "disturbance-2", "payload"])
+def test_sized_scenarios_on_other_arms_are_bit_identical(
+    monkeypatch, compiled_runs, arms, arm, scenario
+):
+    """Per-joint scaled waveforms and windows of the sized scenarios, saturating arms."""
+    robot = arms[arm]
+    sc = get_scenario(scenario, robot)
+    q0, v0 = sc.initial_state(robot.n)
+    start = 0.0 if sc.mass_scale is None and scenario != "disturbance-2" else sc.duration / 3
+    fast, ref = _both(
+        monkeypatch,
+        lambda: make_controller("afsmc", robot, sc.reference),
+        robot,
+        round(start + 0.3, 3),
+        q0,
+        v0,
+        disturbance=sc.disturbance,
+        mass_scale=sc.mass_scale,
+        substeps=2,
+    )
+    assert compiled_runs == [True]
+    _assert_identical(fast, ref)
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_waveforms_per_member_payload_and_frozen_arms(monkeypatch, compiled_runs, arms, substeps):
+    """A disturbance scaled per batch member (the sweeps' disturbance_scale), a tool payload in
+    a window and a mass window together, with a member that diverges and is frozen."""
+    from armfuzzy import waveforms as wf
+
+    robot = arms["thesis"]
+    sc = get_scenario("disturbance-1")
+    dist = sc.disturbance.per_member(np.array([0.5, 400.0, 1.0, 2.0]), 3)
+    mass = wf.waveform(wf.window(1.3, 1.0, 0.2, 0.6))
+    payload = af.Payload(robot.tool_frame, 5.0, start=0.3, stop=0.7)
+    q0 = np.zeros((4, 3))
+    fast, ref = _both(
+        monkeypatch,
+        lambda: make_controller("fsmc", robot, sc.reference),
+        robot,
+        0.8,
+        q0,
+        disturbance=dist,
+        mass_scale=mass,
+        payload=payload,
+        substeps=substeps,
+        velocity_bound=6.0,  # the 400x member runs away (the others peak at 3.2 rad/s)
+        on_diverge="freeze",
+    )
+    assert compiled_runs == [True]
+    _assert_identical(fast, ref)
+    assert fast.diverged.tolist() == [False, True, False, False]
+
+
+def test_waveform_calls_equal_the_compiled_evaluation():
+    """Every term kind, scalar and per joint, joint and member scales: the kernel's values are
+    the Python definition's, bit for bit, over 20,000 times (and on the thesis's own
+    Disturbance I written out as the thesis prints it)."""
+    from armfuzzy import _tick_kernel as tk
+    from armfuzzy import waveforms as wf
+    from armfuzzy.scenarios import disturbance_1
+
+    n = 3
+    shapes = [
+        disturbance_1,
+        disturbance_1.scaled([0.1, 2.0, -3.0]),
+        disturbance_1.per_member(2.5),
+        disturbance_1.scaled([1.0, 2.0, 3.0]).per_member(np.array([0.5, -1.0]), n),
+        wf.waveform(wf.window([1.0, -2.0, 3.0], [0.0, -0.0, 0.5], 0.1, 0.7)),
+        wf.waveform(wf.sine([1.0, 2.0, -3.0], 2.0 * math.pi * 2.0), wf.step(-1.5, 0.25)),
+    ]
+    times = np.linspace(0.0, 2.0, 20001)
+    for shape in shapes:
+        D = shape.packed(n)
+        Dw = np.empty(len(shape.terms))
+        B = np.size(shape.member_scale) if np.ndim(shape.member_scale) == 1 else 1
+        W = np.zeros((tk.N_ROWS, B, n))
+        for t in times.tolist():
+            tk._disturb(D, Dw, t, W, tk.TAU_D, False)
+            expected = np.broadcast_to(shape(t), (B, n))
+            assert np.array_equal(W[tk.TAU_D], expected), (shape, t)
+
+    def printed(t):
+        return (
+            20.0
+            + 20.0 * math.sin(20.0 * (t - 1.0))
+            + 30.0 * math.sin(10.0 * (t - 0.5))
+            + (20.0 if t >= 0.5 else 0.0)
+            + (20.0 if t >= 1.0 else 0.0)
+        )
+
+    assert all(disturbance_1(t) == printed(t) for t in times.tolist())
+
+
 # ----------------------------------------------------------------- what takes the reference loop
-def test_disturbance_mass_schedule_and_payload_take_the_reference_loop(compiled_runs, arms):
+def test_callable_disturbances_and_per_arm_masses_take_the_reference_loop(compiled_runs, arms):
+    """A Python callable may keep state of its own (a random draw per call): it is called by
+    the reference loop, exactly once per stage time; a (B, n) mass schedule needs one plant per
+    arm."""
+    from armfuzzy import waveforms as wf
+
     robot = arms["thesis"]
     sc = get_scenario("high-speed")
     ctrl = AFSMC(robot, sc.reference)
     af.simulate(robot, ctrl, 0.05, np.zeros(3), disturbance=lambda t: np.ones(3))
     af.simulate(robot, ctrl, 0.05, np.zeros(3), mass_scale=lambda t: 1.0)
-    payload = af.Payload(mass=1.0, frame=robot.tool_frame)
-    af.simulate(robot, ctrl, 0.05, np.zeros(3), payload=payload)
+    per_arm = wf.waveform(wf.constant(1.2)).per_member(np.array([1.0, 1.1]), 3)
+    af.simulate(robot, ctrl, 0.05, np.zeros((2, 3)), mass_scale=per_arm)
     assert compiled_runs == []
 
 
@@ -204,9 +341,8 @@ def test_subclasses_with_their_own_law_take_the_reference_loop(compiled_runs, ar
     assert compiled_runs == []
 
 
-def test_adaptive_smc_and_open_loop_take_the_reference_loop(compiled_runs, arms):
+def test_open_loop_takes_the_reference_loop(compiled_runs, arms):
     robot = arms["thesis"]
-    af.simulate(robot, make_controller("asmc", robot, high_speed()), 0.05, np.zeros(3))
     af.simulate(robot, af.OpenLoop(np.zeros(3)), 0.05, np.zeros(3))
     assert compiled_runs == []
 
@@ -236,9 +372,7 @@ UNSTABLE = {1: 1e9, 3: 1e8, 5: 1e7}  # PID gains unstable at 1 kHz, each at its 
     [({0: 1e9}, 1), ({2: 1e9}, 1), ({5: 1e9}, 1), (UNSTABLE, 1), (UNSTABLE, 3)],
     ids=["first", "middle", "last", "three-at-three-ticks", "three-substeps"],
 )
-def test_frozen_members_as_the_reference_loop(
-    monkeypatch, compiled_runs, arms, unstable, substeps
-):
+def test_frozen_members_as_the_reference_loop(monkeypatch, compiled_runs, arms, unstable, substeps):
     robot = arms["thesis"]
     kp = np.full((6, 3), 1e3)
     for member, gain in unstable.items():
@@ -394,9 +528,7 @@ def test_references_the_compiled_loop_cannot_sample_itself(monkeypatch, compiled
     assert compiled_runs == [True, False]
 
 
-def test_a_reference_that_raises_is_named_by_the_reference_loop(
-    monkeypatch, compiled_runs, arms
-):
+def test_a_reference_that_raises_is_named_by_the_reference_loop(monkeypatch, compiled_runs, arms):
     robot = arms["thesis"]
 
     def ref(t):
