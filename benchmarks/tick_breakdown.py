@@ -20,7 +20,7 @@ import warnings
 import numpy as np
 import pinocchio as pin
 
-from armfuzzy import _compiled_loop, robots
+from armfuzzy import _compiled_loop, robots, waveforms
 from armfuzzy import _tick_kernel as _tk
 from armfuzzy.controllers import make_controller
 from armfuzzy.scenarios import get_scenario
@@ -66,11 +66,14 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
         src = np.array([_tk.Q, _tk.V, _tk.TAU, _tk.E])
         effort = np.full(n, np.inf)
         args = (law.gains, law.params, 1e-3, 1e6, 1e4)
+        none, none_w = waveforms.NONE_PACKED, np.empty(1)  # no disturbance
         rows["compiled: control kernel (RK4 combine + law up to its RNEA)"] = _cpu_us(
             lambda: _tk.control(a, W, ref, 5, *args, True, False)
         )
         rows["compiled: finish kernel (torque, record, state)"] = _cpu_us(
-            lambda: _tk.finish(a, W, rec, src, 5, 1, effort, False, law.law, False)
+            lambda: _tk.finish(
+                a, W, rec, src, 5, 1, effort, False, law.law, False, none, none_w, 5e-3, 5e-4, 1e-3
+            )
         )
         rows["compiled: stage kernel, one of three"] = _cpu_us(lambda: _tk.stage(a, W, 1, 5e-4))
         rows["compiled: reference block of 512 ticks, per tick"] = (
