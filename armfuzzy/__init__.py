@@ -4,8 +4,7 @@ Data path: URDF -> :class:`RobotModel` -> controller -> :func:`simulate` ->
 :class:`SimulationResult` -> indices, plots, HTML.
 """
 
-from . import metrics, realism, robots, scenarios
-from .controllers import (
+from .control.controllers import (
     AFSMC,
     FSMC,
     PID,
@@ -20,7 +19,8 @@ from .controllers import (
     make_controller,
     register,
 )
-from .errors import (
+from .control.protocol import OpenLoop, TorqueSource
+from .core.errors import (
     ArmfuzzyError,
     ArmfuzzyWarning,
     FrozenError,
@@ -29,10 +29,12 @@ from .errors import (
     UnreachableError,
     URDFError,
 )
-from .experiment import compare, run_scenario
-from .model import RobotModel, load_robot
-from .payload import Payload
-from .realism import (
+from .robot import robots
+from .robot.model import RobotModel, load_robot
+from .robot.payload import Payload
+from .robot.urdf import check_meshes, check_urdf, default_urdf_path
+from .sim import metrics, realism
+from .sim.realism import (
     Actuator,
     Delay,
     Encoder,
@@ -40,20 +42,31 @@ from .realism import (
     Realism,
     SensorNoise,
     VelocityEstimator,
-    compare_under_realism,
-    plot_realism_torques,
 )
-from .result import JointLimits, SimulationResult
-from .simulate import OpenLoop, TorqueSource, simulate
-from .urdf import check_meshes, check_urdf, default_urdf_path
+from .sim.result import JointLimits, SimulationResult
+from .sim.simulate import simulate
+from .studies import scenarios
+from .studies.experiment import compare, run_scenario
 
 __version__ = "0.1.0"
 
 
+#: Public names whose modules load only when first used (matplotlib, the comparison study).
+_LAZY = {
+    "compare_under_realism": ("armfuzzy.studies.realism_comparison", "compare_under_realism"),
+    "plot_realism_torques": ("armfuzzy.report.plotting", "plot_realism_torques"),
+}
+
+
 def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        module, attr = _LAZY[name]
+        return getattr(importlib.import_module(module), attr)
     # CONTROLLERS follows the registry: a controller added by register() is listed at once.
     if name == "CONTROLLERS":
-        from . import controllers as _controllers
+        from .control import controllers as _controllers
 
         return _controllers.CONTROLLERS
     raise AttributeError(f"module 'armfuzzy' has no attribute {name!r}")

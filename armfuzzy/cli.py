@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import check_output_dir, check_output_file, dumps
-from .errors import ArmfuzzyError, InputError
-from .realism import EFFECTS as _EFFECTS
-from .report import indices_table
+from .core.errors import ArmfuzzyError, InputError
+from .core.files import check_output_dir, check_output_file, dumps
+from .report.figures import indices_table
+from .sim.realism import EFFECTS as _EFFECTS
 
 _JSON_HELP = (
     "print the indices as strict JSON (a value that is not finite, e.g. a settling time never "
@@ -53,7 +53,7 @@ def _figure_path(arg: str | None, default_name: str, option: str) -> Path | None
 
 def _gains_per_controller(files: list[str] | None, names: tuple[str, ...]) -> dict[str, dict]:
     """Each ``--gains`` file applied to the controller it names, which must be one of ``names``."""
-    from .gains import read_gains
+    from .control.gains import read_gains
 
     gains: dict[str, dict] = {}
     source: dict[str, str] = {}
@@ -71,7 +71,7 @@ def _gains_per_controller(files: list[str] | None, names: tuple[str, ...]) -> di
 
 
 def _single_gains(files: list[str] | None, controller: str) -> dict | None:
-    from .gains import load_gains
+    from .control.gains import load_gains
 
     if not files:
         return None
@@ -82,14 +82,14 @@ def _single_gains(files: list[str] | None, controller: str) -> dict | None:
 
 def _robot(args: argparse.Namespace):
     """The robot of ``--robot NAME|PATH.urdf`` (default: the thesis arm)."""
-    from .robots import load
+    from .robot.robots import load
 
     return load(args.robot)
 
 
 def _scenario_with_effects(args: argparse.Namespace, robot):
     """The scenario of ``--scenario`` with the realism of ``--effects`` and ``--seed``."""
-    from .scenarios import get_scenario, realistic_effects
+    from .studies.scenarios import get_scenario, realistic_effects
 
     sc = get_scenario(args.scenario, robot)
     if args.effects is not None:
@@ -128,8 +128,8 @@ def _effects_doc(sc) -> dict:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .experiment import run_scenario
-    from .metrics import compute_indices
+    from .sim.metrics import compute_indices
+    from .studies.experiment import run_scenario
 
     plot = _figure_path(args.plot, f"{args.controller}_{args.scenario}.png", "--plot")
     gains = _single_gains(args.gains, args.controller)
@@ -138,7 +138,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     res = run_scenario(args.controller, sc, robot, gains=gains, dt=args.dt, substeps=args.substeps)
     indices = compute_indices(res)
     if plot is not None:
-        from .plotting import plot_comparison
+        from .report.plotting import plot_comparison
 
         plot_comparison({args.controller: res}, plot, f"{args.controller.upper()}, {args.scenario}")
     if args.json:
@@ -162,16 +162,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .controllers import CONTROLLERS
+    from .control.controllers import CONTROLLERS
 
     default = f"compare_{args.scenario}.png"
     plot = _figure_path(args.plot or default, default, "--plot")
     assert plot is not None  # a name was given
     gains = _gains_per_controller(args.gains, CONTROLLERS)
 
-    from .experiment import compare
-    from .metrics import compute_indices
-    from .plotting import plot_comparison
+    from .report.plotting import plot_comparison
+    from .sim.metrics import compute_indices
+    from .studies.experiment import compare
 
     robot = _robot(args)
     sc = _scenario_with_effects(args, robot)
@@ -195,8 +195,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     if plot is not None and plot.resolve() == out.resolve():
         raise InputError(f"--out and --plot are the same file: {out}")
 
-    from ._executors import make_executor
-    from .tuning import TuningInterrupted, tune
+    from .studies.executors import make_executor
+    from .studies.tuning import TuningInterrupted, tune
 
     executor = make_executor(args.workers, args.scheduler, timeout=args.timeout)
     try:
@@ -230,7 +230,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     finally:
         executor.close()
     if plot is not None:
-        from .plotting import plot_tuning_history
+        from .report.plotting import plot_tuning_history
 
         plot_tuning_history(
             {args.controller: result},
@@ -242,7 +242,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         f"best ITAE {result.best_cost:.6g} after {len(result.cost_history)} iterations "
         f"({n_div} diverged particle evaluations); gains written to {out}"
     )
-    from .tuning import tuned_variables
+    from .studies.tuning import tuned_variables
 
     for key in tuned_variables(args.controller):
         values = np.asarray(result.best_gains[key], dtype=float).round(6).tolist()
@@ -253,7 +253,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import EXAMPLE_SPEC, Study, SweepInterrupted, run_study
+    from .studies.sweep import EXAMPLE_SPEC, Study, SweepInterrupted, run_study
 
     if args.example_spec:
         if args.spec is not None or args.out is not None:
@@ -283,7 +283,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def _cmd_robustness(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out, "--out")
-    from .robustness import run_campaign
+    from .studies.robustness import run_campaign
 
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     campaign = run_campaign(
@@ -299,7 +299,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 
 
 def _robustness_parser(sub) -> None:
-    from .robustness import BUDGETS
+    from .studies.robustness import BUDGETS
 
     p = sub.add_parser(
         "robustness",
@@ -377,7 +377,7 @@ def _sweep_parser(sub) -> None:
         "--keep-series",
         action="store_true",
         help="also keep the time series (q, v, tau, e): one .npz per chunk in OUT.series/ "
-        "(armfuzzy.sweep.load_series reads a run's)",
+        "(armfuzzy.studies.sweep.load_series reads a run's)",
     )
     _executor_options(p, "run the chunks")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -385,7 +385,7 @@ def _sweep_parser(sub) -> None:
 
 
 def _comparison_names(arg: str | None) -> tuple[str, ...]:
-    from .controllers import CONTROLLERS
+    from .control.controllers import CONTROLLERS
 
     if arg is None:
         return ("smc", "fsmc", "afsmc")
@@ -420,8 +420,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         single = _single_gains(args.gains, args.controller)
         gains = {} if single is None else {args.controller: single}
 
-    from .animation import export_html
-    from .experiment import compare
+    from .report.animation import export_html
+    from .studies.experiment import compare
 
     robot = _robot(args)
     runs = compare(args.scenario, names, robot, gains=gains)
@@ -435,9 +435,9 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 def _cmd_verify(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out, "--out")
 
-    from ._io import write_text_atomic
-    from .plotting import plot_open_loop
-    from .verification import run_open_loop_verification
+    from .core.files import write_text_atomic
+    from .report.plotting import plot_open_loop
+    from .studies.verification import run_open_loop_verification
 
     runs = run_open_loop_verification(duration=args.duration)
     out.mkdir(parents=True, exist_ok=True)
@@ -464,7 +464,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     check_output_dir(args.out, "--out")
 
-    from .reproduce import reproduce
+    from .report.reproduce import reproduce
 
     reproduce(args.out, quick=args.quick, quiet=args.quiet)
     return 0
@@ -510,8 +510,8 @@ _seed = _integer(0, 2**32, "[0, 2**32)")
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``armfuzzy`` and its subcommands."""
-    from .controllers import CONTROLLERS
-    from .scenarios import SCENARIOS
+    from .control.controllers import CONTROLLERS
+    from .studies.scenarios import SCENARIOS
 
     parser = _Parser(
         prog="armfuzzy",
@@ -533,7 +533,7 @@ def build_parser() -> argparse.ArgumentParser:
         )
 
     def robot_option(p):
-        from .robots import names
+        from .robot.robots import names
 
         p.add_argument(
             "--robot",

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import armfuzzy as af
-from armfuzzy.errors import ArmfuzzyWarning
-from armfuzzy.scenarios import get_scenario
+from armfuzzy.core.errors import ArmfuzzyWarning
+from armfuzzy.studies.scenarios import get_scenario
 
 ARMS = ("thesis", "ur5", "panda")
 

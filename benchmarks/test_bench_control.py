@@ -16,11 +16,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from armfuzzy import RobotModel, _compiled_loop, robots
-from armfuzzy.controllers import make_controller
-from armfuzzy.experiment import run_scenario
-from armfuzzy.scenarios import get_scenario
-from armfuzzy.simulate import simulate
+from armfuzzy import RobotModel, robots
+from armfuzzy.control.controllers import make_controller
+from armfuzzy.sim import compiled as _compiled_loop
+from armfuzzy.sim.simulate import simulate
+from armfuzzy.studies.experiment import run_scenario
+from armfuzzy.studies.scenarios import get_scenario
 from benchmarks import tick_breakdown
 
 Q = np.array([[0.3, -0.5, 0.8]])
@@ -155,7 +156,7 @@ def test_swarm_pool_calls(benchmark, robot):
 @pytest.mark.benchmark(group="PSO swarm of 10 particles, disturbance-1 (6 s), AFSMC")
 def test_swarm_evaluation(benchmark, robot):
     """One PSO iteration's objective: every particle's ITAE from one batched run."""
-    from armfuzzy.tuning import THESIS_LOWER, THESIS_UPPER, evaluate_swarm
+    from armfuzzy.studies.tuning import THESIS_LOWER, THESIS_UPPER, evaluate_swarm
 
     rng = np.random.default_rng(0)
     positions = rng.uniform(THESIS_LOWER, THESIS_UPPER, (10, 9))

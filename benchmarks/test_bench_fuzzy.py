@@ -14,7 +14,7 @@ import pytest
 import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
-from armfuzzy.rules import FSMC_RULES, LABELS, fsmc_system
+from armfuzzy.control.rules import FSMC_RULES, LABELS, fsmc_system
 
 S3 = np.array([0.12, -0.47, 0.81])
 SD3 = np.array([0.05, 0.33, -0.62])

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import armfuzzy as af
-from armfuzzy.animation import export_html
-from armfuzzy.errors import ArmfuzzyWarning
+from armfuzzy.core.errors import ArmfuzzyWarning
+from armfuzzy.report.animation import export_html
 
 
 def _runs(arm, count: int):

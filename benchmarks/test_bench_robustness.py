@@ -9,7 +9,7 @@ import pytest
 pytest.importorskip("pandas")
 pytest.importorskip("pyarrow")
 
-from armfuzzy.robustness import n_runs, run_campaign  # noqa: E402
+from armfuzzy.studies.robustness import n_runs, run_campaign  # noqa: E402
 
 
 @pytest.mark.benchmark(group="robustness")

@@ -19,8 +19,8 @@ import pytest
 pytest.importorskip("dask.distributed")
 pytest.importorskip("pyarrow")
 
-from armfuzzy._executors import make_executor  # noqa: E402
-from armfuzzy.sweep import Study, run_study  # noqa: E402
+from armfuzzy.studies.executors import make_executor  # noqa: E402
+from armfuzzy.studies.sweep import Study, run_study  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -107,7 +107,7 @@ def test_per_chunk_overhead(benchmark, cluster, tmp_path):
 _MEMORY = """
 import json, resource, sys, tempfile
 from pathlib import Path
-from armfuzzy.sweep import Study, run_study
+from armfuzzy.studies.sweep import Study, run_study
 samples = int(sys.argv[1])
 study = Study(controllers=("pid",), duration=0.02, random={"model_error": [0.8, 1.2]},
               samples=samples, chunk_size=100, indices=("itae", "rmse"))

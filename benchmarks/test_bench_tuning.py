@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from armfuzzy import RobotModel
-from armfuzzy.controllers import make_controller
-from armfuzzy.experiment import run_scenario
-from armfuzzy.scenarios import get_scenario
-from armfuzzy.simulate import simulate
-from armfuzzy.tuning import THESIS_LOWER, THESIS_UPPER, decode, tune
+from armfuzzy.control.controllers import make_controller
+from armfuzzy.sim.simulate import simulate
+from armfuzzy.studies.experiment import run_scenario
+from armfuzzy.studies.scenarios import get_scenario
+from armfuzzy.studies.tuning import THESIS_LOWER, THESIS_UPPER, decode, tune
 
 
 @pytest.fixture(scope="module")
@@ -79,10 +79,10 @@ _MEMORY_SCRIPT = """
 import json, resource, sys, time
 import numpy as np
 from armfuzzy import RobotModel
-from armfuzzy.controllers import make_controller
-from armfuzzy.scenarios import get_scenario
-from armfuzzy.simulate import simulate
-from armfuzzy.metrics import itae
+from armfuzzy.control.controllers import make_controller
+from armfuzzy.studies.scenarios import get_scenario
+from armfuzzy.sim.simulate import simulate
+from armfuzzy.sim.metrics import itae
 arms = int(sys.argv[1]); robot = RobotModel(); sc = get_scenario("pick-and-place")
 ctrl = make_controller("afsmc", robot, sc.reference)
 t0 = time.perf_counter()

@@ -4,7 +4,7 @@ the raw pool calls of the same ticks (``record_every`` 1000 leaves out the recor
 of fresh memory a simulated second for 1,000 arms at every tick).
 
 Prints a Markdown table of the per-call costs (µs, CPU time, best of 15 repetitions) of the
-pieces of one tick of :func:`armfuzzy.simulate` -- the raw Pinocchio calls, the compiled loop's
+pieces of one tick of :func:`armfuzzy.sim.simulate` -- the raw Pinocchio calls, the compiled loop's
 kernels, the reference loop's reference, controller step, integration and recorder -- and the
 whole tick (a simulated second / 1000) through either loop against the 1 RNEA + 4 ABA baseline.
 CPU time, not wall time: on a shared machine it is the steadier measure of work done.
@@ -20,13 +20,17 @@ import warnings
 import numpy as np
 import pinocchio as pin
 
-from armfuzzy import _compiled_loop, robots, waveforms
-from armfuzzy import _tick_kernel as _tk
-from armfuzzy.controllers import make_controller
-from armfuzzy.scenarios import get_scenario
+from armfuzzy import robots
+from armfuzzy.control import workspace as ws
+from armfuzzy.control.controllers import make_controller
+from armfuzzy.sim import _tick_kernel as _tk
+from armfuzzy.sim import compiled as _compiled_loop
+from armfuzzy.sim import waveforms
+from armfuzzy.studies.scenarios import get_scenario
 
-# The module (``armfuzzy.simulate`` the attribute is the function).
-sim = importlib.import_module("armfuzzy.simulate")
+# The module (``armfuzzy.sim.simulate`` the attribute is the function).
+sim = importlib.import_module("armfuzzy.sim.simulate")
+engine = importlib.import_module("armfuzzy.sim.engine")
 
 
 def _cpu_us(fn, calls: int = 20_000, repeat: int = 15) -> float:
@@ -58,12 +62,12 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
     # The compiled tick's kernels, on a workspace like the loop's.
     law = ctrl.tick_law()
     if law is not None:
-        W = np.zeros((_tk.N_ROWS, 1, n))
-        W[_tk.Q, 0], W[_tk.V, 0] = q1, v1
+        W = np.zeros((ws.N_ROWS, 1, n))
+        W[ws.Q, 0], W[ws.V, 0] = q1, v1
         ref = law.reference.tick_values(np.arange(_compiled_loop.REFERENCE_BLOCK) * 1e-3)
-        a = W.reshape(_tk.N_ROWS, n)[_tk.A4]
+        a = W.reshape(ws.N_ROWS, n)[ws.A4]
         rec = np.empty((4, 10, 1, n))
-        src = np.array([_tk.Q, _tk.V, _tk.TAU, _tk.E])
+        src = np.array([ws.Q, ws.V, ws.TAU, ws.E])
         effort = np.full(n, np.inf)
         args = (law.gains, law.params, 1e-3, 1e6, 1e4)
         none, none_w = waveforms.NONE_PACKED, np.empty(1)  # no disturbance
@@ -90,16 +94,16 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
     )
     aba = arm._aba_fn()
     work = tuple(np.empty((6, 1, n)))
-    dist = sim._Disturbance(None, (1, n))
+    dist = engine.Disturbance(None, (1, n))
     one = arm._aba_one()
     one_arm = None if one is None else (*one, tuple(w[0] for w in work))
     rows["reference loop: _integrate_tick (4 ABA + RK4 kernels)"] = _cpu_us(
-        lambda: sim._integrate_tick(
+        lambda: engine.integrate_tick(
             aba, dist, q, v, tau, dist.zero, 0.1, 1e-3, 1, 1e6, 1e4, work, (2, 1, n), one_arm
         )
     )
-    run = sim._validate(arm, ctrl, 1.0, q1, None, 1e-3, 1, 1, 1e6, 1e4, "raise", 2**30)
-    rec_ref = sim._Recorder(run, n, False, signals, state, None)
+    run = engine.validate(arm, ctrl, 1.0, q1, None, 1e-3, 1, 1, 1e6, 1e4, "raise", 2**30)
+    rec_ref = engine.Recorder(run, n, False, signals, state, None)
     rows["reference loop: recorder.record"] = _cpu_us(
         lambda: rec_ref.record(5, 0.1, q, v, tau, dist.zero, signals, state, tau)
     )
@@ -150,7 +154,7 @@ def pool_calls_second(robot, arms: int):
 def batch(arms: int = 1000, repeat: int = 8, record_every: int = 1) -> None:
     """CPU time of one simulated second of ``arms`` AFSMC arms against the pool calls it makes
     (1 RNEA + 4 ABA per tick at that batch size), interleaved, best and median of ``repeat``;
-    ``record_every`` as in :func:`armfuzzy.simulate`."""
+    ``record_every`` as in :func:`armfuzzy.sim.simulate`."""
     from armfuzzy import RobotModel
 
     robot = RobotModel()

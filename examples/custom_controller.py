@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 import armfuzzy as af
-from armfuzzy.metrics import compute_indices
-from armfuzzy.plotting import plot_comparison
-from armfuzzy.scenarios import get_scenario
+from armfuzzy.report.plotting import plot_comparison
+from armfuzzy.sim.metrics import compute_indices
+from armfuzzy.studies.scenarios import get_scenario
 
 
 class GravityPD:

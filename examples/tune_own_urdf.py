@@ -1,6 +1,6 @@
 """PSO tuning on your own URDF: a two-link arm written here, tuned for FSMC with pyswarms.
 
-Any URDF with revolute/prismatic joints works (``armfuzzy.robots.load("path/to/arm.urdf")``);
+Any URDF with revolute/prismatic joints works (``armfuzzy.robot.robots.load("path/to/arm.urdf")``);
 the controller defaults and the PSO box are sized from its model and limits.
 
     python examples/tune_own_urdf.py --out tune-output [--quick]
@@ -12,9 +12,9 @@ import argparse
 from pathlib import Path
 
 import armfuzzy as af
-from armfuzzy.plotting import plot_tuning_history
-from armfuzzy.scenarios import get_scenario
-from armfuzzy.tuning import tune
+from armfuzzy.report.plotting import plot_tuning_history
+from armfuzzy.studies.scenarios import get_scenario
+from armfuzzy.studies.tuning import tune
 
 LINK = """
   <link name="link{i}">

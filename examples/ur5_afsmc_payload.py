@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 import armfuzzy as af
-from armfuzzy.animation import export_html
-from armfuzzy.metrics import compute_indices
-from armfuzzy.scenarios import get_scenario
+from armfuzzy.report.animation import export_html
+from armfuzzy.sim.metrics import compute_indices
+from armfuzzy.studies.scenarios import get_scenario
 
 
 def main(argv: list[str] | None = None) -> int:

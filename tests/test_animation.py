@@ -19,10 +19,10 @@ from meshcat.servers.zmqserver import VIEWER_ROOT
 from PIL import Image
 
 from armfuzzy import InputError, RobotModel
-from armfuzzy.animation import StaticSceneWindow, build_scene, export_html, page_html
-from armfuzzy.experiment import run_scenario
-from armfuzzy.result import SimulationResult
-from armfuzzy.scenarios import get_scenario
+from armfuzzy.report.animation import StaticSceneWindow, build_scene, export_html, page_html
+from armfuzzy.sim.result import SimulationResult
+from armfuzzy.studies.experiment import run_scenario
+from armfuzzy.studies.scenarios import get_scenario
 
 SHORT = get_scenario("pick-and-place").with_(duration=3.0)
 CLOCK_ROWS = 40  # screenshot rows the clock overlay occupies (top left)
@@ -167,7 +167,7 @@ def _recorded_commands(runs):
             self.commands.append(command)
             super().send(command)
 
-    import armfuzzy.animation as anim
+    import armfuzzy.report.animation as anim
 
     original = anim.StaticSceneWindow
     anim.StaticSceneWindow = Recorder

@@ -11,8 +11,8 @@ import pytest
 import umsgpack
 
 from armfuzzy import InputError, RobotModel, default_urdf_path, robots
-from armfuzzy.animation import build_scene, export_html
-from armfuzzy.result import SimulationResult
+from armfuzzy.report.animation import build_scene, export_html
+from armfuzzy.sim.result import SimulationResult
 
 
 def _fabricated(n: int, seconds: float = 0.5, dt: float = 1e-3) -> SimulationResult:

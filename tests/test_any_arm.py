@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import armfuzzy as af
-from armfuzzy.errors import ArmfuzzyWarning
-from armfuzzy.metrics import compute_indices, limit_report, rmse
-from armfuzzy.scenarios import get_scenario
-from armfuzzy.tuning import tune
+from armfuzzy.core.errors import ArmfuzzyWarning
+from armfuzzy.sim.metrics import compute_indices, limit_report, rmse
+from armfuzzy.studies.scenarios import get_scenario
+from armfuzzy.studies.tuning import tune
 
 ACCEPTANCE_SCENARIOS = ("disturbance-1", "payload", "rest-to-rest")
 GOLDEN = Path(__file__).parent / "data" / "thesis_indices_v0.1.json"
@@ -141,7 +141,7 @@ def registered_gpd():
     """The examples' gravity-compensated PD registered for one test, then removed."""
     import sys
 
-    from armfuzzy import controllers
+    from armfuzzy.control import controllers
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
     try:
@@ -157,8 +157,8 @@ def registered_gpd():
 
 def test_a_registered_controller_is_known_everywhere(registered_gpd, tmp_path, arms, capsys):
     from armfuzzy import cli
-    from armfuzzy.gains import load_gains, save_gains
-    from armfuzzy.plotting import controller_colour
+    from armfuzzy.control.gains import load_gains, save_gains
+    from armfuzzy.report.plotting import controller_colour
 
     assert "gpd" in af.CONTROLLERS
     assert controller_colour("gpd") == registered_gpd.colour

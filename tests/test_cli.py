@@ -49,10 +49,10 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 @pytest.mark.slow
 def test_reproduce_quick_writes_every_output(tmp_path):
-    from armfuzzy.controllers import CONTROLLERS
-    from armfuzzy.gains import load_gains
-    from armfuzzy.reproduce import _COMPARISON_FIGURES, _FIGURES
-    from armfuzzy.scenarios import THESIS_SCENARIOS as SCENARIOS
+    from armfuzzy.control.controllers import CONTROLLERS
+    from armfuzzy.control.gains import load_gains
+    from armfuzzy.report.reproduce import _COMPARISON_FIGURES, _FIGURES
+    from armfuzzy.studies.scenarios import THESIS_SCENARIOS as SCENARIOS
 
     assert main(["reproduce", "--out", str(tmp_path), "--quick", "--quiet"]) == 0
     summary = _strict((tmp_path / "summary.json").read_text())

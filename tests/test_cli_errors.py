@@ -13,10 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import armfuzzy.experiment
-import armfuzzy.reproduce
-import armfuzzy.tuning
-import armfuzzy.verification
+import armfuzzy.report.reproduce
+import armfuzzy.studies.experiment
+import armfuzzy.studies.tuning
+import armfuzzy.studies.verification
 from armfuzzy.cli import main
 
 
@@ -47,10 +47,10 @@ def no_work(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("work started before the input was checked")
 
-    monkeypatch.setattr(armfuzzy.experiment, "run_scenario", forbidden)
-    monkeypatch.setattr(armfuzzy.tuning, "evaluate_swarm", forbidden)
-    monkeypatch.setattr(armfuzzy.verification, "run_open_loop_verification", forbidden)
-    monkeypatch.setattr(armfuzzy.reproduce, "reproduce", forbidden)
+    monkeypatch.setattr(armfuzzy.studies.experiment, "run_scenario", forbidden)
+    monkeypatch.setattr(armfuzzy.studies.tuning, "evaluate_swarm", forbidden)
+    monkeypatch.setattr(armfuzzy.studies.verification, "run_open_loop_verification", forbidden)
+    monkeypatch.setattr(armfuzzy.report.reproduce, "reproduce", forbidden)
 
 
 def _probe_fails(folder: Path) -> bool:
@@ -364,7 +364,7 @@ def test_simulate_plot_into_existing_folder_writes_named_figure(tmp_path, capsys
 
 def test_tune_out_existing_folder_runs_no_pso_and_leaves_nothing(tmp_path, capsys, monkeypatch):
     calls = []
-    monkeypatch.setattr(armfuzzy.tuning, "evaluate_swarm", lambda *a, **k: calls.append(1))
+    monkeypatch.setattr(armfuzzy.studies.tuning, "evaluate_swarm", lambda *a, **k: calls.append(1))
     code, _, err = run_cli(["tune", "--controller", "smc", "--out", tmp_path, "--quiet"], capsys)
     assert_one_line_error(code, err, "existing folder", str(tmp_path))
     assert calls == [] and list(tmp_path.iterdir()) == []
@@ -385,7 +385,7 @@ def _fake_swarm(fail_at: int | None = None):
 
 def test_tune_ctrl_c_saves_best_so_far_and_exits_130(tmp_path, capsys, monkeypatch):
     evaluate, calls = _fake_swarm(fail_at=3)
-    monkeypatch.setattr(armfuzzy.tuning, "evaluate_swarm", evaluate)
+    monkeypatch.setattr(armfuzzy.studies.tuning, "evaluate_swarm", evaluate)
     out = tmp_path / "g.json"
     argv = ["tune", "--controller", "smc", "--out", out, "--particles", "4", "--iters", "6"]
     code, stdout, err = run_cli([*argv, "--quiet"], capsys)
@@ -405,7 +405,7 @@ def test_tune_ctrl_c_saves_best_so_far_and_exits_130(tmp_path, capsys, monkeypat
 
 def test_tune_ctrl_c_before_first_iteration_saves_nothing(tmp_path, capsys, monkeypatch):
     evaluate, _ = _fake_swarm(fail_at=1)
-    monkeypatch.setattr(armfuzzy.tuning, "evaluate_swarm", evaluate)
+    monkeypatch.setattr(armfuzzy.studies.tuning, "evaluate_swarm", evaluate)
     out = tmp_path / "g.json"
     code, _, err = run_cli(["tune", "--controller", "smc", "--out", out, "--quiet"], capsys)
     assert code == 130 and len(err.splitlines()) == 1 and "nothing saved" in err
@@ -414,13 +414,13 @@ def test_tune_ctrl_c_before_first_iteration_saves_nothing(tmp_path, capsys, monk
 
 def test_animate_compare_applies_each_gains_file_to_its_controller(tmp_path, capsys, monkeypatch):
     applied = {}
-    real_run = armfuzzy.experiment.run_scenario
+    real_run = armfuzzy.studies.experiment.run_scenario
 
     def spy(controller, scenario, robot=None, gains=None, **kwargs):
         applied[controller] = gains
         return real_run(controller, scenario, robot, gains, **kwargs)
 
-    monkeypatch.setattr(armfuzzy.experiment, "run_scenario", spy)
+    monkeypatch.setattr(armfuzzy.studies.experiment, "run_scenario", spy)
     smc = tmp_path / "smc.json"
     smc.write_text(json.dumps({"controller": "smc", "gains": {"boundary_layer": 0.05}}))
     fsmc = tmp_path / "fsmc.json"
@@ -454,7 +454,7 @@ def test_unexpected_exception_is_one_line_saying_bug(capsys, monkeypatch):
     def broken(*args, **kwargs):
         raise ZeroDivisionError("boom\nsecond line")
 
-    monkeypatch.setattr(armfuzzy.experiment, "run_scenario", broken)
+    monkeypatch.setattr(armfuzzy.studies.experiment, "run_scenario", broken)
     code, _, err = run_cli(["simulate", "--controller", "smc", "--scenario", "payload"], capsys)
     assert code == 1 and "Traceback" not in err
     assert err.splitlines() == [

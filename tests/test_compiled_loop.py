@@ -1,4 +1,4 @@
-"""The compiled tick (armfuzzy._compiled_loop) against the reference loop it stands in for:
+"""The compiled tick (armfuzzy.sim.compiled) against the reference loop it stands in for:
 bit-identical results on every law, arm and option it takes; the reference loop (and its
 diagnostics) for everything else; reference blocks exactly the reference's own values."""
 
@@ -11,11 +11,10 @@ import numpy as np
 import pytest
 
 import armfuzzy as af
-from armfuzzy import _compiled_loop, _memory, robots, trajectories
-from armfuzzy.controllers import AFSMC, FSMC, PID, make_controller
-from armfuzzy.errors import SimulationDiverged
-from armfuzzy.scenarios import SCENARIOS, get_scenario
-from armfuzzy.trajectories import (
+from armfuzzy import robots
+from armfuzzy.control import trajectories
+from armfuzzy.control.controllers import AFSMC, FSMC, PID, make_controller
+from armfuzzy.control.trajectories import (
     FunctionReference,
     MinimumJerkReference,
     SampledReference,
@@ -23,6 +22,10 @@ from armfuzzy.trajectories import (
     high_speed,
     pick_and_place,
 )
+from armfuzzy.core.errors import SimulationDiverged
+from armfuzzy.sim import compiled as _compiled_loop
+from armfuzzy.sim import memory as _memory
+from armfuzzy.studies.scenarios import SCENARIOS, get_scenario
 
 
 @pytest.fixture(scope="module")
@@ -236,7 +239,7 @@ def test_sized_scenarios_on_other_arms_are_bit_identical(
 def test_waveforms_per_member_payload_and_frozen_arms(monkeypatch, compiled_runs, arms, substeps):
     """A disturbance scaled per batch member (the sweeps' disturbance_scale), a tool payload in
     a window and a mass window together, with a member that diverges and is frozen."""
-    from armfuzzy import waveforms as wf
+    from armfuzzy.sim import waveforms as wf
 
     robot = arms["thesis"]
     sc = get_scenario("disturbance-1")
@@ -266,9 +269,10 @@ def test_waveform_calls_equal_the_compiled_evaluation():
     """Every term kind, scalar and per joint, joint and member scales: the kernel's values are
     the Python definition's, bit for bit, over 20,000 times (and on the thesis's own
     Disturbance I written out as the thesis prints it)."""
-    from armfuzzy import _tick_kernel as tk
-    from armfuzzy import waveforms as wf
-    from armfuzzy.scenarios import disturbance_1
+    from armfuzzy.control import workspace as ws
+    from armfuzzy.sim import _tick_kernel as tk
+    from armfuzzy.sim import waveforms as wf
+    from armfuzzy.studies.scenarios import disturbance_1
 
     n = 3
     shapes = [
@@ -284,11 +288,11 @@ def test_waveform_calls_equal_the_compiled_evaluation():
         D = shape.packed(n)
         Dw = np.empty(len(shape.terms))
         B = np.size(shape.member_scale) if np.ndim(shape.member_scale) == 1 else 1
-        W = np.zeros((tk.N_ROWS, B, n))
+        W = np.zeros((ws.N_ROWS, B, n))
         for t in times.tolist():
-            tk._disturb(D, Dw, t, W, tk.TAU_D, False)
+            tk._disturb(D, Dw, t, W, ws.TAU_D, False)
             expected = np.broadcast_to(shape(t), (B, n))
-            assert np.array_equal(W[tk.TAU_D], expected), (shape, t)
+            assert np.array_equal(W[ws.TAU_D], expected), (shape, t)
 
     def printed(t):
         return (
@@ -307,7 +311,7 @@ def test_callable_disturbances_and_per_arm_masses_take_the_reference_loop(compil
     """A Python callable may keep state of its own (a random draw per call): it is called by
     the reference loop, exactly once per stage time; a (B, n) mass schedule needs one plant per
     arm."""
-    from armfuzzy import waveforms as wf
+    from armfuzzy.sim import waveforms as wf
 
     robot = arms["thesis"]
     sc = get_scenario("high-speed")
@@ -506,7 +510,7 @@ def test_references_the_compiled_loop_cannot_sample_itself(monkeypatch, compiled
 
     fast, slow = _both(
         monkeypatch,
-        lambda: make_controller("smc", robot, Offset(trajectories._high_speed, 3)),
+        lambda: make_controller("smc", robot, Offset(trajectories.high_speed_profile, 3)),
         robot,
         0.3,
         np.zeros(3),
@@ -550,8 +554,10 @@ def test_a_reference_that_raises_is_named_by_the_reference_loop(monkeypatch, com
 REFERENCES = [
     high_speed(3),
     pick_and_place(6),
-    ShapedProfile(trajectories._high_speed, np.array([0.1, -0.2]), np.array([0.3, 0.5]), 1.7),
-    ShapedProfile(trajectories._pick_and_place, np.zeros(3), np.ones(3), 2.0),
+    ShapedProfile(
+        trajectories.high_speed_profile, np.array([0.1, -0.2]), np.array([0.3, 0.5]), 1.7
+    ),
+    ShapedProfile(trajectories.pick_and_place_profile, np.zeros(3), np.ones(3), 2.0),
     MinimumJerkReference(np.array([[0.0, 1.0], [1.0, -1.0], [0.5, 0.5]]), np.array([0.4, 0.7])),
     SampledReference(np.linspace(0.0, 1.0, 6), np.linspace(0.0, 1.0, 12).reshape(6, 2)),
     FunctionReference(lambda t: (t, 2.0 * t, np.array([1.0, 2.0])), 2),
@@ -580,7 +586,7 @@ def test_a_sampler_that_disagrees_is_never_used(monkeypatch):
     by_calls = trajectories.Reference.tick_values(ref, t)  # the base class: one call a time
     assert np.array_equal(ref.tick_values(t), by_calls)
     assert trajectories._SAMPLER_AGREES["_sample_high_speed"] is False
-    assert trajectories._profile_values(trajectories._high_speed, t) is None
+    assert trajectories._profile_values(trajectories.high_speed_profile, t) is None
 
 
 # ------------------------------------------------------------------------------ memory

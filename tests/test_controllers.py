@@ -11,12 +11,12 @@ import pytest
 
 from armfuzzy import InputError, RobotModel, SimulationDiverged
 from armfuzzy import metrics as mx
-from armfuzzy.controllers import CONTROLLERS, SMC, make_controller
-from armfuzzy.experiment import run_scenario
-from armfuzzy.scenarios import SCENARIOS as ALL_SCENARIOS
-from armfuzzy.scenarios import get_scenario
-from armfuzzy.simulate import simulate
-from armfuzzy.trajectories import SampledReference, high_speed, pick_and_place
+from armfuzzy.control.controllers import CONTROLLERS, SMC, make_controller
+from armfuzzy.control.trajectories import SampledReference, high_speed, pick_and_place
+from armfuzzy.sim.simulate import simulate
+from armfuzzy.studies.experiment import run_scenario
+from armfuzzy.studies.scenarios import SCENARIOS as ALL_SCENARIOS
+from armfuzzy.studies.scenarios import get_scenario
 
 # The ideal plant's scenarios: realism has its own bounds (tests/test_realism.py).
 SCENARIOS = tuple(s for s in ALL_SCENARIOS if s != "realistic")
@@ -295,8 +295,8 @@ def test_adaptive_smc_bad_parameters(robot, gains, match):
 def test_afsmc_supervisor_universes_are_gains():
     """universe_e / universe_edot scale a preset supervisor's inputs: the same K_f as the
     preset built with input scales 0.01 / u by hand, for a scalar and a per-joint range."""
-    from armfuzzy.controllers import AFSMC
-    from armfuzzy.rules import afsmc_supervisor
+    from armfuzzy.control.controllers import AFSMC
+    from armfuzzy.control.rules import afsmc_supervisor
 
     robot = RobotModel()
     ref = get_scenario("high-speed").reference
@@ -330,16 +330,16 @@ def test_afsmc_supervisor_universes_are_gains():
     ],
 )
 def test_afsmc_bad_universes_are_named(gains, match):
-    from armfuzzy.errors import InputError
+    from armfuzzy.core.errors import InputError
 
     with pytest.raises(InputError, match=match):
         make_controller("afsmc", RobotModel(), get_scenario("high-speed").reference, gains)
 
 
 def test_afsmc_universes_with_a_user_supervisor_are_refused():
-    from armfuzzy.controllers import AFSMC
-    from armfuzzy.errors import InputError
-    from armfuzzy.rules import afsmc_supervisor
+    from armfuzzy.control.controllers import AFSMC
+    from armfuzzy.control.rules import afsmc_supervisor
+    from armfuzzy.core.errors import InputError
 
     with pytest.raises(InputError, match="keeps its own"):
         AFSMC(RobotModel(), get_scenario("high-speed").reference,

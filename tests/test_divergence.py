@@ -8,8 +8,8 @@ import pytest
 
 import armfuzzy
 from armfuzzy import OpenLoop, RobotModel, SimulationDiverged, simulate
-from armfuzzy.experiment import run_scenario
-from armfuzzy.scenarios import get_scenario
+from armfuzzy.studies.experiment import run_scenario
+from armfuzzy.studies.scenarios import get_scenario
 
 B = 5
 T_BAD = 0.05  # s: when the bad member goes bad
@@ -179,7 +179,7 @@ def test_fsmc_batch_with_infinite_disturbance_on_one_member(robot, bad):
             out[bad] = np.inf
         return out
 
-    from armfuzzy.controllers import make_controller
+    from armfuzzy.control.controllers import make_controller
 
     ctrl = make_controller("fsmc", robot, sc.reference)
     res = simulate(robot, ctrl, 1.0, np.zeros((3, 3)), disturbance=dist, on_diverge="freeze")
@@ -197,9 +197,9 @@ def test_fsmc_batch_with_infinite_disturbance_on_one_member(robot, bad):
 def test_cause_is_read_at_the_substep_that_left_the_bound(loop, monkeypatch):
     """Every substep runs on after a member leaves the bound; its cause is still the bound it
     left, with the value it had there -- not 'dynamics' from the NaN the later substeps made."""
-    from armfuzzy import _compiled_loop
-    from armfuzzy.controllers import SMC
-    from armfuzzy.trajectories import high_speed
+    from armfuzzy.control.controllers import SMC
+    from armfuzzy.control.trajectories import high_speed
+    from armfuzzy.sim import compiled as _compiled_loop
 
     robot = RobotModel()
     kwargs: dict = dict(substeps=10, velocity_bound=100.0)

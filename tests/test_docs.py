@@ -12,10 +12,17 @@ import re
 import armfuzzy
 
 MODULES = [
-    importlib.import_module(f"armfuzzy.{m.name}")
-    for m in pkgutil.iter_modules(armfuzzy.__path__)
-    if not m.name.startswith("_")
+    importlib.import_module(m.name)
+    for m in pkgutil.walk_packages(armfuzzy.__path__, "armfuzzy.")
+    if not m.name.rsplit(".", 1)[-1].startswith("_")
 ]
+
+
+def test_every_layer_is_covered():
+    names = {module.__name__ for module in MODULES}
+    for layer in ("core", "robot", "control", "sim", "studies", "report"):
+        assert any(name.startswith(f"armfuzzy.{layer}.") for name in names), layer
+    assert "armfuzzy.sim.engine" in names and "armfuzzy.cli" in names
 
 
 def _public_callables():

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import armfuzzy as af
-from armfuzzy.controllers import REGISTRY, make_controller
-from armfuzzy.scenarios import get_scenario
+from armfuzzy.control.controllers import REGISTRY, make_controller
+from armfuzzy.studies.scenarios import get_scenario
 
 # A parameter of each built-in controller and a value that changes its run.
 CHANGES = {

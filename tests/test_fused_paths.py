@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from armfuzzy import RobotModel
-from armfuzzy.controllers import FSMC, _fused_step, make_controller
-from armfuzzy.errors import InputError
-from armfuzzy.scenarios import get_scenario
+from armfuzzy.control.controllers import FSMC, _fused_step, make_controller
+from armfuzzy.core.errors import InputError
+from armfuzzy.studies.scenarios import get_scenario
 
 CASES = [
     ("smc", {}),
@@ -91,7 +91,7 @@ def test_wrong_state_shape_is_not_read_out_of_bounds(robot):
     ],
 )
 def test_function_reference_without_broadcasting_keeps_values(fn):
-    from armfuzzy.trajectories import FunctionReference
+    from armfuzzy.control.trajectories import FunctionReference
 
     ref = FunctionReference(fn, 3)
     for t in (0.0, 0.3):
@@ -117,7 +117,7 @@ def test_plain_import_loads_neither_numba_nor_plotting_libraries():
 
 
 def test_kernels_compile_at_first_call_and_replace_themselves():
-    from armfuzzy import _rk4_kernel
+    from armfuzzy.sim import _rk4_kernel
 
     q = np.zeros((1, 3))
     out = np.empty((2, 1, 3))
@@ -140,8 +140,8 @@ def test_threads_setting_rebuilds_the_pool_and_keeps_results(robot):
 def test_fused_step_with_user_systems_of_other_sizes(robot):
     """Packed systems of 3 and 5 sets, consequents far apart (the segment range the kernel
     visits must still hold every fired set)."""
-    from armfuzzy.controllers import AFSMC
-    from armfuzzy.fuzzy import FuzzyVariable, MamdaniSystem
+    from armfuzzy.control.controllers import AFSMC
+    from armfuzzy.control.fuzzy import FuzzyVariable, MamdaniSystem
 
     three = ("N", "Z", "P")
     five = ("NB", "NS", "Z", "PS", "PB")
@@ -189,7 +189,7 @@ def test_inputs_numba_cannot_type_take_the_numpy_path(robot):
 
 
 def test_a_kernel_failure_is_not_hidden_by_the_numpy_path(robot, monkeypatch):
-    from armfuzzy import _fuzzy_kernel
+    from armfuzzy.control import kernels as _fuzzy_kernel
 
     ctrl = make_controller("fsmc", robot, get_scenario("high-speed").reference)
     q = np.array([[0.3, -0.5, 0.8]])

@@ -8,8 +8,14 @@ import skfuzzy as fuzz
 from skfuzzy import control as ctrl
 
 from armfuzzy import InputError
-from armfuzzy.fuzzy import FuzzyVariable, MamdaniSystem
-from armfuzzy.rules import FSMC_RULES, LABELS, afsmc_rule_indices, afsmc_supervisor, fsmc_system
+from armfuzzy.control.fuzzy import FuzzyVariable, MamdaniSystem
+from armfuzzy.control.rules import (
+    FSMC_RULES,
+    LABELS,
+    afsmc_rule_indices,
+    afsmc_supervisor,
+    fsmc_system,
+)
 
 SYSTEMS = {"fsmc": (fsmc_system, 1.3), "afsmc": (afsmc_supervisor, 0.013)}
 

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from armfuzzy import InputError, OpenLoop, SimulationDiverged, simulate
-from armfuzzy.controllers import FSMC, make_controller
-from armfuzzy.errors import ArmfuzzyWarning
-from armfuzzy.metrics import chattering
-from armfuzzy.rules import fsmc_system
-from armfuzzy.trajectories import high_speed
+from armfuzzy.control.controllers import FSMC, make_controller
+from armfuzzy.control.rules import fsmc_system
+from armfuzzy.control.trajectories import high_speed
+from armfuzzy.core.errors import ArmfuzzyWarning
+from armfuzzy.sim.metrics import chattering
 
 ZERO = OpenLoop(np.zeros(3))
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from armfuzzy import InputError
-from armfuzzy._io import (
+from armfuzzy.core.files import (
     check_output_dir,
     check_output_file,
     dumps,
@@ -85,7 +85,7 @@ def test_atomic_writes_honour_the_umask(tmp_path):
     import os
     import stat
 
-    from armfuzzy._io import write_text_atomic
+    from armfuzzy.core.files import write_text_atomic
 
     old = os.umask(0o022)
     try:

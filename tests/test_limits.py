@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from armfuzzy import InputError, OpenLoop, robots, simulate
-from armfuzzy.errors import ArmfuzzyWarning
-from armfuzzy.experiment import run_scenario
-from armfuzzy.metrics import compute_indices, limit_report
-from armfuzzy.payload import Payload
+from armfuzzy.core.errors import ArmfuzzyWarning
+from armfuzzy.robot.payload import Payload
+from armfuzzy.sim.metrics import compute_indices, limit_report
+from armfuzzy.studies.experiment import run_scenario
 
 
 @pytest.fixture(scope="module")

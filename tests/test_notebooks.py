@@ -13,7 +13,7 @@ from pathlib import Path
 import matplotlib
 import pytest
 
-from armfuzzy.report import THESIS_FIGURE_NUMBERS
+from armfuzzy.report.figures import THESIS_FIGURE_NUMBERS
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 THESIS_NB = Path(__file__).resolve().parents[1] / "notebooks" / "thesis_reproduction.ipynb"

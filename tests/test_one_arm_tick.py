@@ -8,9 +8,10 @@ import importlib
 import numpy as np
 import pytest
 
-from armfuzzy import RobotModel
+from armfuzzy import OpenLoop, RobotModel
 
-sim = importlib.import_module("armfuzzy.simulate")
+sim = importlib.import_module("armfuzzy.sim.simulate")
+engine = importlib.import_module("armfuzzy.sim.engine")
 
 
 @pytest.mark.parametrize("disturbed", [False, True], ids=["no-disturbance", "disturbance"])
@@ -24,10 +25,10 @@ def test_rows_path_is_bit_identical_to_the_closure(disturbed, substeps):
     fn = (lambda t: np.array([1.0 + t, -2.0 * t, 0.5])) if disturbed else None
     results = []
     for rows in (False, True):
-        dist = sim._Disturbance(fn, (1, n))
+        dist = engine.Disturbance(fn, (1, n))
         work = tuple(np.empty((6, 1, n)))
         one_arm = (*robot._aba_one(), tuple(w[0] for w in work)) if rows else None
-        q1, v1, bad = sim._integrate_tick(
+        q1, v1, bad = engine.integrate_tick(
             robot._aba_fn(), dist, q, v, tau, dist(0.0), 0.0, 1e-3 / substeps, substeps,
             1e6, 1e4, work, (2, 1, n), one_arm,
         )  # fmt: skip
@@ -42,7 +43,7 @@ def test_rows_path_is_bit_identical_to_the_closure(disturbed, substeps):
 def test_simulate_one_arm_equals_the_closure_path(monkeypatch):
     # The same run with the rows path switched off (as for a mimic-joint model): same bits.
     robot = RobotModel()
-    ctrl = sim.OpenLoop(np.array([2.0, -5.0, 1.0]))
+    ctrl = OpenLoop(np.array([2.0, -5.0, 1.0]))
     kwargs = dict(substeps=2, disturbance=lambda t: np.array([0.0, 3.0 * t, -1.0]))
     rows = sim.simulate(robot, ctrl, 0.05, np.array([0.1, 0.2, 0.3]), **kwargs)
     monkeypatch.setattr(RobotModel, "_aba_one", lambda self: None)

@@ -10,9 +10,9 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from armfuzzy import ArmfuzzyError, OpenLoop, RobotModel, simulate
-from armfuzzy.controllers import CONTROLLERS, make_controller
-from armfuzzy.metrics import compute_indices
-from armfuzzy.trajectories import high_speed
+from armfuzzy.control.controllers import CONTROLLERS, make_controller
+from armfuzzy.control.trajectories import high_speed
+from armfuzzy.sim.metrics import compute_indices
 
 ROBOT = RobotModel()
 SETTINGS = settings(

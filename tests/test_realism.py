@@ -7,8 +7,7 @@ import pinocchio as pin
 import pytest
 
 from armfuzzy import InputError, OpenLoop, RobotModel, simulate
-from armfuzzy.experiment import run_scenario
-from armfuzzy.realism import (
+from armfuzzy.sim.realism import (
     Actuator,
     Delay,
     Encoder,
@@ -17,7 +16,8 @@ from armfuzzy.realism import (
     SensorNoise,
     VelocityEstimator,
 )
-from armfuzzy.scenarios import get_scenario
+from armfuzzy.studies.experiment import run_scenario
+from armfuzzy.studies.scenarios import get_scenario
 
 ZERO = OpenLoop(np.zeros(3))
 
@@ -119,7 +119,7 @@ def test_armature_adds_to_the_plant_mass_matrix_only(robot):
 def test_limit_warnings_name_the_caller():
     import warnings
 
-    from armfuzzy.robots import load
+    from armfuzzy.robot.robots import load
 
     ur5 = load("ur5")
     with warnings.catch_warnings(record=True) as caught:
@@ -241,7 +241,7 @@ NOISY = Realism(
 
 def _pid_run(robot, realism, q0=None):
     sc = get_scenario("high-speed", robot).with_(duration=0.5)
-    from armfuzzy.controllers import make_controller
+    from armfuzzy.control.controllers import make_controller
 
     ctrl = make_controller("pid", robot, sc.reference)
     q0 = np.zeros(3) if q0 is None else q0
@@ -368,8 +368,8 @@ def test_realism_must_be_a_realism(robot):
 # ------------------------------------------------------------------- the realistic scenario
 @pytest.mark.parametrize("name", ["thesis", "ur5", "panda"])
 def test_realistic_scenario_is_disturbance_1_with_every_effect_sized_from_the_robot(name):
-    from armfuzzy.robots import load
-    from armfuzzy.scenarios import scenarios_for
+    from armfuzzy.robot.robots import load
+    from armfuzzy.studies.scenarios import scenarios_for
 
     arm = load(name)
     every = scenarios_for(arm)
@@ -400,7 +400,7 @@ def test_realistic_scenario_is_disturbance_1_with_every_effect_sized_from_the_ro
 
 
 def test_realistic_scenario_needs_a_model_for_other_joint_counts():
-    from armfuzzy.scenarios import scenarios_for
+    from armfuzzy.studies.scenarios import scenarios_for
 
     with pytest.raises(InputError, match="RobotModel"):
         get_scenario("realistic", 4)
@@ -461,7 +461,8 @@ def test_cli_realistic_seed_and_effects(capsys):
 # ------------------------------------------------------------------ comparison under realism
 def test_comparison_under_realism_is_the_batched_seeds_beside_the_ideal_runs(robot, tmp_path):
     from armfuzzy import metrics
-    from armfuzzy.realism import COMPARISON_INDICES, compare_under_realism, plot_realism_torques
+    from armfuzzy.report.plotting import plot_realism_torques
+    from armfuzzy.studies.realism_comparison import COMPARISON_INDICES, compare_under_realism
 
     cmp = compare_under_realism(robot, seeds=(2, 9), controllers=("smc", "afsmc"), duration=0.2)
     assert [r["controller"] for r in cmp.rows] == ["smc", "afsmc"]
@@ -497,7 +498,7 @@ def test_comparison_under_realism_is_the_batched_seeds_beside_the_ideal_runs(rob
 def test_reproduce_writes_the_realism_table_and_figure(robot, tmp_path):
     import json
 
-    from armfuzzy.reproduce import _realism
+    from armfuzzy.report.reproduce import _realism
 
     summary = _realism(robot, tmp_path, quick=True)
     assert [r["controller"] for r in summary["rows"]] == [
@@ -533,7 +534,7 @@ def test_a_recorded_subset_keeps_the_added_signals_asked_for_and_their_values(ro
     # dict): a subset must keep exactly those asked for, with the full run's values.
     realism = get_scenario("realistic", robot).realism
     sc = get_scenario("high-speed", robot).with_(duration=0.2)
-    from armfuzzy.controllers import make_controller
+    from armfuzzy.control.controllers import make_controller
 
     def run(record):
         ctrl = make_controller("afsmc", robot, sc.reference)
@@ -558,8 +559,8 @@ def test_a_recorded_subset_keeps_the_added_signals_asked_for_and_their_values(ro
 def test_indices_score_the_true_error_not_the_measured_one(robot, record):
     # The controller sees q_m; the indices must see the arm: signals["e"] = q_d - q (true),
     # signals["e_measured"] = q_d - q_m (what the controller saw), whatever subset is recorded.
-    from armfuzzy.controllers import make_controller
-    from armfuzzy.metrics import compute_indices
+    from armfuzzy.control.controllers import make_controller
+    from armfuzzy.sim.metrics import compute_indices
 
     sc = get_scenario("high-speed", robot).with_(duration=0.3)
     realism = Realism(encoder=Encoder(256), noise=SensorNoise(q_std=1e-3), seed=4)
@@ -592,7 +593,7 @@ def test_a_delay_as_long_as_the_run_is_refused(robot):
 
 @pytest.mark.parametrize("seeds", [[1.5], ["a"], [-1], []])
 def test_compare_under_realism_refuses_bad_seeds(robot, seeds):
-    from armfuzzy.realism import compare_under_realism
+    from armfuzzy.studies.realism_comparison import compare_under_realism
 
     with pytest.raises(InputError, match="seeds must be a non-empty sequence of ints"):
         compare_under_realism(robot, seeds=seeds)
@@ -601,7 +602,7 @@ def test_compare_under_realism_refuses_bad_seeds(robot, seeds):
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_the_one_arm_direct_aba_path_is_the_wrapper_path_bit_for_bit(robot, monkeypatch, substeps):
     # One arm calls pin.aba on 1-D rows (as the ideal tick); it must be the (B, n) path's bits.
-    from armfuzzy.controllers import make_controller
+    from armfuzzy.control.controllers import make_controller
 
     sc = get_scenario("realistic", robot).with_(duration=0.2)
 

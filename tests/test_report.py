@@ -9,14 +9,14 @@ import re
 import numpy as np
 import pytest
 
-from armfuzzy import report
-from armfuzzy.controllers import CONTROLLERS, default_gains
-from armfuzzy.errors import InputError
-from armfuzzy.experiment import run_scenario
-from armfuzzy.metrics import THESIS_ITAE_DISTURBANCE_1, compute_indices
-from armfuzzy.plotting import plot_kf
-from armfuzzy.scenarios import get_scenario
-from armfuzzy.verification import run_open_loop_verification
+from armfuzzy.control.controllers import CONTROLLERS, default_gains
+from armfuzzy.core.errors import InputError
+from armfuzzy.report import figures as report
+from armfuzzy.report.plotting import plot_kf
+from armfuzzy.sim.metrics import THESIS_ITAE_DISTURBANCE_1, compute_indices
+from armfuzzy.studies.experiment import run_scenario
+from armfuzzy.studies.scenarios import get_scenario
+from armfuzzy.studies.verification import run_open_loop_verification
 
 PNG = b"\x89PNG\r\n\x1a\n"
 ITAE = {"smc": 2.0, "fsmc": 1.0, "afsmc": 0.5, "pid": 4.0}

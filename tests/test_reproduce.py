@@ -1,5 +1,6 @@
 """The main job's additions: K_f(t) of every AFSMC run, the thesis-conditions variant of Figs
-5.1-5.9, the tables from :mod:`armfuzzy.report`, and drift reported only where it is drift."""
+5.1-5.9, the tables from :mod:`armfuzzy.report.figures`, and drift reported only where it is
+drift."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ import json
 
 import pytest
 
-from armfuzzy import report
-from armfuzzy.reproduce import reproduce
-from armfuzzy.scenarios import THESIS_SCENARIOS
+from armfuzzy.report import figures as report
+from armfuzzy.report.reproduce import reproduce
+from armfuzzy.studies.scenarios import THESIS_SCENARIOS
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

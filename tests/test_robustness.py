@@ -1,4 +1,5 @@
-"""The robustness campaign (armfuzzy.robustness) and the adaptation study (armfuzzy.adaptation)
+"""The robustness campaign (armfuzzy.studies.robustness) and the adaptation study
+(armfuzzy.studies.adaptation)
 at the tiny budget: the table, its reproducibility, the summary's numbers, the heat maps, K_f."""
 
 from __future__ import annotations
@@ -13,21 +14,21 @@ import pytest
 pd = pytest.importorskip("pandas")
 pytest.importorskip("pyarrow")
 
-import armfuzzy.sweep  # noqa: E402
+import armfuzzy.studies.sweep  # noqa: E402
 from armfuzzy.cli import main  # noqa: E402
-from armfuzzy.errors import InputError  # noqa: E402
-from armfuzzy.robustness import (  # noqa: E402
+from armfuzzy.core.errors import InputError  # noqa: E402
+from armfuzzy.studies.campaign_table import CAMPAIGN_CONTROLLERS, COLUMNS, FAMILIES  # noqa: E402
+from armfuzzy.studies.robustness import (  # noqa: E402
     BUDGETS,
-    CAMPAIGN_CONTROLLERS,
-    COLUMNS,
-    FAMILIES,
     n_runs,
-    noise_realism,
-    noise_seed,
-    parse_variant,
     recovery_time,
     run_campaign,
     supervisor_gains,
+)
+from armfuzzy.studies.variants import (  # noqa: E402
+    noise_realism,
+    noise_seed,
+    parse_variant,
     variant_scenario,
 )
 
@@ -172,9 +173,9 @@ def test_same_seed_same_table_other_seed_other_draws():
 def test_supervisor_gains_are_the_recorded_k_f():
     """K_f recomputed from e and v (what the campaign does with its series) equals the gain
     the controller applied, tick by tick."""
-    from armfuzzy.controllers import make_controller
-    from armfuzzy.robots import load
-    from armfuzzy.simulate import simulate
+    from armfuzzy.control.controllers import make_controller
+    from armfuzzy.robot.robots import load
+    from armfuzzy.sim.simulate import simulate
 
     robot = load("thesis")
     sc = variant_scenario("campaign/impulse", robot, 0.6)
@@ -237,14 +238,14 @@ def test_bad_variant_names(name, fragment):
     with pytest.raises(InputError, match=fragment):
         parse_variant(name)
     with pytest.raises(InputError, match="scenario"):
-        armfuzzy.sweep.Study(controllers=("smc",), scenario=name)
+        armfuzzy.studies.sweep.Study(controllers=("smc",), scenario=name)
 
 
 def test_bad_campaign_input_before_any_run(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("work started before the input was checked")
 
-    monkeypatch.setattr(armfuzzy.sweep, "run_study", forbidden)
+    monkeypatch.setattr(armfuzzy.studies.sweep, "run_study", forbidden)
     with pytest.raises(InputError, match="unknown budget 'huge'"):
         run_campaign(budget="huge")
     with pytest.raises(InputError, match="unknown family 'wind'"):
@@ -295,7 +296,7 @@ def test_cli_bad_input_is_one_line(extra, fragment, tmp_path, capsys, monkeypatc
     def forbidden(*args, **kwargs):
         raise AssertionError("work started before the input was checked")
 
-    monkeypatch.setattr(armfuzzy.sweep, "run_study", forbidden)
+    monkeypatch.setattr(armfuzzy.studies.sweep, "run_study", forbidden)
     code, _, err = _cli(["robustness", "--out", tmp_path / "o", *extra], capsys)
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1, err
@@ -304,7 +305,7 @@ def test_cli_bad_input_is_one_line(extra, fragment, tmp_path, capsys, monkeypatc
 
 
 def test_cli_out_is_a_file(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(armfuzzy.sweep, "run_study", None)
+    monkeypatch.setattr(armfuzzy.studies.sweep, "run_study", None)
     f = tmp_path / "file"
     f.write_text("")
     code, _, err = _cli(["robustness", "--out", f / "x", "--budget", "tiny"], capsys)
@@ -355,13 +356,16 @@ def test_tiny_adaptation_study(tiny_campaign):
 def test_adaptation_gains_are_sized_to_another_arm():
     """On the UR5 the budget's 4000-7500 N m range runs as the same multiples of each joint's
     own default gain (tens of N m), not as thousands of N m on 150 N m joints."""
-    from armfuzzy.adaptation import THESIS_GAIN, evaluate_config, gain_scale
-    from armfuzzy.robots import load
-    from armfuzzy.sweep import _scenario
+    from armfuzzy.robot.robots import load
+    from armfuzzy.studies.adaptation import THESIS_GAIN, evaluate_config, gain_scale
+    from armfuzzy.studies.sweep import cached_scenario
 
-    assert gain_scale(load("thesis"), _scenario("thesis", "disturbance-1", None).reference) is None
+    assert (
+        gain_scale(load("thesis"), cached_scenario("thesis", "disturbance-1", None).reference)
+        is None
+    )
     ur5 = load("ur5")
-    scale = gain_scale(ur5, _scenario("ur5", "disturbance-1", 0.3).reference)
+    scale = gain_scale(ur5, cached_scenario("ur5", "disturbance-1", 0.3).reference)
     assert scale.shape == (6,) and (scale * THESIS_GAIN < ur5.effort_limit).all()
     cfg = {
         "robot": "ur5", "duration": 0.3, "controller": "afsmc", "condition": "disturbance-1",
@@ -381,7 +385,7 @@ def test_cli_tiny_run_on_another_robot(tmp_path, capsys):
     """``armfuzzy robustness --robot ur5 --budget tiny``: every family and controller, the
     disturbances sized from the UR5's torques, K_f inside the UR5's own ranges."""
     import armfuzzy as af
-    from armfuzzy.robustness import disturbance_peak
+    from armfuzzy.studies.variants import disturbance_peak
 
     code, out, err = _cli(
         ["robustness", "--out", tmp_path, "--budget", "tiny", "--robot", "ur5"], capsys
@@ -493,31 +497,31 @@ def test_noise_x0_is_the_ideal_run(noisy_tables):
         alone.drop(columns="run_id"),
     )
     # A level-0 name is the plain scenario too (no realism path at all).
-    robot = armfuzzy.sweep._load_robot("thesis")
+    robot = armfuzzy.studies.sweep.cached_robot("thesis")
     assert variant_scenario("campaign/noise/0/5/disturbance-2", robot).realism is None
     assert noise_realism(robot, 0.0, 5) is None
 
 
 def test_noise_variant_is_rebuilt_from_its_name():
     """What a Dask worker does: the sweep's scenario lookup from the name alone."""
-    from armfuzzy.scenarios import realistic_effects
+    from armfuzzy.studies.scenarios import realistic_effects
 
-    robot = armfuzzy.sweep._load_robot("thesis")
+    robot = armfuzzy.studies.sweep.cached_robot("thesis")
     name = "campaign/noise/10/123/campaign/tool-mass/2"
-    sc = armfuzzy.sweep._scenario("thesis", name, 1.0)
+    sc = armfuzzy.studies.sweep.cached_scenario("thesis", name, 1.0)
     assert sc.name == name and sc.duration == 1.0
     assert sc.payload is not None and sc.payload.mass == 2.0  # the base variant survives
     real = realistic_effects(robot)
     assert np.allclose(sc.realism.noise.q_std, 10 * np.asarray(real.noise.q_std))
     assert np.all(np.asarray(sc.realism.noise.v_std) > 0) and sc.realism.seed == 123
     assert sc.realism.friction is None and sc.realism.delay is None
-    armfuzzy.sweep.Study(controllers=("smc",), scenario=name).check()
+    armfuzzy.studies.sweep.Study(controllers=("smc",), scenario=name).check()
     assert noise_seed(0, "step", "disturbance-2") != noise_seed(1, "step", "disturbance-2")
     assert noise_seed(0, "step", "disturbance-2") != noise_seed(0, "impulse", "disturbance-2")
 
 
 def test_summary_noise_section_equals_the_table(noisy_tables):
-    from armfuzzy.robustness import Campaign
+    from armfuzzy.studies.robustness import Campaign
 
     t = noisy_tables[0]
     text = Campaign(t, "thesis", "tiny", 0, 1.0, "in-process").summary_markdown()
@@ -543,7 +547,7 @@ def test_summary_noise_section_equals_the_table(noisy_tables):
 @pytest.mark.parametrize("fixed_gains", [2, 4, 1, True])
 def test_adaptation_needs_an_odd_number_of_fixed_gains(fixed_gains):
     # The "FSMC at the middle of its range" comparison needs the middle among the fixed gains.
-    from armfuzzy.adaptation import AdaptationBudget, run_adaptation
+    from armfuzzy.studies.adaptation import AdaptationBudget, run_adaptation
 
     with pytest.raises(InputError, match="fixed_gains must be an odd integer >= 3"):
         run_adaptation("thesis", AdaptationBudget(fixed_gains=fixed_gains))

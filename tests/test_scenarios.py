@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from armfuzzy import InputError, robots, scenarios
-from armfuzzy.payload import Payload
-from armfuzzy.scenarios import (
+from armfuzzy.control.trajectories import MinimumJerkReference
+from armfuzzy.robot.payload import Payload
+from armfuzzy.studies.scenarios import (
     DISTURBANCE_1_PEAK,
     SCENARIOS,
     THESIS_SCENARIOS,
@@ -23,7 +24,6 @@ from armfuzzy.scenarios import (
     thesis_scenarios,
     with_tool_payload,
 )
-from armfuzzy.trajectories import MinimumJerkReference
 
 OTHER_ARMS = ("ur5", "panda")
 
@@ -333,7 +333,9 @@ def test_scenario_payload_field_and_tool_helper(arms):
     assert loaded.disturbance is sc.disturbance
     same = sc.with_(payload=Payload(ur5.tool_frame, 2.0))
     assert same.payload.frame == "tool0" and same.payload.mass == 2.0
-    with pytest.raises(InputError, match="scenario payload must be an armfuzzy.payload.Payload"):
+    with pytest.raises(
+        InputError, match="scenario payload must be an armfuzzy.robot.payload.Payload"
+    ):
         sc.with_(payload=2.0)
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from armfuzzy import InputError, OpenLoop, SimulationDiverged, simulate
-from armfuzzy.verification import VERIFICATION_Q0, run_open_loop_verification
+from armfuzzy.studies.verification import VERIFICATION_Q0, run_open_loop_verification
 
 ENERGY_TOL_J = 1e-8  # over 10 s, tau = 0, dt = 1 ms: measured ~2e-11 J of ~310 J
 

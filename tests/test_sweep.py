@@ -21,15 +21,15 @@ pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
 pytest.importorskip("dask.distributed")
 
-from armfuzzy import sweep  # noqa: E402
-from armfuzzy._executors import DASK_HINT, InProcessExecutor, make_executor  # noqa: E402
 from armfuzzy.cli import main  # noqa: E402
-from armfuzzy.controllers import make_controller  # noqa: E402
-from armfuzzy.errors import InputError  # noqa: E402
-from armfuzzy.metrics import itae  # noqa: E402
-from armfuzzy.scenarios import get_scenario  # noqa: E402
-from armfuzzy.simulate import simulate  # noqa: E402
-from armfuzzy.sweep import EXAMPLE_SPEC, Study, SweepInterrupted, run_study  # noqa: E402
+from armfuzzy.control.controllers import make_controller  # noqa: E402
+from armfuzzy.core.errors import InputError  # noqa: E402
+from armfuzzy.sim.metrics import itae  # noqa: E402
+from armfuzzy.sim.simulate import simulate  # noqa: E402
+from armfuzzy.studies import sweep  # noqa: E402
+from armfuzzy.studies.executors import DASK_HINT, InProcessExecutor, make_executor  # noqa: E402
+from armfuzzy.studies.scenarios import get_scenario  # noqa: E402
+from armfuzzy.studies.sweep import EXAMPLE_SPEC, Study, SweepInterrupted, run_study  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -177,7 +177,7 @@ def test_in_process_table_matches_a_hand_built_run(reference):
     assert json.loads(table.schema.metadata[b"armfuzzy.study"]) == SMALL.to_dict()
     # Run 13 by hand: afsmc, disturbance x1.0, model error of sample 1 on the plant only.
     row = {k: v[13] for k, v in SMALL.to_runs().items()}
-    robot = sweep._load_robot("thesis")
+    robot = sweep.cached_robot("thesis")
     sc = get_scenario("disturbance-1", robot)
     ctrl = make_controller("afsmc", robot, sc.reference)
     plant = robot.copy()
@@ -359,7 +359,7 @@ def test_local_cluster_gives_the_identical_table(reference, cluster, tmp_path):
 
 @pytest.mark.slow
 def test_pso_on_two_workers_equals_in_process(cluster):
-    from armfuzzy.tuning import tune
+    from armfuzzy.studies.tuning import tune
 
     sc = get_scenario("disturbance-1", 3).with_(duration=0.4)
     kwargs = {"n_particles": 6, "iters": 3, "seed": 3}
@@ -521,7 +521,7 @@ class _HandReference:
 
 
 def test_scaled_reference_is_the_stretched_reference_and_consistent():
-    base = get_scenario("high-speed", sweep._load_robot("thesis")).reference
+    base = get_scenario("high-speed", sweep.cached_robot("thesis")).reference
     ref = sweep.ScaledReference(base, 0.5, 2.0)
     q0 = base(0.0)[0]
     for t in (0.0, 0.13, 0.4):
@@ -577,7 +577,7 @@ def test_reference_parameters_group_runs_and_match_hand_built_runs(tmp_path):
     run_study(REF_STUDY, out)
     table = pq.read_table(out)
     assert set(table["status"].to_pylist()) == {"ok"}
-    robot = sweep._load_robot("thesis")
+    robot = sweep.cached_robot("thesis")
     sc = get_scenario("disturbance-1", robot)
     for i in (1, 6):
         row = {k: v[i] for k, v in runs.items()}
@@ -647,7 +647,7 @@ def test_series_files_and_the_unchanged_table(reference, with_series):
 
 def test_series_of_a_run_equal_a_hand_built_simulate(with_series):
     row = {k: v[13] for k, v in SMALL.to_runs().items()}
-    robot = sweep._load_robot("thesis")
+    robot = sweep.cached_robot("thesis")
     sc = get_scenario("disturbance-1", robot)
     plant = robot.copy()
     plant.set_mass_scale(row["model_error"])

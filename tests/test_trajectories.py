@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from armfuzzy import InputError, robots
-from armfuzzy.trajectories import (
+from armfuzzy.control.trajectories import (
     FunctionReference,
     MinimumJerkReference,
     SampledReference,
     ShapedProfile,
-    _high_speed,
     high_speed,
+    high_speed_profile,
 )
 
 WAYPOINTS = np.array([[0.0, 1.0, -0.5], [0.8, 1.0, 0.5], [-0.4, 0.2, 0.5], [0.1, 0.3, -1.0]])
@@ -294,7 +294,7 @@ def test_function_reference_checks_shapes_on_the_first_call():
 
 
 def test_shaped_profile_is_the_thesis_profile_about_its_midpoint():
-    ref = ShapedProfile(_high_speed, np.array([1.0, 0.5]), np.array([1.0, 0.2]), 2.0)
+    ref = ShapedProfile(high_speed_profile, np.array([1.0, 0.5]), np.array([1.0, 0.2]), 2.0)
     for t in np.linspace(0, 6, 13):
         q, v, a = ref(t)
         c = np.cos(np.pi * t / 2)
@@ -305,4 +305,4 @@ def test_shaped_profile_is_the_thesis_profile_about_its_midpoint():
             a, [(np.pi / 2) ** 2 * c, 0.2 * (np.pi / 2) ** 2 * c], atol=1e-12
         )
     with pytest.raises(InputError, match=r"must both be \(n,\)"):
-        ShapedProfile(_high_speed, np.zeros(2), np.zeros(3))
+        ShapedProfile(high_speed_profile, np.zeros(2), np.zeros(3))

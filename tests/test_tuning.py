@@ -9,14 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from armfuzzy import InputError, tuning
+from armfuzzy import InputError
 from armfuzzy import metrics as mx
-from armfuzzy.controllers import make_controller
-from armfuzzy.experiment import run_scenario
-from armfuzzy.gains import load_gains
-from armfuzzy.scenarios import get_scenario
-from armfuzzy.simulate import simulate
-from armfuzzy.tuning import TuningInterrupted, decode, evaluate_swarm, tune
+from armfuzzy.control.controllers import make_controller
+from armfuzzy.control.gains import load_gains
+from armfuzzy.sim.simulate import simulate
+from armfuzzy.studies import tuning
+from armfuzzy.studies.experiment import run_scenario
+from armfuzzy.studies.scenarios import get_scenario
+from armfuzzy.studies.tuning import TuningInterrupted, decode, evaluate_swarm, tune
 
 SHORT = get_scenario("disturbance-1").with_(duration=1.0)
 
@@ -358,7 +359,7 @@ def test_bad_seed_and_penalty(robot, kwargs, match):
 
 
 def test_gains_file_is_strict_json_and_refuses_non_finite_gains(tmp_path):
-    from armfuzzy.gains import save_gains
+    from armfuzzy.control.gains import save_gains
 
     path = save_gains(tmp_path / "g.json", "smc", {"kp": np.array([1.0, 2.0, 3.0])}, cost=np.inf)
     doc = _strict(path.read_text())

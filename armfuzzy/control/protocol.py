@@ -1,0 +1,100 @@
+"""What the simulator needs of a controller: the torque-source protocol every controller follows,
+the compiled-law declaration a controller gives the compiled backend, and the open-loop source.
+
+A controller maps ``(t, q, v, state)`` to ``(tau, next_state, signals)`` and never changes itself
+during a run (:class:`TorqueSource`); everything that changes is in the explicit ``state`` the
+simulator carries and records. A controller that also declares a :class:`TickLaw` runs in the
+compiled backend, whose tests hold it bit for bit to the same controller's ``step``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from ..core.errors import InputError
+from ..core.validation import as_float_array
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..robot.model import RobotModel
+
+State = dict[str, np.ndarray]
+
+
+class TorqueSource(Protocol):
+    """What the simulator needs from a controller.
+
+    ``initial_state`` returns the controller's internal state for a batch ``q0, v0: (B, n)``
+    (a dict of ``(B, ...)`` arrays, possibly empty). ``step`` maps ``(t, q, v, state)`` to
+    ``(tau (B, n) N m, next_state, signals)``; ``signals`` is a dict of arrays to record: per-arm
+    values ``(B, ...)`` with at least 2 dimensions, or values shared by every arm (a reference
+    ``(n,)``, a scalar) with at most 1, which are recorded for each arm (e.g. ``q_d``, ``e``,
+    ``s``). ``step`` must not mutate its inputs.
+    """
+
+    name: str
+
+    def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
+        """The internal state at ``t0`` for a batch ``q0, v0: (B, n)``."""
+        ...
+
+    def step(
+        self, t: float, q: np.ndarray, v: np.ndarray, state: State
+    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
+        """``(tau (B, n) N m, next_state, signals)`` at time ``t`` [s]."""
+        ...
+
+
+class OpenLoop:
+    """Open-loop torque ``tau(t, q, v) -> (n,) or (B, n)`` N m as a torque source (no state)."""
+
+    name = "open-loop"
+
+    def __init__(self, torque: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | np.ndarray):
+        if callable(torque):
+            self._torque = torque
+        else:
+            const = as_float_array(torque, "open-loop torque")
+            self._torque = lambda t, q, v: const
+
+    def initial_state(self, t0: float, q0: np.ndarray, v0: np.ndarray) -> State:
+        """No state."""
+        return {}
+
+    def step(
+        self, t: float, q: np.ndarray, v: np.ndarray, state: State
+    ) -> tuple[np.ndarray, State, dict[str, np.ndarray]]:
+        """The torque function at ``(t, q, v)``, broadcast to ``(B, n)``."""
+        tau = as_float_array(self._torque(t, q, v), "open-loop torque")
+        try:
+            return np.broadcast_to(tau, q.shape), state, {}
+        except ValueError:
+            raise InputError(
+                f"open-loop torque at t = {t} s has shape {tau.shape}; need (), "
+                f"({q.shape[1]},) or {q.shape}"
+            ) from None
+
+
+@dataclass(frozen=True, eq=False)
+class TickLaw:
+    """What the compiled tick needs of a controller (built by its ``tick_law``).
+
+    ``law``: a law code of :mod:`armfuzzy.control.kernels` (SMC, FSMC, AFSMC) or
+    :mod:`armfuzzy.sim._tick_kernel` (CTC, PID); ``gains``, ``params``: the kernel's gain block
+    ``(rows, R, n)`` and parameter vector; ``rows``: recorded name -> workspace row, for every
+    signal and state entry the controller reports; ``rnea_model``: the nominal model whose RNEA
+    the law calls (None: no RNEA); ``reference``: the controller's reference; ``state_rows``:
+    each entry of the controller's state -> the workspace row that holds it (loaded from
+    ``initial_state``, zeroed for a frozen arm, as the reference loop's hold does).
+    """
+
+    law: int
+    gains: np.ndarray
+    params: np.ndarray
+    rows: dict[str, int]
+    rnea_model: RobotModel | None
+    reference: object
+    state_rows: dict[str, int]

@@ -1,0 +1,144 @@
+"""Controller defaults sized from the robot in hand (the ``robot`` preset).
+
+The thesis arm keeps the thesis-derived values (the ``thesis`` preset, chosen automatically for
+it: see :mod:`armfuzzy.control.controllers`). On any other arm every default is computed per joint
+from
+its model and limits, sampled along the reference the controller will track:
+
+==================  ================================================================================
+quantity            rule (per joint i; dt the control period)
+==================  ================================================================================
+inertia m_i         smallest effective inertia 1 / (M⁻¹(q_d(t)))_ii over the reference samples
+                    [kg m²]: what joint i sees while the others move freely (on a Panda far
+                    below M_ii: 0.037 against 1.46 on joint 1), which sets its discrete limit
+effort scale τ_i    the URDF's effort limit; where none is declared,
+                    2 max_t (|g_i(q_d)| + |(M(q_d) q̈_d)_i|), at least m_i · 1 rad/s²; at most
+                    a_i · m_i, a_i = 2 min(0.35 rad/s, 10 % of the velocity limit) / dt
+                    (700 rad/s² at 1 ms): the usable torque — a light wrist's rating omits the
+                    rotor inertia that makes it usable (``envelope.usable_acceleration``)
+design disturbance  d_i = 10 % of τ_i (the robot-sized scenarios' Disturbance I peak)
+switching gain K_i  50 % of τ_i: five times the design disturbance, with room for a payload's
+                    model error (SMC's K, FSMC's K_f, the centre of AFSMC's range); so one tick of
+                    sign-based SMC changes the joint speed by at most min(0.35 rad/s, 10 % of
+                    its velocity limit): the chattering stays inside the velocity limit
+boundary layer φ_i  K_i dt / (0.25 m_i): the width over which a smooth switching term of slope
+                    K_i/φ_i stays a stable discrete loop at this dt (thesis arm: 0.18 vs its 0.2)
+fuzzy scales        scale_s = 1/φ_i; scale_sdot = 0.045 m_i / K_i (the derivative gain
+                    K_f scale_sdot at 4.5 % of the inertia, as on the thesis arm)
+AFSMC range         [0.7, 1.3] K_i (the thesis's [4000, 7500] about 5750)
+ASMC                K̂(0) = 0.174 K_i, K_max = 1.304 K_i, γ = 34.8 K_i, φ_i, dead zone 0.01 φ_i,
+                    leak 0.2 1/s (the thesis arm's ratios)
+surface             K_p = 20 1/s, K_i = 100 1/s² (double pole at −10; the thesis arm's −5 leaves
+                    a light joint's boundary-layer error twice as large), K_d = 1
+bandwidth ω_i       sqrt(0.1 · rating_i / (m_i · 0.01 rad)), clipped to [10, 100] rad/s (at
+                    dt = 1 ms; the cap scales with 1/dt): the stiffness that holds a tenth of
+                    the effort rating (not of the usable torque: gravity and payload errors
+                    scale with the rating) to 0.01 rad
+PID                 K_p = m_i ω_i², K_d = 2 m_i ω_i (critically damped on the effective inertia),
+                    K_i = min(K_p ω_i / 10, 0.25 K_p K_d / M_ii,max): a slow integral that stays
+                    below the K_i < K_p K_d / M stability bound where the joint sees its largest
+                    inertia M_ii,max (the other joints held)
+CTC                 K_p = ω_i², K_d = 2 ω_i, K_i = ω_i³ / 10
+==================  ================================================================================
+
+The reference is sampled at 49 points over 0..12 s (the longest thesis scenario); with no
+reference the arm's home configuration (:func:`armfuzzy.robot.envelope.home_configuration`) is
+used. The constants are module attributes. Measured with these rules
+(``tests/test_any_arm.py``): on the UR5 and the Panda every controller completes disturbance-1,
+payload and rest-to-rest, with and without a 2 kg tool payload, inside the effort, position and
+velocity limits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..robot.envelope import effective_inertia, home_configuration, usable_acceleration
+from ..robot.model import RobotModel
+
+DISTURBANCE_FRACTION = 0.1
+SWITCHING_FRACTION = 0.5
+LAYER_FACTOR = 0.25
+SDOT_FACTOR = 0.045
+ERROR_TOLERANCE = 0.01  # rad
+OMEGA_CAP = 100.0  # rad/s at dt = 1 ms (scales with 1/dt)
+SURFACE_POLE = 10.0  # 1/s: the sliding surface's double pole
+SAMPLE_TIMES = np.linspace(0.0, 12.0, 49)
+
+
+def _samples(robot: RobotModel, reference: Callable | None):
+    if reference is None:
+        q = home_configuration(robot)[None]
+        return q, np.zeros_like(q)
+    qs, accs = [], []
+    for t in SAMPLE_TIMES:
+        qd, _, ad = reference(float(t))
+        qs.append(np.broadcast_to(np.asarray(qd, dtype=float), (robot.n,)))
+        accs.append(np.broadcast_to(np.asarray(ad, dtype=float), (robot.n,)))
+    return np.array(qs), np.array(accs)
+
+
+def joint_scales(
+    robot: RobotModel, reference: Callable | None = None, dt: float = 1e-3
+) -> dict[str, np.ndarray]:
+    """Per-joint effective inertia ``m`` and largest diagonal inertia ``m_max`` [kg m²], and the
+    usable effort scale ``tau`` [N m], along the reference, for control period ``dt`` [s]."""
+    q, acc = _samples(robot, reference)
+    masses = [robot.mass(qk) for qk in q]
+    m = effective_inertia(masses)
+    m_max = np.array([np.diag(mk) for mk in masses]).max(axis=0)
+    effort = robot.effort_limit
+    need = np.array(
+        [np.abs(robot.gravity(qk)) + np.abs(mk @ ak) for qk, mk, ak in zip(q, masses, acc)]
+    ).max(axis=0)
+    proxy = np.maximum(2.0 * need, m * 1.0)
+    tau = np.where(np.isfinite(effort), effort, proxy)
+    # The torque a joint can use: a light wrist's rating (its rotor inertia is not in the URDF)
+    # would accelerate its link at 10^4 rad/s^2; see envelope.usable_acceleration.
+    usable = np.minimum(tau, usable_acceleration(robot.velocity_limit, dt) * m)
+    return {"m": m, "m_max": m_max, "tau": usable, "rating": tau}
+
+
+def robot_defaults(
+    robot: RobotModel, reference: Callable | None = None, dt: float = 1e-3
+) -> dict[str, dict[str, object]]:
+    """The ``robot`` preset: every controller's defaults for this arm, per joint ``(n,)``."""
+    sc = joint_scales(robot, reference, dt)
+    m, m_max, tau, rating = sc["m"], sc["m_max"], sc["tau"], sc["rating"]
+    k = SWITCHING_FRACTION * tau  # <= the per-tick speed step of usable_acceleration
+    phi = k * dt / (LAYER_FACTOR * m)
+    omega = np.clip(
+        np.sqrt(DISTURBANCE_FRACTION * rating / (m * ERROR_TOLERANCE)),
+        10.0,
+        OMEGA_CAP * 1e-3 / dt,
+    )
+    surface = {"kp": 2.0 * SURFACE_POLE, "ki": SURFACE_POLE**2, "kd": 1.0}
+    fuzzy = {"scale_s": 1.0 / phi, "scale_sdot": SDOT_FACTOR * m / k}
+    out: dict[str, dict[str, Any]] = {
+        "smc": {**surface, "k": k, "boundary_layer": 0.0},
+        "fsmc": {**surface, "kf": k, **fuzzy},
+        "afsmc": {**surface, **fuzzy, "kf_min": 0.7 * k, "kf_max": 1.3 * k},
+        "asmc": {
+            **surface,
+            "k0": 0.174 * k,
+            "gamma": 34.8 * k,
+            "boundary_layer": phi,
+            "dead_zone": 0.01 * phi,
+            "leak": 0.2,
+            "k_min": 0.0,
+            "k_max": 1.304 * k,
+        },
+        "pid": {
+            "kp": m * omega**2,
+            "ki": np.minimum(m * omega**3 / 10.0, 0.25 * (m * omega**2) * (2 * m * omega) / m_max),
+            "kd": 2.0 * m * omega,
+        },
+        "ctc": {"kp": omega**2, "ki": omega**3 / 10.0, "kd": 2.0 * omega},
+    }
+    return {
+        name: {key: (np.asarray(v).tolist() if np.ndim(v) else float(v)) for key, v in g.items()}
+        for name, g in out.items()
+    }

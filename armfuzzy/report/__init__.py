@@ -1,0 +1,1 @@
+"""Figures, Meshcat pages and the thesis reproduction."""

@@ -1,0 +1,1 @@
+"""The robot: URDF checks, the Pinocchio model, named robots, payloads."""

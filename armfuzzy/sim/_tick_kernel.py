@@ -1,0 +1,332 @@
+"""The compiled tick of :mod:`armfuzzy.sim.compiled`: a whole control period in five numba calls
+around Pinocchio's five (one RNEA, four ABA).
+
+Everything a tick keeps lives in one workspace ``W`` of shape ``(N_ROWS, B, n)`` (rows below):
+the state, the RK4 stage states and slopes, the torques, the reference broadcast to the batch,
+the controller state and the controller's outputs. The Python loop hands the kernels that one
+array, the reference block and the Pinocchio results (flat ``(B * n,)``), so a call unboxes a
+handful of arguments instead of a dozen arrays, and no array is created or returned per tick.
+
+The arithmetic is that of the reference path (:func:`armfuzzy.sim.simulate` without this loop): the
+same operations on the same operands in the same order, no fast-math -- the sliding laws call
+:func:`armfuzzy.control.kernels.sliding_step` itself, the RK4 lines repeat
+:mod:`armfuzzy.sim._rk4_kernel`'s -- so the two paths are bit-identical; the tests compare them on
+every law, arm and option this loop takes.
+
+numba's on-disk cache keys a kernel on its own file: after editing ``_fuzzy_kernel.py`` alone,
+delete ``__pycache__`` (an installed release gets fresh timestamps and recompiles).
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..control import kernels as _fk
+from ..control.workspace import (  # the laws' contract: rows of W, law codes, gain rows
+    A1,
+    A2,
+    A3,
+    A_DEAD,
+    A_GAMMA,
+    A_KMAX,
+    A_KMIN,
+    A_LEAK,
+    A_PHI,
+    ACC,
+    ACTIVE,
+    C_KD,
+    C_KI,
+    C_KP,
+    CTC,
+    EDOT,
+    INT_NEXT,
+    KHAT_NEXT,
+    OUT,
+    PID,
+    Q2,
+    QD,
+    QP,
+    S_INT,
+    S_KHAT,
+    S_PREV,
+    S_SDOT,
+    SDOT,
+    TAU,
+    TAU_CMD,
+    TAU_D,
+    TAU_EQ,
+    TAU_SW,
+    U1,
+    U2,
+    U3,
+    V2,
+    V3,
+    V4,
+    VD,
+    VP,
+    E,
+    Q,
+    S,
+    V,
+)
+from ..core.jit import njit
+
+_JIT_DEPENDS = ("armfuzzy.control.kernels",)
+
+
+@njit(cache=True, nogil=True)
+def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen):
+    """Finish the previous tick's RK4 step (``advance``: :func:`combine` with ``a4`` the last
+    stage's acceleration and ``frozen`` as there) and compute the controller up to its RNEA from
+    the reference row ``ref[i]`` (``(3, n)``: q_d, v_d, a_d). Returns 0; 1 if an active arm left
+    the healthy set (non-finite or beyond the bounds: nothing else is computed, the caller
+    handles it and calls again without ``advance``); 2 if a fuzzy input is NaN; -1 on a shape
+    the fused step refuses."""
+    B = W.shape[1]
+    n = W.shape[2]
+    if advance and not combine(a4, W, h, q_bound, v_bound, frozen):
+        return 1
+    for b in range(B):
+        for j in range(n):
+            W[QD, b, j] = ref[i, 0, j]
+            W[VD, b, j] = ref[i, 1, j]
+    law = int(P[_fk.P_LAW])
+    if law == CTC or law == PID:
+        dt = P[_fk.P_DT]
+        R = G.shape[1]
+        for b in range(B):
+            r = b if R > 1 else 0
+            for j in range(n):
+                e = ref[i, 0, j] - W[Q, b, j]
+                ed = ref[i, 1, j] - W[V, b, j]
+                int_e = W[S_INT, b, j]
+                W[E, b, j] = e
+                W[EDOT, b, j] = ed
+                if law == CTC:
+                    # ComputedTorque._law: ad + kd ed + kp e + ki int_e, left to right.
+                    W[ACC, b, j] = (ref[i, 2, j] + G[C_KD, r, j] * ed + G[C_KP, r, j] * e) + G[
+                        C_KI, r, j
+                    ] * int_e
+                else:
+                    # PID._law: kp e + ki int_e + kd ed, left to right.
+                    W[TAU_SW, b, j] = (G[C_KP, r, j] * e + G[C_KI, r, j] * int_e) + G[
+                        C_KD, r, j
+                    ] * ed
+                W[INT_NEXT, b, j] = int_e + e * dt
+        return 0
+    n_nan = _fk.sliding_step(
+        W[Q], W[V], ref[i, 0], ref[i, 1], ref[i, 2], W[S_INT], W[S_PREV], W[S_SDOT], G, P,
+        W[OUT : OUT + 9],
+    )  # fmt: skip
+    if n_nan != 0:
+        return 2 if n_nan > 0 else -1
+    if law == _fk.ASMC:
+        _adapt(W, G, P[_fk.P_DT])
+    return 0
+
+
+@njit(cache=True, nogil=True)
+def _max(a, b):
+    # np.maximum: a NaN in either is NaN.
+    if a != a or b != b:
+        return a + b
+    return a if a >= b else b
+
+
+@njit(cache=True, nogil=True)
+def _min(a, b):
+    # np.minimum: a NaN in either is NaN.
+    if a != a or b != b:
+        return a + b
+    return a if a <= b else b
+
+
+@njit(cache=True, nogil=True)
+def _adapt(W, G, dt):
+    """AdaptiveSMC's switching torque K_hat sat(s / phi) into W[TAU_SW] and one Euler step of
+    its update law into W[KHAT_NEXT], as :class:`armfuzzy.control.controllers.AdaptiveSMC` writes
+    them
+    with numpy (np.clip = minimum(maximum(x, lo), hi))."""
+    B = W.shape[1]
+    n = W.shape[2]
+    R = G.shape[1]
+    for b in range(B):
+        r = b if R > 1 else 0
+        for j in range(n):
+            s = W[S, b, j]
+            k_hat = W[S_KHAT, b, j]
+            W[TAU_SW, b, j] = k_hat * _min(_max(s / G[A_PHI, r, j], -1.0), 1.0)
+            rate = G[A_GAMMA, r, j] * _max(abs(s) - G[A_DEAD, r, j], 0.0) - G[A_LEAK, r, j] * (
+                k_hat - G[A_KMIN, r, j]
+            )
+            W[KHAT_NEXT, b, j] = _min(_max(k_hat + dt * rate, G[A_KMIN, r, j]), G[A_KMAX, r, j])
+
+
+@njit(cache=True, nogil=True)
+def finish(tau_eq, W, rec, src, k, every, effort, saturating, law, frozen, D, Dw, t, half_h, h):
+    """The torque from the RNEA output ``tau_eq`` (flat; ignored by PID), zero for frozen arms
+    (with ``frozen``: those whose W[ACTIVE] is 0), saturated to ``effort`` (``(n,)``) if
+    ``saturating``; the state kept in W[QP], W[VP] before the integration; sample ``k // every``
+    recorded into ``rec[:, k // every]`` from the workspace rows ``src`` when ``k % every ==
+    0``; the controller state advanced (zero for frozen arms). A non-finite torque is passed on,
+    as the reference loop does: the integration and its divergence test see it.
+
+    ``D``: the packed disturbance (:meth:`armfuzzy.sim.waveforms.Waveform.packed`; no terms: none)
+    with its scratch ``Dw``; with one, W[TAU_D] = d(t) and the first substep's stage torques
+    W[U1|U2|U3] = torque + d at ``t``, ``t + half_h``, ``t + h``."""
+    B = W.shape[1]
+    n = W.shape[2]
+    for b in range(B):
+        held = frozen and W[ACTIVE, b, 0] == 0.0
+        for j in range(n):
+            W[QP, b, j] = W[Q, b, j]
+            W[VP, b, j] = W[V, b, j]
+            if law == PID:
+                tau = W[TAU_SW, b, j]
+            elif law == CTC:
+                tau = tau_eq[b * n + j]
+            else:
+                te = tau_eq[b * n + j]
+                W[TAU_EQ, b, j] = te
+                tau = te + W[TAU_SW, b, j]
+            if held:
+                tau = 0.0
+            if saturating:
+                W[TAU_CMD, b, j] = tau
+                # np.minimum(np.maximum(tau, -effort), effort): NaN stays NaN.
+                if tau < -effort[j]:
+                    tau = -effort[j]
+                elif tau > effort[j]:
+                    tau = effort[j]
+            W[TAU, b, j] = tau
+    if D[0] > 0.0:
+        _disturb(D, Dw, t, W, TAU_D, False)
+        for b in range(B):
+            for j in range(n):
+                W[U1, b, j] = W[TAU, b, j] + W[TAU_D, b, j]
+        _disturb(D, Dw, t + half_h, W, U2, True)
+        _disturb(D, Dw, t + h, W, U3, True)
+    if k % every == 0:
+        kr = k // every
+        for m in range(src.size):
+            row = src[m]
+            for b in range(B):
+                for j in range(n):
+                    rec[m, kr, b, j] = W[row, b, j]
+    sliding = law != CTC and law != PID
+    adaptive = law == _fk.ASMC
+    for b in range(B):
+        held = frozen and W[ACTIVE, b, 0] == 0.0
+        for j in range(n):
+            W[S_INT, b, j] = 0.0 if held else W[INT_NEXT, b, j]
+            if sliding:
+                W[S_PREV, b, j] = 0.0 if held else W[S, b, j]
+                W[S_SDOT, b, j] = 0.0 if held else W[SDOT, b, j]
+            if adaptive:
+                W[S_KHAT, b, j] = 0.0 if held else W[KHAT_NEXT, b, j]
+
+
+@njit(cache=True, nogil=True)
+def stage(a, W, which, c):
+    """RK4 stage ``which`` (0, 1, 2) from its acceleration ``a`` (flat): the next stage's state
+    ``q + c v_k, v + c a`` into W[Q2|Q3|Q4], W[V2|V3|V4], and ``a`` kept in W[A1|A2|A3]."""
+    B = W.shape[1]
+    n = W.shape[2]
+    vk = V if which == 0 else (V2 if which == 1 else V3)
+    qo = Q2 + 2 * which
+    ar = A1 + which
+    for b in range(B):
+        for j in range(n):
+            ak = a[b * n + j]
+            W[qo, b, j] = W[Q, b, j] + c * W[vk, b, j]
+            W[qo + 1, b, j] = W[V, b, j] + c * ak
+            W[ar, b, j] = ak
+
+
+@njit(cache=True, nogil=True)
+def combine(a4, W, h, q_bound, v_bound, frozen):
+    """The RK4 update of W[Q], W[V] in place from the stage slopes (``a4``: the last stage's
+    acceleration, flat); False if an active arm left the healthy set (NaN fails the test). With
+    ``frozen``, the arms whose W[ACTIVE] is 0 are held at W[QP] with zero velocity instead."""
+    B = W.shape[1]
+    n = W.shape[2]
+    h6 = h / 6.0
+    ok = True
+    for b in range(B):
+        held = frozen and W[ACTIVE, b, 0] == 0.0
+        for j in range(n):
+            if held:
+                W[Q, b, j] = W[QP, b, j]
+                W[V, b, j] = 0.0
+                continue
+            # _rk4_kernel.combine_into's update, operand for operand.
+            qn = W[Q, b, j] + h6 * (
+                W[V, b, j] + 2.0 * W[V2, b, j] + 2.0 * W[V3, b, j] + W[V4, b, j]
+            )
+            vn = W[V, b, j] + h6 * (
+                W[A1, b, j] + 2.0 * W[A2, b, j] + 2.0 * W[A3, b, j] + a4[b * n + j]
+            )
+            W[Q, b, j] = qn
+            W[V, b, j] = vn
+            if not (abs(qn) <= q_bound and abs(vn) <= v_bound):
+                ok = False
+    return ok
+
+
+@njit(cache=True, nogil=True)
+def inputs(D, Dw, ts, half_h, h, W):
+    """The stage torques W[U1|U2|U3] = torque + d at ``ts``, ``ts + half_h``, ``ts + h`` of a
+    substep after the first (the first's are set by :func:`finish`)."""
+    _disturb(D, Dw, ts, W, U1, True)
+    _disturb(D, Dw, ts + half_h, W, U2, True)
+    _disturb(D, Dw, ts + h, W, U3, True)
+
+
+@njit(cache=True, nogil=True)
+def _disturb(D, Dw, t, W, row, plus_torque):
+    """W[row] = d(t) (+ W[TAU] if ``plus_torque``) for the packed waveform ``D``: the operations
+    of :meth:`armfuzzy.sim.waveforms.Waveform.__call__` in its order (terms summed left to right,
+    then the joint scale, then the member scale); ``Dw`` holds each term's factor of time."""
+    B = W.shape[1]
+    n = W.shape[2]
+    nt = int(D[0])
+    stride = 4 + 2 * n
+    head = 4
+    for k in range(nt):
+        o = head + k * stride
+        kind = int(D[o])
+        if kind == 1:  # sine
+            Dw[k] = math.sin(D[o + 1] * (t - D[o + 2]))
+        elif kind == 2:  # step
+            Dw[k] = 1.0 if t >= D[o + 1] else 0.0
+        elif kind == 3:  # window
+            Dw[k] = 1.0 if (D[o + 1] <= t and t < D[o + 2]) else 0.0
+    js = head + nt * stride
+    scaled = D[2] != 0.0
+    ms = js + (n if scaled else 0)
+    m_len = int(D[3])
+    for j in range(n):
+        x = 0.0
+        for k in range(nt):
+            o = head + k * stride
+            kind = int(D[o])
+            a = D[o + 4 + j]
+            if kind == 0:
+                y = a
+            elif kind == 1:
+                y = a * Dw[k]
+            elif kind == 2:
+                y = a if Dw[k] != 0.0 else 0.0
+            else:
+                y = a if Dw[k] != 0.0 else D[o + 4 + n + j]
+            x = y if k == 0 else x + y
+        if scaled:
+            x = x * D[js + j]
+        for b in range(B):
+            if m_len == 0:
+                value = x
+            elif m_len == 1:
+                value = D[ms] * x
+            else:
+                value = D[ms + b] * x
+            W[row, b, j] = W[TAU, b, j] + value if plus_torque else value

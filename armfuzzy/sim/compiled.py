@@ -1,0 +1,255 @@
+"""The compiled backend of :func:`armfuzzy.sim.simulate.simulate`: the reference loop's tick with
+the control law, the disturbance and the RK4 arithmetic compiled -- per tick, five numba calls
+(:mod:`armfuzzy.sim._tick_kernel`) around the five Pinocchio calls (one RNEA, four ABA), and no
+controller object, dict or array created per tick on one arm.
+
+It takes the runs whose whole tick the kernels know: a controller that declares a
+:class:`~armfuzzy.control.protocol.TickLaw` (the built-in SMC, FSMC, AFSMC, ASMC, computed-torque
+and PID laws; None for subclasses that change the law), a reference that samples its ticks
+exactly (:meth:`Reference.tick_values`), a disturbance and a mass schedule that are
+:class:`~armfuzzy.sim.waveforms.Waveform` data (or none), any payload, Pinocchio's own ABA (no
+mimic joints), every recorded signal one the kernels know. Arms that diverge go through the run's
+divergence guard as in the reference loop (raise, or freeze and hold). Anything else takes the
+reference loop in :mod:`armfuzzy.sim.simulate`, and so does a run in which a fuzzy input is NaN or
+the reference raises or gives other shapes: the compiled run gives way (it is thrown away) and the
+reference loop, from t = 0, names the problem. :data:`ENABLED` False forces the reference loop;
+the tests hold the two bit-identical.
+
+A reference is a function of time: this loop evaluates it in blocks of :data:`REFERENCE_BLOCK`
+ticks ahead of the tick that uses them, and again from t = 0 when it gives way. A waveform is
+evaluated by the kernels at every RK4 stage time; a disturbance that is any other callable (one
+with state of its own, a random draw per call) stays on the reference loop, which calls it exactly
+once per stage time.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from ..control import workspace as ws
+from ..control.protocol import TickLaw
+from ..core.jit import HAVE_NUMBA
+from . import _tick_kernel as _tk
+from . import waveforms as _wf
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..robot.model import RobotModel
+    from ..robot.payload import Payload
+    from .engine import Disturbance, DivergenceGuard, MassSchedule, Recorder, Run, State
+
+#: False: every run takes the reference loop (the tests compare the two paths). Without numba
+#: the kernels would be plain Python, far slower than the reference loop.
+ENABLED = HAVE_NUMBA
+#: Ticks of reference sampled per call of ``Reference.tick_values`` (bounded memory on long runs).
+REFERENCE_BLOCK = 512
+
+#: Workspace rows of the recorder's own arrays.
+_BASE_ROWS = {
+    "q": ws.Q,
+    "v": ws.V,
+    "tau": ws.TAU,
+    "tau_command": ws.TAU_CMD,
+    "tau_d": ws.TAU_D,
+}
+
+
+def run(
+    law: TickLaw,
+    checked: Run,
+    plant: RobotModel,
+    recorder: Recorder,
+    state: State,
+    saturating: bool,
+    effort: np.ndarray,
+    guard: DivergenceGuard,
+    dist: Disturbance,
+    schedule: MassSchedule | None = None,
+    payload: Payload | None = None,
+) -> bool:
+    """Run the simulation ``checked`` (the simulator's validated arguments) into ``recorder``'s
+    arrays (rebound to one stacked block), with ``guard`` raising or freezing diverging arms as
+    in the reference loop; False, with ``recorder`` and ``guard`` unusable (and the plant's
+    masses and payload left as at the last tick run), when the run must take the reference loop
+    instead.
+
+    ``dist``: the run's disturbance, zero or a :class:`~armfuzzy.sim.waveforms.Waveform` (evaluated
+    by the kernels at every RK4 stage time, as the reference loop calls it); ``schedule``: a
+    mass schedule that is a waveform of scalar or ``(n,)`` values, applied to ``plant`` at each
+    tick where its value changes (the reference loop applies it every tick; an unchanged value
+    leaves the model as it is); ``payload``: switched in and out at its window's ticks."""
+    from .engine import Failure
+
+    names = recorder.recorded_names()
+    rows = {**_BASE_ROWS, **law.rows}
+    reference = law.reference
+    if (
+        any(name not in rows for name in names)
+        or any(buf.shape != recorder.q.shape for buf in recorder.signals.values())
+        or plant._aba_one() is None
+        or not callable(getattr(reference, "tick_values", None))
+    ):
+        return False
+    B, n = checked.q0.shape
+    D = _wf.NONE_PACKED if dist.is_zero else dist.packed()
+    Dw = np.empty(max(1, int(D[0])))
+    disturbed = not dist.is_zero
+    sched_fn = None if schedule is None else schedule.fn
+    last_scale: object = None if sched_fn is None else sched_fn(0.0)
+    last_active = None if payload is None else payload.active(0.0)
+    W = np.zeros((ws.N_ROWS, B, n))
+    W[ws.Q], W[ws.V] = checked.q0, checked.v0
+    W[ws.ACTIVE] = 1.0
+    if set(state) != set(law.state_rows):
+        return False
+    for key, row in law.state_rows.items():
+        W[row] = state[key]
+    state_rows = tuple(law.state_rows.values())
+    rec = recorder.stack(names)
+    src = np.array([rows[name] for name in names], dtype=np.int64)
+    dt, n_ticks, every = checked.dt, checked.n_ticks, checked.record_every
+    substeps, h = checked.substeps, checked.dt / checked.substeps
+    half_h = 0.5 * h
+    qb, vb = checked.position_bound, checked.velocity_bound
+    code, G, P = law.law, law.gains, law.params
+    effort = np.ascontiguousarray(effort, dtype=float)
+    control, finish, stage, combine = _tk.control, _tk.finish, _tk.stage, _tk.combine
+    inputs = _tk.inputs
+    rnea_model = law.rnea_model
+
+    def diverged(t: float, failure: Failure | None = None) -> bool:
+        """An active arm left the healthy set in the tick from ``t`` (``failure``: those that
+        did at some substep, with their state then; default: those unhealthy now): the guard
+        raises or freezes (as in the reference loop); frozen arms are held. Whether any is
+        frozen."""
+        q, v = W[ws.Q], W[ws.V]
+        if failure is None:
+            failure = Failure.note(None, q, v, qb, vb)
+        guard.handle(t, failure.members, W[ws.TAU].copy(), dist, W[ws.QP].copy(),
+                     W[ws.VP].copy(), failure.q, failure.v)  # fmt: skip
+        held = ~guard.active
+        q[held] = W[ws.QP][held]
+        v[held] = 0.0
+        for row in state_rows:
+            W[row][held] = 0.0
+        W[ws.ACTIVE] = guard.active[:, None]
+        return guard.any_frozen
+
+    # Pinocchio on views of the workspace: 1-D rows for one arm (pin.aba/rnea return fresh
+    # (n,) arrays), column-major (n, B) views for a batch (the pool writes into W). The two
+    # differ only in these calls.
+    one = B == 1
+    flat = W.reshape(ws.N_ROWS, B * n)
+    a4, tau_eq = flat[ws.A4], flat[ws.TAU_EQ]
+    if one:
+        m, d, aba = plant.model, plant.data, pin.aba
+        q1, v1, t1, acc1 = W[ws.Q, 0], W[ws.V, 0], W[ws.TAU, 0], W[ws.ACC, 0]
+        # The plant's torque at the stage times: the controller's, plus the disturbance.
+        u1, u2, u3 = (W[ws.U1, 0], W[ws.U2, 0], W[ws.U3, 0]) if disturbed else (t1, t1, t1)
+        q2, v2, q3, v3 = W[ws.Q2, 0], W[ws.V2, 0], W[ws.Q3, 0], W[ws.V3, 0]
+        q4, v4 = W[ws.Q4, 0], W[ws.V4, 0]
+        if rnea_model is not None:
+            rm, rd = rnea_model.model, rnea_model.data
+    else:
+        pool, threads = plant._pool(), plant.threads
+        aba_many, rnea_many = pin.abaInParallel, pin.rneaInParallel
+        cols = [W[row].T for row in range(ws.N_ROWS)]  # (n, B) views
+        stage_in = ((cols[ws.Q], cols[ws.V]), (cols[ws.Q2], cols[ws.V2]),
+                    (cols[ws.Q3], cols[ws.V3]))  # fmt: skip
+        stage_out = (cols[ws.A1], cols[ws.A2], cols[ws.A3])
+        stage_flat = (flat[ws.A1], flat[ws.A2], flat[ws.A3])
+        steps = (half_h, half_h, h)
+        tT, q4T, v4T, a4T = cols[ws.TAU], cols[ws.Q4], cols[ws.V4], cols[ws.A4]
+        stage_tau = (
+            (cols[ws.U1], cols[ws.U2], cols[ws.U2], cols[ws.U3]) if disturbed else (tT, tT, tT, tT)
+        )
+        qT, vT, accT, tau_eqT = cols[ws.Q], cols[ws.V], cols[ws.ACC], cols[ws.TAU_EQ]
+        if rnea_model is not None:
+            rpool, rthreads = rnea_model._pool(), rnea_model.threads
+    ref_block = np.empty((0, 3, n))
+    k0 = 0
+    pending = False  # the last substep's RK4 combine, done by the next control() call
+    frozen = False
+    for k in range(n_ticks + 1):
+        i = k - k0
+        if i == ref_block.shape[0]:
+            k0, i = k, 0
+            block = _reference_block(reference, k, n_ticks, dt, n)
+            if block is None:
+                return False
+            ref_block = block
+        status = control(a4, W, ref_block, i, G, P, h, qb, vb, pending, frozen)
+        if status == 1:
+            frozen = diverged((k - 1) * dt)
+            status = control(a4, W, ref_block, i, G, P, h, qb, vb, False, frozen)
+        if status != 0:
+            return False
+        t = k * dt
+        if k > 0 and sched_fn is not None:
+            scale = sched_fn(t)
+            if scale is not last_scale and not np.array_equal(scale, last_scale):  # type: ignore[arg-type]
+                schedule.apply(t)  # type: ignore[union-attr]
+                last_scale = scale
+                if not one:
+                    pool = plant._pool()  # rebuilt with the new masses
+        if k > 0 and payload is not None:
+            active = payload.active(t)
+            if active != last_active:
+                plant.set_payload_active(active)
+                last_active = active
+                if not one:
+                    pool = plant._pool()
+        if rnea_model is not None:
+            if one:
+                tau_eq = pin.rnea(rm, rd, q1, v1, acc1)
+            else:
+                rnea_many(rthreads, rpool, qT, vT, accT, tau_eqT)
+        finish(tau_eq, W, rec, src, k, every, effort, saturating, code, frozen, D, Dw, t, half_h, h)
+        if k == n_ticks:
+            # No integration follows the last sample: check its torque here.
+            tau = W[ws.TAU]
+            if not math.isfinite(float(np.sum(tau))):
+                q, v = W[ws.Q].copy(), W[ws.V].copy()
+                guard.handle(k * dt, ~np.isfinite(tau).all(axis=1), tau.copy(), dist, q, v, q, v)
+            break
+        failure = None  # the arms that left the healthy set at a substep before the last
+        for j in range(substeps):
+            if j > 0 and disturbed:
+                inputs(D, Dw, t + j * h, half_h, h, W)
+            if one:
+                stage(aba(m, d, q1, v1, u1), W, 0, half_h)
+                stage(aba(m, d, q2, v2, u2), W, 1, half_h)
+                stage(aba(m, d, q3, v3, u2), W, 2, h)
+                a4 = aba(m, d, q4, v4, u3)
+            else:
+                for which in range(3):
+                    aba_many(threads, pool, *stage_in[which], stage_tau[which], stage_out[which])
+                    stage(stage_flat[which], W, which, steps[which])
+                aba_many(threads, pool, q4T, v4T, stage_tau[3], a4T)
+            if j < substeps - 1 and not combine(a4, W, h, qb, vb, frozen):
+                # As the reference loop: every substep runs for every arm; the guard acts at
+                # the end of the tick on every arm that left the healthy set at any substep.
+                failure = Failure.note(failure, W[ws.Q], W[ws.V], qb, vb)
+        pending = failure is None  # the last substep's combine is left to the next control()
+        if failure is not None:
+            if not combine(a4, W, h, qb, vb, frozen):
+                failure = Failure.note(failure, W[ws.Q], W[ws.V], qb, vb)
+            frozen = diverged(k * dt, failure)
+    recorder.t[:] = np.arange(recorder.n_rec) * every * dt
+    return True
+
+
+def _reference_block(reference, k0: int, n_ticks: int, dt: float, n: int) -> np.ndarray | None:
+    """``(T, 3, n)``: q_d, v_d, a_d at ticks k0, k0 + 1, ... (at most :data:`REFERENCE_BLOCK`,
+    none beyond ``n_ticks``), at times ``k dt`` as the reference loop computes them, exactly as
+    calls of the reference would give them; None if the reference raises or gives other shapes
+    (per-arm values, say): the reference loop then calls it and names what it does."""
+    ticks = np.arange(k0, min(n_ticks + 1, k0 + REFERENCE_BLOCK))
+    try:
+        block = np.ascontiguousarray(reference.tick_values(ticks * dt), dtype=float)
+    except Exception:  # noqa: BLE001 - whatever it is, the reference loop reports it
+        return None
+    return block if block.shape == (ticks.size, 3, n) else None

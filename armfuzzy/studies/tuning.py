@@ -1,0 +1,550 @@
+"""PSO gain tuning with pyswarms, the whole swarm simulated as one batch (thesis §4.5, App. A).
+
+The thesis tunes 9 variables (never saying which) with a swarm of 10 for 10 iterations,
+w = 0.9, c1 = c2 = 1.8, bounds lower [0 0.01 0 0 0.1 0 0 0.01 0], upper [2 1 3 2 1 3 2 1 3], and the
+final ITAE of a simulation as fitness. armfuzzy maps them, per joint i = 1, 2, 3, to
+
+    x = [K_p1, K_i1, K_d1,  K_p2, K_i2, K_d2,  K_p3, K_i3, K_d3]
+
+(surface gains K_p [1/s], K_i [1/s²] and the equivalent-control scaling K_d), with K_d floored at
+``KD_FLOOR`` = 0.01 because τ_eq divides by it. Every other gain keeps its default (or
+``base_gains``). The objective receives the whole swarm, ``(n_particles, 9)``, and evaluates it as
+one batched closed-loop simulation: each particle is one arm of the batch with its own gains.
+
+Particles whose run diverges are frozen by the simulator and get the finite cost ``penalty``; they
+are counted per iteration in :attr:`TuningResult.diverged_per_iteration`.
+
+pyswarms draws its random numbers from numpy's global generator; :func:`tune` seeds it from
+``seed`` for the run and restores the caller's global state afterwards.
+
+Long runs can be kept: with ``checkpoint=PATH`` the best-so-far result is written (atomically) to
+PATH after every iteration, and Ctrl-C (:class:`KeyboardInterrupt`) during the search raises
+:class:`TuningInterrupted`, a ``KeyboardInterrupt`` that carries the best-so-far
+:class:`TuningResult` (``interrupted=True``) and has saved it to PATH first.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..control.controllers import REGISTRY, default_gains, make_controller
+from ..control.gains import save_gains
+from ..core.errors import InputError
+from ..core.files import check_output_file
+from ..core.validation import choice
+from ..robot.model import RobotModel
+from ..sim.metrics import itae
+from ..sim.simulate import simulate
+from .scenarios import Scenario, get_scenario
+
+THESIS_LOWER = (0.0, 0.01, 0.0, 0.0, 0.1, 0.0, 0.0, 0.01, 0.0)
+THESIS_UPPER = (2.0, 1.0, 3.0, 2.0, 1.0, 3.0, 2.0, 1.0, 3.0)
+THESIS_OPTIONS = {"w": 0.9, "c1": 1.8, "c2": 1.8}
+KD_FLOOR = 0.01
+VARIABLES = ("kp", "ki", "kd")
+
+#: Search boxes on the thesis arm. The sliding controllers use the thesis's; the baselines' gains
+#: live on other scales (N m/rad for PID, 1/s^2 for CTC) and get boxes around their defaults.
+DEFAULT_BOUNDS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
+    "smc": (THESIS_LOWER, THESIS_UPPER),
+    "fsmc": (THESIS_LOWER, THESIS_UPPER),
+    "afsmc": (THESIS_LOWER, THESIS_UPPER),
+    "asmc": (THESIS_LOWER, THESIS_UPPER),
+    "ctc": ((0.0, 0.0, 1.0) * 3, (2000.0, 4000.0, 100.0) * 3),
+    "pid": ((0.0, 0.0, 1.0) * 3, (1.5e6, 6e6, 8e4) * 3),
+}
+
+
+def default_bounds(
+    controller: str, robot: RobotModel, reference=None, dt: float = 1e-3
+) -> tuple[np.ndarray, np.ndarray]:
+    """The search box ``(lower, upper)``, each ``(3 n,)`` in the order of :func:`variable_names`.
+
+    On the thesis arm: :data:`DEFAULT_BOUNDS` (the thesis's box for the sliding controllers).
+    On any other arm, per joint around the robot-sized defaults: sliding controllers
+    K_p in [0, 4 K_p], K_i in [0, 4 K_i], K_d in [0.25, 4]; PID and CTC each gain in
+    [0, 4 x default] (K_d from 0.1 x default).
+    """
+    if robot.is_thesis_arm and controller in DEFAULT_BOUNDS:
+        lo, hi = DEFAULT_BOUNDS[controller]
+        return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    gains = default_gains(controller, robot, reference, dt=dt)
+    tuned = tuned_variables(controller)
+    per = {g: np.broadcast_to(np.asarray(gains[g], dtype=float), (robot.n,)) for g in tuned}
+    if tuned != VARIABLES:  # a registered controller: every tuned gain in [0, 4 x default]
+        lower = np.stack([0 * per[g] for g in tuned], axis=1)
+        upper = np.stack([4 * per[g] for g in tuned], axis=1)
+    elif controller in ("pid", "ctc"):
+        lower = np.stack([0 * per["kp"], 0 * per["ki"], 0.1 * per["kd"]], axis=1)
+        upper = np.stack([4 * per["kp"], 4 * per["ki"], 4 * per["kd"]], axis=1)
+    else:
+        lower = np.stack([0 * per["kp"], 0 * per["ki"], np.full(robot.n, 0.25)], axis=1)
+        upper = np.stack([4 * per["kp"], 4 * per["ki"], np.full(robot.n, 4.0)], axis=1)
+    upper = np.maximum(upper, lower + 1e-9)  # a zero default still gets a (tiny) box
+    return lower.ravel(), upper.ravel()
+
+
+def tuned_variables(controller: str) -> tuple[str, ...]:
+    """The per-joint gains PSO tunes for ``controller`` (its ``ControllerSpec.tuned``)."""
+    choice(controller, tuple(REGISTRY), "controller")
+    return tuple(REGISTRY[controller].tuned)
+
+
+def variable_names(n_joints: int, variables: Sequence[str] = VARIABLES) -> list[str]:
+    """Names of the position vector's entries: ``kp1, ki1, kd1, kp2, ...``."""
+    return [f"{g}{j + 1}" for j in range(n_joints) for g in variables]
+
+
+def decode(
+    position: np.ndarray, n_joints: int, variables: Sequence[str] = VARIABLES
+) -> dict[str, np.ndarray]:
+    """Swarm positions ``(P, k n)`` (or one ``(k n,)``) to the k tuned gains, each ``(P, n)``;
+    ``kd`` is floored at :data:`KD_FLOOR` (the equivalent control divides by it)."""
+    x = np.asarray(position, dtype=float)
+    per_joint = x.reshape(*x.shape[:-1], n_joints, len(variables))
+    out = {g: per_joint[..., k] for k, g in enumerate(variables)}
+    if "kd" in out and tuple(variables) == VARIABLES:
+        out["kd"] = np.maximum(out["kd"], KD_FLOOR)
+    return out
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """Outcome of :func:`tune`.
+
+    Attributes
+    ----------
+    best_gains : dict of (n,) lists
+        The tuned ``kp, ki, kd`` merged with the untuned defaults: a complete gain set.
+    best_cost : float
+        ITAE of the best particle [rad s²].
+    best_position : (3 n,) the raw PSO variables
+    cost_history : list of float
+        Global best cost after each iteration (pyswarms' ``cost_history``).
+    iteration_costs : list of (P,) lists
+        Every particle's cost, per iteration (penalised where it diverged).
+    diverged_per_iteration : list of int
+    seed : int
+        The seed of the run.
+    settings : dict
+        Swarm size, iterations, PSO options, bounds, K_d floor, penalty, dt.
+    interrupted : bool
+        True if the search was stopped (Ctrl-C) before its last iteration: the result is the best
+        of the ``iterations_completed`` iterations evaluated.
+    iterations_completed : int
+        Swarm evaluations done (``settings["iters"]`` for a complete run).
+    """
+
+    controller: str
+    scenario: str
+    best_gains: dict[str, object]
+    best_cost: float
+    best_position: list[float]
+    cost_history: list[float]
+    iteration_costs: list[list[float]]
+    diverged_per_iteration: list[int]
+    seed: int
+    settings: dict[str, Any] = field(default_factory=dict)
+    interrupted: bool = False
+    iterations_completed: int = 0
+
+    def save(self, path: str | Path) -> Path:
+        """Write a gains file usable by ``armfuzzy simulate --gains``, with the history.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file (strict JSON, written atomically); its folder must exist.
+
+        Returns
+        -------
+        Path
+            ``path``.
+        """
+        return save_gains(
+            path,
+            self.controller,
+            self.best_gains,
+            scenario=self.scenario,
+            best_cost=self.best_cost,
+            best_position=self.best_position,
+            cost_history=self.cost_history,
+            diverged_per_iteration=self.diverged_per_iteration,
+            seed=self.seed,
+            variables=self.settings.get("variables", variable_names(len(self.best_position) // 3)),
+            settings=self.settings,
+            interrupted=self.interrupted,
+            iterations_completed=self.iterations_completed,
+        )
+
+
+class TuningInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`tune` after at least one iteration: still a ``KeyboardInterrupt`` (a
+    script stops as usual), carrying the best-so-far result.
+
+    Attributes
+    ----------
+    result : TuningResult
+        Best of the iterations evaluated, ``interrupted=True``.
+    checkpoint : Path or None
+        Where that result was saved (the ``checkpoint`` of :func:`tune`), if anywhere.
+    """
+
+    def __init__(self, result: TuningResult, checkpoint: Path | None):
+        self.result = result
+        self.checkpoint = checkpoint
+        where = f"; saved to {checkpoint}" if checkpoint is not None else ""
+        super().__init__(
+            f"PSO interrupted after {result.iterations_completed} of "
+            f"{result.settings.get('iters')} iterations, best ITAE {result.best_cost:.6g}{where}"
+        )
+
+
+def evaluate_swarm(
+    controller: str,
+    scenario: Scenario,
+    robot: RobotModel,
+    positions: np.ndarray,
+    *,
+    base_gains: Mapping[str, object] | None = None,
+    dt: float = 1e-3,
+    penalty: float = 1e6,
+) -> tuple[np.ndarray, np.ndarray]:
+    """ITAE of every particle, from one batched simulation: ``(costs (P,), diverged (P,) bool)``."""
+    positions = np.atleast_2d(np.asarray(positions, dtype=float))
+    n_particles = positions.shape[0]
+    gains = dict(base_gains or {})
+    gains.update(decode(positions, robot.n, tuned_variables(controller)))
+    ctrl = make_controller(controller, robot, scenario.reference, gains, dt=dt)
+    q0, v0 = scenario.initial_state(robot.n)
+    res = simulate(
+        robot,
+        ctrl,
+        scenario.duration,
+        np.tile(q0, (n_particles, 1)),
+        np.tile(v0, (n_particles, 1)),
+        dt=dt,
+        disturbance=scenario.disturbance,
+        mass_scale=scenario.mass_scale,
+        payload=scenario.payload,
+        realism=scenario.realism,
+        record=("e",),
+        on_diverge="freeze",
+    )
+    cost = itae(res)
+    diverged = np.asarray(res.diverged, dtype=bool)
+    return np.where(diverged | ~np.isfinite(cost), penalty, cost), diverged
+
+
+def _swarm_chunk(positions: np.ndarray, **kwargs: Any) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`evaluate_swarm` with the positions first: the task an executor maps. The robot
+    is copied: a worker's threads share the scattered one, and its Pinocchio Data is scratch."""
+    robot = kwargs.pop("robot").copy()
+    return evaluate_swarm(
+        kwargs.pop("controller"), kwargs.pop("scenario"), robot, positions, **kwargs
+    )
+
+
+def _evaluate_on(executor, positions: np.ndarray, **kwargs: Any) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`evaluate_swarm` split into one chunk per worker on ``executor``. Chunks hold at
+    least 2 particles: a batch of one takes the single-arm dynamics path, which rounds
+    differently (~1e-15), and the costs must equal the in-process batch's bit for bit."""
+    positions = np.atleast_2d(np.asarray(positions, dtype=float))
+    k = max(1, min(executor.n_workers, positions.shape[0] // 2))
+    pieces = np.array_split(positions, k)
+    done: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for i, value in executor.map_unordered(_swarm_chunk, pieces, kwargs):
+        if isinstance(value, BaseException):
+            raise value
+        done[i] = value
+    return (
+        np.concatenate([done[i][0] for i in range(k)]),
+        np.concatenate([done[i][1] for i in range(k)]),
+    )
+
+
+@contextmanager
+def _quiet_pyswarms():
+    """pyswarms' Reporter (built at import time and by every optimizer) calls
+    ``logging.config.dictConfig`` with a file handler that writes ``report.log`` into the working
+    directory and reconfigures the caller's logging. Keep that from happening while pyswarms is
+    imported and an optimizer is built; its loggers then stay unconfigured (warnings still show)."""
+    import logging.config
+
+    original = logging.config.dictConfig
+    logging.config.dictConfig = lambda config: None
+    try:
+        yield
+    finally:
+        logging.config.dictConfig = original
+
+
+def _check_bounds(
+    lower: Sequence[float] | np.ndarray,
+    upper: Sequence[float] | np.ndarray,
+    dims: int,
+    variables: Sequence[str] = VARIABLES,
+):
+    lo = np.asarray(lower, dtype=float)
+    hi = np.asarray(upper, dtype=float)
+    if lo.shape != (dims,) or hi.shape != (dims,):
+        raise InputError(
+            f"bounds must have {dims} entries "
+            f"({', '.join(variable_names(dims // len(variables), variables))}); "
+            f"got lower {lo.shape[0] if lo.ndim == 1 else lo.shape}, "
+            f"upper {hi.shape[0] if hi.ndim == 1 else hi.shape}"
+        )
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise InputError("bounds must be finite")
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        names = variable_names(dims // len(variables), variables)
+        raise InputError(
+            "lower bound > upper bound for "
+            + ", ".join(f"{names[i]} ({lo[i]} > {hi[i]})" for i in bad)
+        )
+    if np.any(lo < 0):
+        raise InputError(f"gains are >= 0: lower bounds must be >= 0, got {lo.tolist()}")
+    return lo, hi
+
+
+def _is_real(x: object) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool)
+
+
+def _check_seed(seed: object) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < 2**32:
+        raise InputError(f"seed must be an integer in [0, 2**32), got {seed!r}")
+    return int(seed)
+
+
+def tune(
+    controller: str = "afsmc",
+    scenario: str | Scenario = "disturbance-1",
+    robot: RobotModel | None = None,
+    *,
+    n_particles: int = 10,
+    iters: int = 10,
+    options: Mapping[str, float] | None = None,
+    lower: Sequence[float] | None = None,
+    upper: Sequence[float] | None = None,
+    seed: int = 0,
+    base_gains: Mapping[str, object] | None = None,
+    penalty: float = 1e6,
+    dt: float = 1e-3,
+    warm_start: bool = False,
+    progress: bool | Callable[[int, float, int], None] | None = False,
+    checkpoint: str | Path | None = None,
+    executor=None,
+) -> TuningResult:
+    """Tune ``kp, ki, kd`` of ``controller`` on ``scenario`` by global-best PSO (pyswarms).
+
+    Defaults are the thesis preset: 10 particles, 10 iterations, w = 0.9, c1 = c2 = 1.8, the
+    thesis's 9 bounds (sliding controllers), fitness = ITAE.
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`~armfuzzy.control.controllers.CONTROLLERS`.
+    scenario : str or Scenario
+        The objective scenario.
+    robot : RobotModel, optional
+        Default: the thesis arm. Another arm needs explicit ``lower`` and ``upper``.
+    n_particles, iters : int
+        Swarm size and iterations, >= 1.
+    options : mapping, optional
+        pyswarms options ``w, c1, c2`` (default the thesis's).
+    lower, upper : sequence of float, optional
+        Bounds of the ``3 n`` variables ``kp1, ki1, kd1, kp2, ...`` (default
+        :data:`DEFAULT_BOUNDS`).
+    seed : int
+        Seed of numpy's global generator for the run, in [0, 2**32); restored afterwards.
+    base_gains : mapping, optional
+        Values of the untuned gains (default: the controller's defaults).
+    penalty : float
+        Finite cost [rad s²] of a particle whose run diverges.
+    dt : float
+        Control period [s].
+    warm_start : bool
+        Put the current gains (defaults updated by ``base_gains``, clipped into the bounds) in
+        the initial swarm, so the result is never worse than they are.
+    progress : bool or callable
+        True for a tqdm bar on stderr, or a callable ``(iteration, best_cost, n_diverged)``
+        called after each iteration (after the checkpoint is written).
+    checkpoint : str or Path, optional
+        Gains file to (over)write atomically with the best-so-far result after every iteration
+        (``"interrupted": false``, ``"iterations_completed": k``), with the final result at the
+        end, and with the best-so-far result marked ``"interrupted": true`` on Ctrl-C. Checked
+        before the search starts.
+    executor : executor, optional
+        Evaluate each swarm split into one chunk per worker on this executor of
+        :mod:`armfuzzy.studies.executors` (``make_executor(workers=N)`` or ``scheduler=ADDRESS``);
+        the costs, hence the result for a seed, are the same as in-process.
+
+    Returns
+    -------
+    TuningResult
+
+    Raises
+    ------
+    InputError
+        On a bad argument or an unwritable ``checkpoint``, before any simulation.
+    TuningInterrupted
+        On Ctrl-C after at least one iteration (a plain ``KeyboardInterrupt`` before that).
+    """
+    with _quiet_pyswarms():
+        import pyswarms as ps  # builds a Reporter at import
+
+    choice(controller, tuple(REGISTRY), "controller")
+    ckpt = None if checkpoint is None else check_output_file(checkpoint, "checkpoint file")
+    robot = robot if robot is not None else RobotModel()
+    sc = get_scenario(scenario, robot) if isinstance(scenario, str) else scenario
+    if isinstance(n_particles, bool) or int(n_particles) != n_particles or n_particles < 1:
+        raise InputError(f"n_particles must be an integer >= 1, got {n_particles!r}")
+    if isinstance(iters, bool) or int(iters) != iters or iters < 1:
+        raise InputError(f"iters must be an integer >= 1, got {iters!r}")
+    seed = _check_seed(seed)
+    if not (_is_real(penalty) and np.isfinite(penalty)):
+        raise InputError(f"penalty must be a finite cost, got {penalty!r}")
+    variables = tuned_variables(controller)
+    dims = len(variables) * robot.n
+    default_lo, default_hi = default_bounds(controller, robot, sc.reference, dt)
+    lo, hi = _check_bounds(
+        default_lo if lower is None else lower,
+        default_hi if upper is None else upper,
+        dims,
+        variables,
+    )
+    opts = dict(THESIS_OPTIONS if options is None else options)
+    missing = {"w", "c1", "c2"} - set(opts)
+    if missing:
+        raise InputError(f"PSO options need w, c1 and c2; missing {sorted(missing)}")
+    base = dict(default_gains(controller, robot, sc.reference, dt=dt))
+    base.update(base_gains or {})
+    settings = {
+        "n_particles": int(n_particles),
+        "iters": int(iters),
+        "options": opts,
+        "lower": lo.tolist(),
+        "upper": hi.tolist(),
+        "kd_floor": KD_FLOOR,
+        "variables": variable_names(robot.n, variables),
+        "penalty": penalty,
+        "dt": dt,
+    }
+
+    positions_seen: list[np.ndarray] = []
+    iteration_costs: list[list[float]] = []
+    diverged_counts: list[int] = []
+
+    def result(best_cost, best_pos, history, *, interrupted: bool, done: int) -> TuningResult:
+        tuned = decode(best_pos, robot.n, variables)
+        return TuningResult(
+            controller=controller,
+            scenario=sc.name,
+            best_gains={**base, **{k: v.tolist() for k, v in tuned.items()}},
+            best_cost=float(best_cost),
+            best_position=np.asarray(best_pos, dtype=float).tolist(),
+            cost_history=[float(c) for c in history],
+            iteration_costs=iteration_costs[:done],
+            diverged_per_iteration=diverged_counts[:done],
+            seed=seed,
+            settings=settings,
+            interrupted=interrupted,
+            iterations_completed=done,
+        )
+
+    def best_so_far(*, interrupted: bool) -> TuningResult:
+        # From the evaluations themselves, not pyswarms' state: that lags one update behind an
+        # interrupt. The global best of a star-topology PSO is the least cost evaluated so far.
+        done = min(len(positions_seen), len(iteration_costs), len(diverged_counts))
+        costs = np.concatenate([np.asarray(c) for c in iteration_costs[:done]])
+        k = int(np.argmin(costs))
+        best_pos = np.concatenate(positions_seen[:done])[k]
+        history = np.minimum.accumulate([min(c) for c in iteration_costs[:done]])
+        return result(costs[k], best_pos, history, interrupted=interrupted, done=done)
+
+    bar = None
+    if progress is True:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=iters, desc=f"PSO {controller} on {sc.name}", unit="iter")
+
+    def objective(positions: np.ndarray) -> np.ndarray:
+        positions_seen.append(np.array(positions, dtype=float))
+        if executor is None:
+            cost, diverged = evaluate_swarm(
+                controller, sc, robot, positions, base_gains=base, dt=dt, penalty=penalty
+            )
+        else:
+            cost, diverged = _evaluate_on(
+                executor,
+                positions,
+                controller=controller,
+                scenario=sc,
+                robot=robot,
+                base_gains=base,
+                dt=dt,
+                penalty=penalty,
+            )
+        iteration_costs.append(cost.tolist())
+        diverged_counts.append(int(diverged.sum()))
+        if ckpt is not None:
+            best_so_far(interrupted=False).save(ckpt)
+        best = float(min(min(c) for c in iteration_costs))
+        if bar is not None:
+            bar.set_postfix(best_itae=f"{best:.5g}", diverged=int(diverged.sum()))
+            bar.update(1)
+        elif callable(progress):
+            progress(len(iteration_costs), best, int(diverged.sum()))
+        return cost
+
+    init_pos = None
+    if warm_start:
+        rng = np.random.default_rng(seed)
+        init_pos = rng.uniform(lo, hi, (int(n_particles), dims))
+        start = (
+            np.concatenate(
+                [np.broadcast_to(np.asarray(base[g], dtype=float), (robot.n,)) for g in variables]
+            )
+            .reshape(len(variables), robot.n)
+            .T.ravel()
+        )
+        init_pos[0] = np.clip(start, lo, hi)
+
+    saved = np.random.get_state()  # noqa: NPY002 - pyswarms uses the legacy global generator
+    try:
+        np.random.seed(seed)  # noqa: NPY002
+        with _quiet_pyswarms():
+            optimizer = ps.single.GlobalBestPSO(
+                n_particles=int(n_particles),
+                dimensions=dims,
+                options=opts,
+                bounds=(lo, hi),
+                init_pos=init_pos,
+            )
+        best_cost, best_pos = optimizer.optimize(objective, iters=int(iters), verbose=False)
+    except KeyboardInterrupt:
+        if not iteration_costs:
+            raise
+        partial = best_so_far(interrupted=True)
+        if ckpt is not None:
+            partial.save(ckpt)
+        raise TuningInterrupted(partial, ckpt) from None
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
+        if bar is not None:
+            bar.close()
+
+    final = result(
+        best_cost, best_pos, optimizer.cost_history, interrupted=False, done=len(iteration_costs)
+    )
+    if ckpt is not None:
+        final.save(ckpt)
+    return final
