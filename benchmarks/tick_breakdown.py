@@ -71,13 +71,15 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
         effort = np.full(n, np.inf)
         args = (law.gains, law.params, 1e-3, 1e6, 1e4)
         none, none_w = waveforms.NONE_PACKED, np.empty(1)  # no disturbance
+        advance = np.array(law.advance, dtype=np.int64)
         rows["compiled: control kernel (RK4 combine + law up to its RNEA)"] = _cpu_us(
             lambda: _tk.control(a, W, ref, 5, *args, True, False)
         )
         rows["compiled: finish kernel (torque, record, state)"] = _cpu_us(
             lambda: _tk.finish(
-                a, W, rec, src, 5, 1, effort, False, law.law, False, none, none_w, 5e-3, 5e-4, 1e-3
-            )
+                a, W, rec, src, 5, 1, effort, False, law.torque, advance, False, none, none_w,
+                5e-3, 5e-4, 1e-3,
+            )  # fmt: skip
         )
         rows["compiled: stage kernel, one of three"] = _cpu_us(lambda: _tk.stage(a, W, 1, 5e-4))
         rows["compiled: reference block of 512 ticks, per tick"] = (

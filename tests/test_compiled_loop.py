@@ -617,3 +617,110 @@ def test_batched_recording_of_a_thousand_arms_is_the_reference_loops(monkeypatch
         record=("e",),
     )
     _assert_identical(fast, ref)
+
+
+# ------------------------------------------------------------ a law of one's own, compiled
+numba = pytest.importorskip("numba")
+from armfuzzy.control import workspace as ws  # noqa: E402
+from armfuzzy.control.controllers import REGISTRY, ControllerSpec, GainSpec, register  # noqa: E402
+from armfuzzy.control.frozen import FrozenController, readonly  # noqa: E402
+from armfuzzy.control.protocol import TickLaw  # noqa: E402
+from armfuzzy.control.trajectories import as_reference  # noqa: E402
+
+
+@numba.njit(cache=False)
+def _pid_ff_step(W, ref, G, P):
+    """The compiled step of PIDFeedforward below, into the workspace rows it declares."""
+    B, n, R = W.shape[1], W.shape[2], G.shape[1]
+    dt = P[0]
+    for b in range(B):
+        r = b if R > 1 else 0
+        for j in range(n):
+            e = ref[0, j] - W[ws.Q, b, j]
+            ed = ref[1, j] - W[ws.V, b, j]
+            int_e = W[ws.USER, b, j]
+            W[ws.E, b, j] = e
+            W[ws.EDOT, b, j] = ed
+            W[ws.ACC, b, j] = ref[2, j]
+            W[ws.TAU_SW, b, j] = G[0, r, j] * e + G[1, r, j] * ed + G[2, r, j] * int_e
+            W[ws.USER + 1, b, j] = int_e + e * dt
+    return 0
+
+
+class PIDFeedforward(FrozenController):
+    """tau = ID(q, v, a_d) + K_p e + K_d edot + K_i int(e): a user's law, numpy step and compiled
+    step written separately (the test holds them equal)."""
+
+    name = "pid-ff"
+
+    def __init__(self, model, reference, *, kp=400.0, kd=40.0, ki=50.0, dt=1e-3):
+        n = model.n
+        self.model = model
+        self.reference = as_reference(reference, n)
+        self.dt = dt
+        self.gains = readonly(np.array([np.broadcast_to(g, (n,)) for g in (kp, kd, ki)], float))
+
+    def initial_state(self, t0, q0, v0):
+        return {"int_e": np.zeros_like(q0)}
+
+    def step(self, t, q, v, state):
+        qd, vd, ad = self.reference(t)
+        e, ed, int_e = qd - q, vd - v, state["int_e"]
+        kp, kd, ki = self.gains
+        tau = self.model.inverse_dynamics(q, v, np.broadcast_to(ad, q.shape)) + (
+            kp * e + kd * ed + ki * int_e
+        )
+        return tau, {"int_e": int_e + e * self.dt}, {"e": e, "edot": ed}
+
+    def tick_law(self):
+        return TickLaw(
+            law=-1,
+            gains=np.ascontiguousarray(self.gains[:, None, :]),
+            params=np.array([self.dt]),
+            rows={"e": ws.E, "edot": ws.EDOT, "state.int_e": ws.USER},
+            rnea_model=self.model,
+            reference=self.reference,
+            state_rows={"int_e": ws.USER},
+            torque=ws.TORQUE_EQ_SW,
+            advance=((ws.USER, ws.USER + 1),),
+            step=_pid_ff_step,
+        )
+
+
+@pytest.fixture
+def pid_ff():
+    spec = ControllerSpec(
+        "pid-ff",
+        "PID+FF",
+        PIDFeedforward,
+        "tau = ID(q, v, a_d) + K_p e + K_d edot + K_i int(e)",
+        "#17becf",
+        tuple(GainSpec(g, "", g) for g in ("kp", "kd", "ki")),
+        {"kp": 400.0, "kd": 40.0, "ki": 50.0},
+    )
+    register(spec)
+    yield spec
+    REGISTRY.pop("pid-ff")
+
+
+@pytest.mark.parametrize("batch", [None, 3])
+def test_a_registered_law_with_its_own_compiled_step_is_bit_identical(
+    monkeypatch, compiled_runs, arms, pid_ff, batch
+):
+    """A user's law that brings a compiled step runs in the compiled tick, which names none of
+    its internals (its state lives in the workspace's free rows), bit for bit its numpy step."""
+    robot = arms["thesis"]
+    sc = get_scenario("disturbance-1")
+    q0 = np.zeros(3) if batch is None else np.linspace(-0.1, 0.1, 3 * batch).reshape(batch, 3)
+    fast, ref = _both(
+        monkeypatch,
+        lambda: make_controller("pid-ff", robot, sc.reference),
+        robot,
+        1.2,
+        q0,
+        disturbance=sc.disturbance,
+        record=("e", "state.int_e"),
+    )
+    assert compiled_runs == [True]
+    _assert_identical(fast, ref)
+    assert np.abs(fast.signals["state.int_e"]).max() > 0

@@ -306,7 +306,15 @@ class SlidingModeController(FrozenController):
             if plan.law == _fk.AFSMC:
                 rows["K_f"] = ws.K_F
         return TickLaw(
-            plan.law, plan.gains, plan.params, rows, self.model, self.reference, _SLIDING_STATE
+            plan.law,
+            plan.gains,
+            plan.params,
+            rows,
+            self.model,
+            self.reference,
+            _SLIDING_STATE,
+            ws.TORQUE_EQ_SW,
+            _SLIDING_ADVANCE,
         )
 
     def numpy_step(
@@ -646,7 +654,18 @@ class AdaptiveSMC(SlidingModeController):
         params = _fk.pack_params(_fk.ASMC, False, self.dt, _NO_SYSTEM, _NO_SYSTEM)
         recorded = {**_SLIDING_ROWS, "K_hat": ws.S_KHAT, "state.k_hat": ws.S_KHAT}
         state = {**_SLIDING_STATE, "k_hat": ws.S_KHAT}
-        return TickLaw(_fk.ASMC, gains, params, recorded, self.model, self.reference, state)
+        advance = (*_SLIDING_ADVANCE, (ws.S_KHAT, ws.KHAT_NEXT))
+        return TickLaw(
+            _fk.ASMC,
+            gains,
+            params,
+            recorded,
+            self.model,
+            self.reference,
+            state,
+            ws.TORQUE_EQ_SW,
+            advance,
+        )
 
 
 # ------------------------------------------------------------------ the fused sliding step
@@ -677,6 +696,8 @@ _SLIDING_ROWS = {
 
 #: The sliding laws' state entries and their workspace rows.
 _SLIDING_STATE = {"int_e": ws.S_INT, "s_prev": ws.S_PREV, "sdot": ws.S_SDOT}
+#: ... and how each advances after a tick: (state row, next-state row).
+_SLIDING_ADVANCE = ((ws.S_INT, ws.INT_NEXT), (ws.S_PREV, ws.S), (ws.S_SDOT, ws.SDOT))
 
 
 @dataclass(frozen=True, eq=False)
@@ -847,8 +868,17 @@ class PID(FrozenController):
         gains[ws.C_KD] = np.broadcast_to(self.kd, (rows, n))
         params = _fk.pack_params(law, False, self.dt, _NO_SYSTEM, _NO_SYSTEM)
         signals = {"q_d": ws.QD, "v_d": ws.VD, "e": ws.E, "edot": ws.EDOT}
-        return TickLaw(law, gains, params, {**signals, "state.int_e": ws.S_INT}, rnea_model,
-                       self.reference, {"int_e": ws.S_INT})  # fmt: skip
+        return TickLaw(
+            law,
+            gains,
+            params,
+            {**signals, "state.int_e": ws.S_INT},
+            rnea_model,
+            self.reference,
+            {"int_e": ws.S_INT},
+            ws.TORQUE_SW if rnea_model is None else ws.TORQUE_EQ,
+            ((ws.S_INT, ws.INT_NEXT),),
+        )
 
 
 class ComputedTorque(PID):

@@ -80,15 +80,39 @@ class OpenLoop:
 
 @dataclass(frozen=True, eq=False)
 class TickLaw:
-    """What the compiled tick needs of a controller (built by its ``tick_law``).
+    """What the compiled tick needs of a controller (built by its ``tick_law``): the law protocol's
+    compiled half, held bit for bit to the controller's ``step`` by the tests.
 
-    ``law``: a law code of :mod:`armfuzzy.control.kernels` (SMC, FSMC, AFSMC) or
-    :mod:`armfuzzy.sim._tick_kernel` (CTC, PID); ``gains``, ``params``: the kernel's gain block
-    ``(rows, R, n)`` and parameter vector; ``rows``: recorded name -> workspace row, for every
-    signal and state entry the controller reports; ``rnea_model``: the nominal model whose RNEA
-    the law calls (None: no RNEA); ``reference``: the controller's reference; ``state_rows``:
-    each entry of the controller's state -> the workspace row that holds it (loaded from
-    ``initial_state``, zeroed for a frozen arm, as the reference loop's hold does).
+    Attributes
+    ----------
+    law : int
+        A law code of :mod:`armfuzzy.control.kernels` (SMC, FSMC, AFSMC, ASMC) or
+        :mod:`armfuzzy.control.workspace` (CTC, PID), for the built-in kernels; ignored when
+        ``step`` is given.
+    gains, params : ndarray
+        The law's gain block ``(rows, R, n)`` (R = 1, or one row set per arm of a batch) and its
+        parameter vector.
+    rows : dict
+        Recorded name -> workspace row, for every signal and ``state.*`` entry the controller
+        reports.
+    rnea_model : RobotModel or None
+        The nominal model whose RNEA of W[ACC] the tick calls (None: no RNEA).
+    reference : Reference
+        The controller's reference (sampled in blocks of ticks).
+    state_rows : dict
+        Each entry of the controller's state -> the workspace row that holds it (loaded from
+        ``initial_state``, zeroed for a frozen arm, as the reference loop's hold does).
+    torque : int
+        How the torque is formed (:data:`~armfuzzy.control.workspace.TORQUE_SW`: W[TAU_SW];
+        ``TORQUE_EQ``: the RNEA; ``TORQUE_EQ_SW``: the RNEA plus W[TAU_SW]).
+    advance : tuple of (int, int)
+        ``(state row, next-state row)`` pairs: after a tick, W[state row] = W[next-state row].
+    step : callable, optional
+        A law of one's own: a numba-compiled ``step(W, ref_row, G, P) -> int`` that reads the
+        state ``W[Q], W[V]``, the reference ``ref_row`` ``(3, n)`` (q_d, v_d, a_d) and its state
+        rows, and writes W[ACC] (with an RNEA), W[TAU_SW], its signals' and next state's rows
+        (:data:`~armfuzzy.control.workspace.USER` onwards are free for it); returns 0, or 2 to
+        let the reference loop run instead. The loop names none of the law's internals.
     """
 
     law: int
@@ -98,3 +122,6 @@ class TickLaw:
     rnea_model: RobotModel | None
     reference: object
     state_rows: dict[str, int]
+    torque: int
+    advance: tuple[tuple[int, int], ...]
+    step: Callable[..., int] | None = None

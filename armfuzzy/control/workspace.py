@@ -25,7 +25,13 @@ ACTIVE = 31  # 1.0 for an arm still simulated, 0.0 for a frozen one (column 0 is
 U1, U2, U3 = 32, 33, 34  # plant torques at the RK4 stage times: torque + disturbance
 TAU_D = 35  # the disturbance at the tick (recorded)
 S_KHAT, KHAT_NEXT = 36, 37  # ASMC: the adapted gain, and its value at the next tick
-N_ROWS = 38
+#: Rows a law of the user's may use for its signals and state (USER, USER + 1, ...).
+USER, N_USER_ROWS = 38, 12
+N_ROWS = USER + N_USER_ROWS
+
+#: How the compiled tick forms the torque from the law's rows (TickLaw.torque): W[TAU_SW] alone
+#: (no model), the RNEA of W[ACC] alone, or the RNEA plus W[TAU_SW].
+TORQUE_SW, TORQUE_EQ, TORQUE_EQ_SW = 0, 1, 2
 
 #: Laws beyond kernels' SMC, FSMC, AFSMC (which call sliding_step).
 CTC, PID = 4, 5

@@ -50,12 +50,13 @@ from ..control.workspace import (  # the laws' contract: rows of W, law codes, g
     S_KHAT,
     S_PREV,
     S_SDOT,
-    SDOT,
     TAU,
     TAU_CMD,
     TAU_D,
     TAU_EQ,
     TAU_SW,
+    TORQUE_EQ,
+    TORQUE_SW,
     U1,
     U2,
     U3,
@@ -125,6 +126,24 @@ def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen):
     return 0
 
 
+@njit(nogil=True)  # not cached: compiled for each law's own step function
+def control_law(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen, step):
+    """:func:`control` for a law that brings its own compiled ``step(W, ref_row, G, P) -> int``
+    (a :class:`~armfuzzy.control.protocol.TickLaw` with ``step``): the previous tick's RK4
+    combine, the reference rows, then ``step``, which writes the law's outputs into its rows of
+    W (W[ACC] for its RNEA, W[TAU_SW], its signals and next state) and returns 0, or 2 to give
+    way to the reference loop."""
+    B = W.shape[1]
+    n = W.shape[2]
+    if advance and not combine(a4, W, h, q_bound, v_bound, frozen):
+        return 1
+    for b in range(B):
+        for j in range(n):
+            W[QD, b, j] = ref[i, 0, j]
+            W[VD, b, j] = ref[i, 1, j]
+    return step(W, ref[i], G, P)
+
+
 @njit(cache=True, nogil=True)
 def _max(a, b):
     # np.maximum: a NaN in either is NaN.
@@ -163,17 +182,23 @@ def _adapt(W, G, dt):
 
 
 @njit(cache=True, nogil=True)
-def finish(tau_eq, W, rec, src, k, every, effort, saturating, law, frozen, D, Dw, t, half_h, h):
-    """The torque from the RNEA output ``tau_eq`` (flat; ignored by PID), zero for frozen arms
-    (with ``frozen``: those whose W[ACTIVE] is 0), saturated to ``effort`` (``(n,)``) if
-    ``saturating``; the state kept in W[QP], W[VP] before the integration; sample ``k // every``
-    recorded into ``rec[:, k // every]`` from the workspace rows ``src`` when ``k % every ==
-    0``; the controller state advanced (zero for frozen arms). A non-finite torque is passed on,
-    as the reference loop does: the integration and its divergence test see it.
+def finish(
+    tau_eq, W, rec, src, k, every, effort, saturating, torque, advance, frozen, D, Dw, t, half_h, h
+):
+    """The tick's torque, sample and next controller state.
 
-    ``D``: the packed disturbance (:meth:`armfuzzy.sim.waveforms.Waveform.packed`; no terms: none)
-    with its scratch ``Dw``; with one, W[TAU_D] = d(t) and the first substep's stage torques
-    W[U1|U2|U3] = torque + d at ``t``, ``t + half_h``, ``t + h``."""
+    The torque from the RNEA output ``tau_eq`` (flat) and the law's W[TAU_SW], as ``torque``
+    says (:data:`~armfuzzy.control.workspace.TORQUE_SW`, ``TORQUE_EQ``, ``TORQUE_EQ_SW``); zero
+    for frozen arms (with ``frozen``: those whose W[ACTIVE] is 0); saturated to ``effort``
+    (``(n,)``) if ``saturating``. The state is kept in W[QP], W[VP] before the integration;
+    sample ``k // every`` is recorded into ``rec[:, k // every]`` from the workspace rows
+    ``src`` when ``k % every == 0``; the controller state advances by W[row] = W[next] for each
+    pair of ``advance`` ``(m, 2)`` (zero for frozen arms). A non-finite torque is passed on, as
+    the reference loop does: the integration and its divergence test see it.
+
+    ``D``: the packed disturbance (:meth:`armfuzzy.sim.waveforms.Waveform.packed`; no terms:
+    none) with its scratch ``Dw``; with one, W[TAU_D] = d(t) and the first substep's stage
+    torques W[U1|U2|U3] = torque + d at ``t``, ``t + half_h``, ``t + h``."""
     B = W.shape[1]
     n = W.shape[2]
     for b in range(B):
@@ -181,14 +206,12 @@ def finish(tau_eq, W, rec, src, k, every, effort, saturating, law, frozen, D, Dw
         for j in range(n):
             W[QP, b, j] = W[Q, b, j]
             W[VP, b, j] = W[V, b, j]
-            if law == PID:
+            if torque == TORQUE_SW:
                 tau = W[TAU_SW, b, j]
-            elif law == CTC:
-                tau = tau_eq[b * n + j]
             else:
                 te = tau_eq[b * n + j]
                 W[TAU_EQ, b, j] = te
-                tau = te + W[TAU_SW, b, j]
+                tau = te if torque == TORQUE_EQ else te + W[TAU_SW, b, j]
             if held:
                 tau = 0.0
             if saturating:
@@ -213,17 +236,12 @@ def finish(tau_eq, W, rec, src, k, every, effort, saturating, law, frozen, D, Dw
             for b in range(B):
                 for j in range(n):
                     rec[m, kr, b, j] = W[row, b, j]
-    sliding = law != CTC and law != PID
-    adaptive = law == _fk.ASMC
-    for b in range(B):
-        held = frozen and W[ACTIVE, b, 0] == 0.0
-        for j in range(n):
-            W[S_INT, b, j] = 0.0 if held else W[INT_NEXT, b, j]
-            if sliding:
-                W[S_PREV, b, j] = 0.0 if held else W[S, b, j]
-                W[S_SDOT, b, j] = 0.0 if held else W[SDOT, b, j]
-            if adaptive:
-                W[S_KHAT, b, j] = 0.0 if held else W[KHAT_NEXT, b, j]
+    for m in range(advance.shape[0]):
+        row, nxt = advance[m, 0], advance[m, 1]
+        for b in range(B):
+            held = frozen and W[ACTIVE, b, 0] == 0.0
+            for j in range(n):
+                W[row, b, j] = 0.0 if held else W[nxt, b, j]
 
 
 @njit(cache=True, nogil=True)

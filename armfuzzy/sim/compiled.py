@@ -114,10 +114,17 @@ def run(
     substeps, h = checked.substeps, checked.dt / checked.substeps
     half_h = 0.5 * h
     qb, vb = checked.position_bound, checked.velocity_bound
-    code, G, P = law.law, law.gains, law.params
+    G, P = law.gains, law.params
+    torque = law.torque
+    advance = np.array(law.advance, dtype=np.int64).reshape(-1, 2)
     effort = np.ascontiguousarray(effort, dtype=float)
     control, finish, stage, combine = _tk.control, _tk.finish, _tk.stage, _tk.combine
     inputs = _tk.inputs
+    if law.step is not None:  # a law of one's own: the kernel calls its compiled step
+        step, control_law = law.step, _tk.control_law
+
+        def control(*args):
+            return control_law(*args, step)
     rnea_model = law.rnea_model
 
     def diverged(t: float, failure: Failure | None = None) -> bool:
@@ -207,7 +214,10 @@ def run(
                 tau_eq = pin.rnea(rm, rd, q1, v1, acc1)
             else:
                 rnea_many(rthreads, rpool, qT, vT, accT, tau_eqT)
-        finish(tau_eq, W, rec, src, k, every, effort, saturating, code, frozen, D, Dw, t, half_h, h)
+        finish(
+            tau_eq, W, rec, src, k, every, effort, saturating, torque, advance, frozen, D, Dw, t,
+            half_h, h,
+        )  # fmt: skip
         if k == n_ticks:
             # No integration follows the last sample: check its torque here.
             tau = W[ws.TAU]
