@@ -47,6 +47,7 @@ from .sim.result import JointLimits, SimulationResult
 from .sim.simulate import simulate
 from .studies import scenarios
 from .studies.experiment import compare, run_scenario
+from .studies.scenarios import Scenario, ScenarioSpec, get_scenario, register_scenario
 
 __version__ = "0.1.0"
 
@@ -118,6 +119,10 @@ __all__ = [
     "register",
     "robots",
     "run_scenario",
+    "Scenario",
+    "ScenarioSpec",
+    "get_scenario",
+    "register_scenario",
     "scenarios",
     "simulate",
 ]

@@ -8,6 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+import armfuzzy as af
 from armfuzzy import InputError, robots, scenarios
 from armfuzzy.control.trajectories import MinimumJerkReference
 from armfuzzy.robot.payload import Payload
@@ -357,3 +358,56 @@ def test_an_ideal_controller_has_effort_headroom(arms, arm_name):
         if sc.disturbance is not None:
             tau = tau + np.abs([sc.disturbance(x) for x in t])
         assert np.all(tau.max(0) < 0.8 * arm.effort_limit), (name, tau.max(0) / arm.effort_limit)
+
+
+# ------------------------------------------------------------------ the scenario registry
+@pytest.fixture
+def registered():
+    """A user's scenario in the registry for one test (removed after)."""
+    from armfuzzy.sim import waveforms as wf
+    from armfuzzy.studies.scenarios import SCENARIO_REGISTRY, ScenarioSpec, register_scenario
+
+    def build(robot):
+        base = get_scenario("high-speed", robot)
+        step = wf.waveform(wf.step(0.05 * np.asarray(robot.effort_limit, float).clip(max=100), 0.2))
+        return base.with_(name="shove", duration=0.5, disturbance=step)
+
+    spec = register_scenario(ScenarioSpec("shove", "a step shove at 0.2 s", build))
+    yield spec
+    SCENARIO_REGISTRY.pop("shove")
+
+
+def test_a_registered_scenario_is_in_the_one_catalogue(registered, arms):
+    from armfuzzy.studies import scenarios as S
+
+    assert "shove" in S.SCENARIOS and S.SCENARIOS[: len(S.BUILTIN_SCENARIOS)] == S.BUILTIN_SCENARIOS
+    for robot in (3, arms["thesis"], arms["ur5"]):
+        sc = get_scenario("shove", robot)
+        n = 3 if robot == 3 else robot.n
+        assert sc.name == "shove" and sc.duration == 0.5 and sc.reference.n_joints == n
+    assert set(S.scenarios_for(arms["ur5"])) == set(S.SCENARIOS)
+    res = af.run_scenario("afsmc", "shove", arms["thesis"])
+    assert res.t[-1] == pytest.approx(0.5) and np.abs(res.tau_d).max() > 0
+
+
+def test_registering_a_scenario_refuses_what_cannot_work(registered, arms):
+    from armfuzzy.studies.scenarios import ScenarioSpec, register_scenario
+
+    with pytest.raises(af.InputError, match="already registered"):
+        register_scenario(registered)
+    with pytest.raises(af.InputError, match="built in"):
+        register_scenario(ScenarioSpec("payload", "", registered.build))
+    with pytest.raises(af.InputError, match="build"):
+        register_scenario(ScenarioSpec("nothing", ""))
+    with pytest.raises(af.InputError, match="campaign/"):
+        register_scenario(ScenarioSpec("campaign/x", "", registered.build))
+    bad = ScenarioSpec("bad", "", lambda robot: "not a scenario")
+    with pytest.raises(af.InputError, match="'bad'.*must return a Scenario"):
+        bad.scenario_for(arms["thesis"])
+    wrong = ScenarioSpec("wrong", "", lambda robot: get_scenario("high-speed", 6))
+    with pytest.raises(af.InputError, match="'wrong'.*6 joints, the robot 3"):
+        wrong.scenario_for(arms["thesis"])
+    with pytest.raises(af.InputError, match="'shove'.*not 4 joints"):
+        get_scenario("shove", 4)
+    with pytest.raises(af.InputError, match="unknown scenario|shove"):
+        get_scenario("shov", arms["thesis"])

@@ -3,7 +3,8 @@
 Every scenario is defined for any robot: :func:`scenarios_for` (``robot`` → dict of all seven) and
 :func:`get_scenario` (one by name). :data:`THESIS_SCENARIOS` are the five the thesis runs (what
 its reproduction iterates); :data:`SCENARIOS` adds ``rest-to-rest`` and ``realistic`` (what the
-CLI offers).
+CLI offers) and any scenario registered with :func:`register_scenario` (one catalogue,
+:data:`SCENARIO_REGISTRY`, for the thesis arm and every other).
 
 ``realistic`` (every robot with a model; a thesis-like int arm only for 3 joints) is
 ``disturbance-1`` on a plant with friction, actuator dynamics, a quantised and noisy encoder, an
@@ -94,6 +95,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -137,8 +139,8 @@ from ..sim.realism import (
 REACHING_FRACTION = 0.1
 
 THESIS_SCENARIOS = ("high-speed", "pick-and-place", "disturbance-1", "disturbance-2", "payload")
-#: Every built-in scenario (what the CLI offers).
-SCENARIOS = (*THESIS_SCENARIOS, "rest-to-rest", "realistic")
+#: The built-in scenarios (:data:`SCENARIOS` adds those a user registers).
+BUILTIN_SCENARIOS = (*THESIS_SCENARIOS, "rest-to-rest", "realistic")
 
 #: Sizing rules for arms other than the thesis arm (see the module docstring).
 VELOCITY_FRACTION = 0.5  # peak reference speed / velocity limit
@@ -633,7 +635,8 @@ def _is_int(x: object) -> bool:
 
 
 def scenarios_for(robot) -> dict[str, Scenario]:
-    """Every built-in scenario (:data:`SCENARIOS`) for ``robot``.
+    """Every scenario of :data:`SCENARIO_REGISTRY` (the built-in ones and those registered) for
+    ``robot``.
 
     Parameters
     ----------
@@ -642,7 +645,11 @@ def scenarios_for(robot) -> dict[str, Scenario]:
         int is a thesis-like arm of that many joints (the thesis scenarios, as
         :func:`thesis_scenarios`, and rest-to-rest sized from the thesis URDF's limits).
     """
-    return _scenarios(robot, realistic=True)
+    scenarios = _scenarios(robot, realistic=True)
+    for name, spec in SCENARIO_REGISTRY.items():
+        if spec.build is not None:
+            scenarios[name] = spec.scenario_for(robot)
+    return scenarios
 
 
 def _scenarios(robot, *, realistic: bool) -> dict[str, Scenario]:
@@ -691,7 +698,10 @@ def get_scenario(name: str, robot_or_n_joints=3) -> Scenario:
         The arm; an int (default 3) is a thesis-like arm of that many joints, as before robots
         were supported (see :func:`scenarios_for`).
     """
-    choice(name, SCENARIOS, "scenario")
+    choice(name, tuple(SCENARIO_REGISTRY), "scenario")
+    spec = SCENARIO_REGISTRY[name]
+    if spec.build is not None:
+        return spec.scenario_for(robot_or_n_joints)
     if _is_int(robot_or_n_joints):
         n = positive_int(robot_or_n_joints, "n_joints")
         if name in THESIS_SCENARIOS:  # no rest-to-rest sizing needed
@@ -702,3 +712,108 @@ def get_scenario(name: str, robot_or_n_joints=3) -> Scenario:
                 f"not {n} joints (an int means the 3-joint thesis arm)"
             )
     return _scenarios(robot_or_n_joints, realistic=name == "realistic")[name]
+
+
+# ------------------------------------------------------------------ the catalogue
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """One entry of :data:`SCENARIO_REGISTRY`: a scenario by name, built for the arm in hand.
+
+    Attributes
+    ----------
+    name : str
+        Registry key (``"my-disturbance"``): what :func:`get_scenario`, the CLI's
+        ``--scenario`` and sweep studies name it by.
+    description : str
+        One line for listings.
+    build : callable, optional
+        ``build(robot) -> Scenario`` for a :class:`~armfuzzy.robot.model.RobotModel` (the
+        thesis arm for an int of 3 joints); None: a built-in scenario, built by this module's
+        thesis and sized catalogue.
+    """
+
+    name: str
+    description: str = ""
+    build: Callable[[Any], Scenario] | None = None
+
+    def scenario_for(self, robot_or_n_joints) -> Scenario:
+        """The scenario built for ``robot_or_n_joints`` (an int of 3: the thesis arm), checked:
+        a :class:`Scenario` whose reference has the arm's joints."""
+        assert self.build is not None
+        robot = robot_or_n_joints
+        if _is_int(robot):
+            if int(robot) != 3:
+                raise InputError(
+                    f"scenario {self.name!r} is built for a robot: pass a RobotModel, not "
+                    f"{robot} joints"
+                )
+            robot = _thesis_model()
+        try:
+            sc = self.build(robot)
+        except InputError:
+            raise
+        except Exception as exc:
+            raise InputError(
+                f"scenario {self.name!r}: its build(robot) raised {type(exc).__name__}: {exc}"
+            ) from exc
+        if not isinstance(sc, Scenario):
+            raise InputError(
+                f"scenario {self.name!r}: build(robot) must return a Scenario, got "
+                f"{type(sc).__name__}"
+            )
+        n = getattr(sc.reference, "n_joints", robot.n)
+        if n != robot.n:
+            raise InputError(
+                f"scenario {self.name!r}: its reference has {n} joints, the robot {robot.n}"
+            )
+        return sc
+
+
+#: Every scenario by name: the built-in ones, then :func:`register_scenario`'s.
+SCENARIO_REGISTRY: dict[str, ScenarioSpec] = {
+    name: ScenarioSpec(name, description) for name, description in (
+        ("high-speed", "q_d = 1 - cos(pi t) (thesis 5.2), sized on other arms"),
+        ("pick-and-place", "q_d = 1 + tanh(10 cos(0.25 t)) (thesis 5.3), sized on other arms"),
+        ("disturbance-1", "high-speed + Disturbance I (thesis Fig. 5.20)"),
+        ("disturbance-2", "high-speed + a step disturbance for 2-4 s (thesis Fig. 5.21)"),
+        ("payload", "high-speed; plant masses x1.5 in a window (thesis Fig. 5.22)"),
+        ("rest-to-rest", "minimum-jerk rest-to-rest moves within the joint limits"),
+        ("realistic", "disturbance-1 with friction, actuators, sensors and delay"),
+    )
+}  # fmt: skip
+
+
+def register_scenario(spec: ScenarioSpec, *, replace: bool = False) -> ScenarioSpec:
+    """Add ``spec`` to :data:`SCENARIO_REGISTRY`, so :func:`get_scenario`, :func:`scenarios_for`,
+    the CLI and sweep studies of this process know it; an existing name raises unless
+    ``replace`` (a built-in one always does).
+
+    Parameters
+    ----------
+    spec : ScenarioSpec
+        With its ``build(robot) -> Scenario``.
+    replace : bool
+        Replace a scenario registered before under the same name.
+    """
+    if not isinstance(spec, ScenarioSpec) or spec.build is None or not callable(spec.build):
+        raise InputError(
+            f"register_scenario() needs a ScenarioSpec with a build(robot) callable, got {spec!r}"
+        )
+    if not isinstance(spec.name, str) or not spec.name or spec.name.startswith("campaign/"):
+        raise InputError(
+            f"scenario name must be a non-empty string not starting with 'campaign/', got "
+            f"{spec.name!r}"
+        )
+    if spec.name in BUILTIN_SCENARIOS:
+        raise InputError(f"scenario {spec.name!r} is built in and cannot be replaced")
+    if spec.name in SCENARIO_REGISTRY and not replace:
+        raise InputError(f"scenario {spec.name!r} is already registered")
+    SCENARIO_REGISTRY[spec.name] = spec
+    return spec
+
+
+def __getattr__(name: str):
+    # Derived from the registry on every access, so a registered scenario is listed at once.
+    if name == "SCENARIOS":  # tuple of str: every scenario's name
+        return tuple(SCENARIO_REGISTRY)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
