@@ -756,3 +756,30 @@ def test_cli_keep_series(tmp_path, capsys):
     assert main(["sweep", str(spec), "--out", str(out), "--quiet", "--keep-series"]) == 0
     assert "r.parquet.series" in capsys.readouterr().out
     assert sweep.load_series(out, 1)["q"].shape == (101, 3)
+
+
+def test_a_scenario_value_travels_to_the_workers(reference, cluster, tmp_path):
+    """A study may carry a Scenario value instead of a name: the workers run it as it is (they
+    know no scenario registered in this process). The value of a built-in scenario gives that
+    scenario's table; a scenario of one's own runs in-process and on the cluster alike."""
+    from armfuzzy.sim import waveforms as wf
+    from armfuzzy.studies.sweep import cached_robot
+
+    value = get_scenario("disturbance-1", cached_robot("thesis"))
+    same = SMALL.__class__(**{**SMALL.__dict__, "scenario": value})
+    assert same.scenario_name == "disturbance-1" and same.fingerprint() != SMALL.fingerprint()
+    run_study(same, tmp_path / "value.parquet")
+    assert pq.read_table(tmp_path / "value.parquet").equals(pq.read_table(reference))
+
+    own = value.with_(
+        name="own-shove", disturbance=wf.waveform(wf.step(40.0, 0.1), wf.sine(5.0, 30.0))
+    )
+    study = SMALL.__class__(**{**SMALL.__dict__, "scenario": own})
+    run_study(study, tmp_path / "own-in.parquet")
+    run_study(study, tmp_path / "own-dask.parquet", executor=cluster)
+    here, there = (
+        pq.read_table(tmp_path / "own-in.parquet"),
+        pq.read_table(tmp_path / "own-dask.parquet"),
+    )
+    assert here.equals(there)
+    assert not here.column("itae").equals(pq.read_table(reference).column("itae"))

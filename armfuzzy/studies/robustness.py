@@ -247,13 +247,19 @@ class _Plan:
 def _plans(
     robot: str, budget: Budget, seed: int, controllers: Sequence[str], families: Sequence[str]
 ) -> list[_Plan]:
-    from .sweep import Study
+    from .sweep import Study, cached_robot
 
     def study(scenario: str, **kw) -> Any:
+        # A variant travels to the workers as a Scenario value, never as its name parsed back.
+        value = (
+            variant_scenario(scenario, cached_robot(robot), budget.duration)
+            if scenario.startswith(PREFIX)
+            else scenario
+        )
         return Study(
             controllers=tuple(controllers),
             robot=robot,
-            scenario=scenario,
+            scenario=value,
             seed=seed,
             indices=SWEEP_INDICES,
             duration=budget.duration,
@@ -650,7 +656,7 @@ def run_campaign(
                     table["disturbance_scale"] = 0.0
                 table = table.assign(
                     family=plan.family,
-                    scenario=plan.study.scenario,
+                    scenario=plan.study.scenario_name,
                     disturbance=waveform,
                     tool_mass=plan.tool_mass,
                     initial_offset=plan.initial_offset,
@@ -658,7 +664,8 @@ def run_campaign(
                     **extra,
                 )
                 frames.append(table)
-                say(f"[{i + 1}/{len(plans)}] {plan.family} {plan.study.scenario}: {summary.line()}")
+                name = plan.study.scenario_name
+                say(f"[{i + 1}/{len(plans)}] {plan.family} {name}: {summary.line()}")
         wall = time.perf_counter() - start
         table = pd.concat(frames, ignore_index=True)
         table["run_id"] = np.arange(len(table), dtype=np.int64)

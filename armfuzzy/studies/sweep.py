@@ -73,6 +73,7 @@ import itertools
 import json
 import math
 import os
+import pickle
 import shutil
 import sys
 import threading
@@ -90,6 +91,7 @@ from ..core.errors import ArmfuzzyWarning, InputError
 from ..core.files import check_output_file, write_text_atomic
 from ..sim import waveforms as wf
 from .executors import DASK_HINT, Executor, make_executor
+from .scenarios import Scenario
 
 #: Parameters a study can vary (besides gains), in the order of the run table.
 PARAMETERS = (
@@ -202,9 +204,11 @@ class Study:
     robot : str
         A robot name (:func:`armfuzzy.robot.robots.names`) or a URDF path (every worker must see
         it).
-    scenario : str
-        A scenario name (:data:`~armfuzzy.studies.scenarios.SCENARIOS`), or a campaign variant
-        ``campaign/...`` (:func:`armfuzzy.studies.robustness.parse_variant`).
+    scenario : str or Scenario
+        A scenario name (:data:`~armfuzzy.studies.scenarios.SCENARIOS`), a campaign variant
+        ``campaign/...`` (:func:`armfuzzy.studies.variants.parse_variant`), or a
+        :class:`~armfuzzy.studies.scenarios.Scenario` value, which travels to the workers as
+        it is (pickled; a TOML spec names one).
     grid : mapping of str to sequence of float
         Grid values of :data:`PARAMETERS`; every combination is run.
     random : mapping of str to (low, high)
@@ -235,7 +239,7 @@ class Study:
 
     controllers: tuple[str, ...]
     robot: str = "thesis"
-    scenario: str = "disturbance-1"
+    scenario: str | Scenario = "disturbance-1"
     grid: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     random: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     samples: int = 1
@@ -271,7 +275,9 @@ class Study:
         if len(set(controllers)) != len(controllers):
             raise _fail("controllers", f"names a controller twice: {list(controllers)}")
         put("controllers", tuple(controllers))
-        if isinstance(self.scenario, str) and self.scenario.startswith(VARIANT_PREFIX):
+        if isinstance(self.scenario, Scenario):
+            pass  # a value: checked with the robot (check())
+        elif isinstance(self.scenario, str) and self.scenario.startswith(VARIANT_PREFIX):
             from .variants import parse_variant
 
             try:
@@ -447,7 +453,7 @@ class Study:
         doc: dict[str, Any] = {
             "robot": self.robot,
             "controllers": list(self.controllers),
-            "scenario": self.scenario,
+            "scenario": self.scenario_name,
             "dt": self.dt,
             "seed": self.seed,
             "samples": self.samples,
@@ -462,10 +468,19 @@ class Study:
             doc["duration"] = self.duration
         return doc
 
+    @property
+    def scenario_name(self) -> str:
+        """The scenario's name (a :class:`Scenario` value's ``name``)."""
+        return self.scenario.name if isinstance(self.scenario, Scenario) else self.scenario
+
     def fingerprint(self) -> str:
-        """SHA-256 of the canonical spec: what a resumed study must match."""
+        """SHA-256 of the canonical spec (and of a :class:`Scenario` value's pickle): what a
+        resumed study must match."""
         text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()
+        digest = hashlib.sha256(text.encode())
+        if isinstance(self.scenario, Scenario):
+            digest.update(pickle.dumps(self.scenario, protocol=4))
+        return digest.hexdigest()
 
     # ------------------------------------------------------------------ the run table
     @property
@@ -506,7 +521,7 @@ class Study:
         if "disturbance_scale" in varies and sc.disturbance is None:
             raise _fail(
                 "disturbance_scale",
-                f"scenario {self.scenario} has no disturbance to scale (use disturbance-1 or "
+                f"scenario {self.scenario_name} has no disturbance to scale (use disturbance-1 or "
                 "disturbance-2)",
             )
         if "payload_scale" in varies:
@@ -610,7 +625,7 @@ class _Chunk:
 
     index: int
     robot: str
-    scenario: str
+    scenario: str | Scenario
     duration: float | None
     dt: float
     controller: str
@@ -717,8 +732,25 @@ def cached_robot(spec: str):
     return load(spec)
 
 
+def cached_scenario(robot: str, scenario: str | Scenario, duration: float | None) -> Scenario:
+    """The scenario a study names (built once per process and cached) or carries (a value,
+    returned as it is), for the robot ``robot`` and run length ``duration`` [s] (None: its own).
+
+    Parameters
+    ----------
+    robot : str
+        A robot name or URDF path (as :func:`cached_robot`).
+    scenario : str or Scenario
+        A scenario name, a campaign variant name or a value.
+    duration : float s or None
+    """
+    if isinstance(scenario, Scenario):
+        return scenario if duration is None else scenario.with_(duration=duration)
+    return _named_scenario(robot, scenario, duration)
+
+
 @functools.lru_cache(maxsize=16)
-def cached_scenario(robot: str, name: str, duration: float | None):
+def _named_scenario(robot: str, name: str, duration: float | None) -> Scenario:
     from .scenarios import get_scenario
 
     if name.startswith(VARIANT_PREFIX):
