@@ -181,9 +181,10 @@ def _afsmc_gains(preset: str, lo, hi, ue: float | None, ued: float | None) -> di
 def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
     """One configuration on one condition: one batched simulation over ``cfg["scales"]``.
 
-    Runs on a worker: ``cfg`` holds only names and numbers (robot, controller, condition,
-    scales, duration, preset, kf_min, kf_max, kf, universe_e, universe_edot). Gains are on the
-    thesis arm's scale (:func:`gain_scale`); ``kf_min`` None runs the robot's default AFSMC.
+    Runs on a worker: ``cfg`` holds names and numbers (robot, controller, condition, scales,
+    duration, preset, kf_min, kf_max, kf, universe_e, universe_edot) and the condition's
+    ``scenario`` as a value (pickled to the worker: no name is parsed back there). Gains are on
+    the thesis arm's scale (:func:`gain_scale`); ``kf_min`` None runs the robot's default AFSMC.
 
     Parameters
     ----------
@@ -204,7 +205,7 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
     from .sweep import cached_robot, cached_scenario
 
     robot = cached_robot(cfg["robot"]).copy()
-    sc = cached_scenario(cfg["robot"], cfg["condition"], cfg["duration"])
+    sc = cached_scenario(cfg["robot"], cfg.get("scenario", cfg["condition"]), cfg["duration"])
     n = robot.n
     scales = np.asarray(cfg["scales"], dtype=float)
     if scales.size == 1:  # a batch of one takes another dynamics path: keep every run batched
@@ -276,7 +277,11 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
 
 
 def _configs(robot: str, b: AdaptationBudget, ref: dict[str, float]) -> list[dict[str, Any]]:
+    from .sweep import cached_scenario
+
     base = {"robot": robot, "duration": b.duration}
+    # Each condition's scenario, built once here and handed to the workers as a value.
+    values = {cond: cached_scenario(robot, cond, b.duration) for cond in CONDITIONS}
     configs = []
     scales = {
         "disturbance-1": tuple(b.disturbance_scales),
@@ -294,6 +299,7 @@ def _configs(robot: str, b: AdaptationBudget, ref: dict[str, float]) -> list[dic
                             **base,
                             "controller": "afsmc",
                             "condition": cond,
+                            "scenario": values[cond],
                             "scales": scales[cond],
                             "preset": preset,
                             "kf_min": float(lo),
@@ -311,6 +317,7 @@ def _configs(robot: str, b: AdaptationBudget, ref: dict[str, float]) -> list[dic
                         **base,
                         "controller": "fsmc",
                         "condition": cond,
+                        "scenario": values[cond],
                         "scales": scales[cond],
                         "preset": "",
                         "kf_min": float(lo),
