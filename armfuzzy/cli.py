@@ -238,6 +238,15 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             f"PSO, {args.controller.upper()} on {args.scenario}",
         )
     n_div = sum(result.diverged_per_iteration)
+    if result.failed:
+        print(
+            f"armfuzzy: tuning failed: every particle of {len(result.cost_history)} iterations "
+            f"diverged or did no better than the penalty ({result.settings['penalty']:g}, the "
+            f"cost of a diverged run; {n_div} diverged evaluations); the result in {out} is "
+            'marked "failed": narrow the bounds or start from working gains (--warm-start)',
+            file=sys.stderr,
+        )
+        return 1
     print(
         f"best ITAE {result.best_cost:.6g} after {len(result.cost_history)} iterations "
         f"({n_div} diverged particle evaluations); gains written to {out}"

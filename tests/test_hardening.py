@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
+import armfuzzy as af
 from armfuzzy import InputError, OpenLoop, SimulationDiverged, simulate
 from armfuzzy.control.controllers import FSMC, make_controller
 from armfuzzy.control.rules import fsmc_system
@@ -249,3 +250,27 @@ def test_batched_gains_must_match_the_batch(robot, controller):
     for q0 in (np.zeros((3, 3)), np.zeros(3)):
         with pytest.raises(InputError, match="gains are for a batch of 2 arms, the run has"):
             simulate(robot, ctrl, 0.02, q0)
+
+
+@pytest.mark.parametrize("where", ["q", "v"])
+@pytest.mark.parametrize("realistic", [False, True])
+def test_a_controller_cannot_move_the_arm_by_writing_into_its_inputs(where, realistic):
+    """The state handed to a controller is the plant's: read-only, so a controller that writes
+    into it fails with a message saying so instead of changing the run (it set q to 0 and
+    v to 420 rad/s before)."""
+    robot = af.RobotModel()
+
+    class Writer:
+        name = "writer"
+
+        def initial_state(self, t0, q0, v0):
+            return {}
+
+        def step(self, t, q, v, state):
+            if t > 0.005:
+                (q if where == "q" else v)[:] = 0.0
+            return np.zeros_like(q), state, {}
+
+    kw = {"realism": af.Realism(friction=af.JointFriction(viscous=1.0))} if realistic else {}
+    with pytest.raises(af.InputError, match=r"writer.step\(t = 0.006 s\).*read-only.*copy them"):
+        af.simulate(robot, Writer(), 0.02, np.full(3, 0.1), **kw)

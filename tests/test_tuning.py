@@ -350,6 +350,8 @@ def test_bad_checkpoint_fails_before_any_simulation(robot, tmp_path, monkeypatch
         ({"seed": 2**32}, "seed must be an integer"),
         ({"penalty": float("inf")}, "penalty must be a finite cost"),
         ({"penalty": "big"}, "penalty must be a finite cost"),
+        ({"penalty": 0.0}, r"penalty = 0.0 must be > 0.*diverged particles win"),
+        ({"penalty": -1.0}, r"penalty = -1.0 must be > 0"),
         ({"n_particles": True}, "n_particles must be an integer"),
     ],
 )
@@ -369,3 +371,37 @@ def test_gains_file_is_strict_json_and_refuses_non_finite_gains(tmp_path):
     with pytest.raises(InputError, match="existing folder"):
         save_gains(tmp_path, "smc", {"kp": 1.0})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["g.json"]
+
+
+def test_a_swarm_that_only_diverges_is_a_failed_tuning_not_a_result(robot, tmp_path, capsys):
+    """Every particle's K_d far beyond the discrete limit: the result says it failed, its file
+    is marked so and refused as gains, and the CLI exits 1 saying why (it printed 'best ITAE 1e+06
+    ... gains written' and exited 0 before)."""
+    from armfuzzy.cli import main
+    from armfuzzy.control.gains import load_gains
+
+    kw = dict(n_particles=3, iters=1, seed=0, lower=[400, 0, 1e5] * 3, upper=[401, 1, 2e5] * 3)
+    res = tune("ctc", SHORT, robot, **kw)
+    assert res.failed and res.best_cost == res.settings["penalty"]
+    path = res.save(tmp_path / "failed.json")
+    assert json.loads(path.read_text())["failed"] is True
+    with pytest.raises(InputError, match="failed tuning"):
+        load_gains(path)
+    ok = tune("ctc", SHORT, robot, n_particles=3, iters=1, seed=0)
+    assert not ok.failed and not json.loads(ok.save(tmp_path / "ok.json").read_text())["failed"]
+
+    import armfuzzy.studies.tuning as tuning_module
+
+    def failed_tune(*args, checkpoint=None, **kwargs):
+        if checkpoint is not None:
+            res.save(checkpoint)
+        return res
+
+    monkeypatch = pytest.MonkeyPatch()
+    monkeypatch.setattr(tuning_module, "tune", failed_tune)
+    try:
+        code = main(["tune", "--controller", "ctc", "--quiet", "--out", str(tmp_path / "cli.json")])
+    finally:
+        monkeypatch.undo()
+    err = capsys.readouterr().err
+    assert code == 1 and "tuning failed" in err and "cli.json" in err and "--warm-start" in err

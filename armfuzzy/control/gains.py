@@ -150,7 +150,7 @@ def read_gains(path: str | Path) -> tuple[str, dict[str, object]]:
     ------
     InputError
         Naming the file (and the gain): missing file, invalid or non-strict JSON, wrong layout,
-        unknown controller or gain, or a value of the wrong type.
+        unknown controller or gain, a value of the wrong type, or a failed tuning's file.
     """
     path = Path(path)
     if not path.is_file():
@@ -170,6 +170,11 @@ def read_gains(path: str | Path) -> tuple[str, dict[str, object]]:
         raise InputError(
             f"gains file {path} is for unknown controller {_shown(name)}; "
             f"valid: {', '.join(REGISTRY)}"
+        )
+    if doc.get("failed") is True:
+        raise InputError(
+            f"gains file {path} records a failed tuning (every particle diverged or did no "
+            "better than the penalty): its gains are not a result to run; tune again"
         )
     check_gains(doc["gains"], name, f"gains file {path}")
     return name, dict(doc["gains"])

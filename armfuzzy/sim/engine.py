@@ -178,9 +178,14 @@ def controller_step(controller: TorqueSource, t: float, q, v, state, shape: tupl
     except (ArmfuzzyError, KeyboardInterrupt):
         raise
     except Exception as exc:
+        hint = (
+            " (q and v are the plant's state, handed over read-only: copy them to change them)"
+            if isinstance(exc, ValueError) and "read-only" in str(exc)
+            else ""
+        )
         raise InputError(
             f"controller {controller_name(controller)}.step(t = {t:.6g} s) raised "
-            f"{type(exc).__name__}: {exc}"
+            f"{type(exc).__name__}: {exc}{hint}"
         ) from exc
     if type(out) is not tuple or len(out) != 3:
         raise InputError(
@@ -593,6 +598,7 @@ def integrate_tick(
             a4 = pin_aba(model, data, q4r, v4r, u3r)[None]
         new = np.empty(block_shape)
         ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new)
+        new.flags.writeable = False  # the plant's state: a controller may read it, not write it
         q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if not ok:
             failure = Failure.note(failure, q, v, q_bound, v_bound)

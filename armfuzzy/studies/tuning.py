@@ -154,6 +154,13 @@ class TuningResult:
     interrupted: bool = False
     iterations_completed: int = 0
 
+    @property
+    def failed(self) -> bool:
+        """True when no particle beat the penalty: the best was a diverged run (or no better
+        than one), so ``best_gains`` are not a tuning result to use."""
+        penalty = self.settings.get("penalty")
+        return penalty is not None and self.best_cost >= float(penalty)
+
     def save(self, path: str | Path) -> Path:
         """Write a gains file usable by ``armfuzzy simulate --gains``, with the history.
 
@@ -181,6 +188,7 @@ class TuningResult:
             settings=self.settings,
             interrupted=self.interrupted,
             iterations_completed=self.iterations_completed,
+            failed=self.failed,
         )
 
 
@@ -412,6 +420,11 @@ def tune(
     seed = _check_seed(seed)
     if not (_is_real(penalty) and np.isfinite(penalty)):
         raise InputError(f"penalty must be a finite cost, got {penalty!r}")
+    if penalty <= 0:
+        raise InputError(
+            f"penalty = {penalty!r} must be > 0: it is the cost of a diverged run, so it must "
+            "be larger than any ITAE (>= 0) a particle that ran can have, or diverged particles win"
+        )
     variables = tuned_variables(controller)
     dims = len(variables) * robot.n
     default_lo, default_hi = default_bounds(controller, robot, sc.reference, dt)
