@@ -724,3 +724,55 @@ def test_a_registered_law_with_its_own_compiled_step_is_bit_identical(
     assert compiled_runs == [True]
     _assert_identical(fast, ref)
     assert np.abs(fast.signals["state.int_e"]).max() > 0
+
+
+def test_what_the_compiled_loop_must_not_take(monkeypatch, compiled_runs, arms):
+    """A Waveform subclass computes its values itself (the reference loop calls it); per-joint
+    steps and windows keep one value shape at every time (both loops run them the same)."""
+    from dataclasses import dataclass
+
+    from armfuzzy.sim import waveforms as wf
+
+    robot = arms["thesis"]
+    ref = get_scenario("high-speed").reference
+
+    @dataclass(frozen=True, eq=False)
+    class Doubled(wf.Waveform):
+        def __call__(self, t):
+            return 2.0 * np.asarray(super().__call__(t), float)
+
+    res = af.simulate(
+        robot, make_controller("smc", robot, ref), 0.05, np.zeros(3),
+        disturbance=Doubled((wf.constant(100.0),)),
+    )  # fmt: skip
+    assert compiled_runs == [] and np.all(res.tau_d == 200.0)
+    for dist in (
+        wf.waveform(wf.step([50.0, 0.0, 0.0], 0.1)),
+        wf.waveform(wf.window([50.0, 0.0, 0.0], 0.0, 0.1, 0.2)),
+        wf.waveform(wf.constant(1.0), wf.window(2.0, [0.0, 1.0, 0.0], 0.05, 0.15)),
+    ):
+        fast, slow = _both(
+            monkeypatch, lambda: make_controller("smc", robot, ref), robot, 0.3, np.zeros(3),
+            disturbance=dist,
+        )  # fmt: skip
+        _assert_identical(fast, slow)
+    assert compiled_runs == [True, True, True]
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"rows": {"e": 500}}, r"rows\['e'\] = 500 is not a workspace row"),
+        ({"rows": {"q": 20}}, "may not map 'q'"),
+        ({"state_rows": {"int_e": 99}}, r"state_rows\['int_e'\] = 99"),
+        ({"advance": ((38, 10_000),)}, "advance next-state row = 10000"),
+        ({"torque": 7}, "torque = 7"),
+        ({"step": lambda W, r, G, P: 0}, "numba-compiled"),
+    ],
+)
+def test_a_tick_law_that_would_write_outside_the_workspace_is_refused(pid_ff, arms, change, match):
+    from dataclasses import replace
+
+    ctrl = make_controller("pid-ff", arms["thesis"], get_scenario("high-speed").reference)
+    with pytest.raises(af.InputError, match=match):
+        replace(ctrl.tick_law(), **change)

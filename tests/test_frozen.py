@@ -127,3 +127,49 @@ def test_a_subclass_sets_its_own_attributes_before_it_freezes(robot, reference):
         ctrl.factor = 1.0
     other = ctrl.with_(factor=1.0)
     assert other.factor == 1.0 and np.all(other.k == 200.0)
+
+
+def test_arguments_are_copies_and_copies_stay_frozen(robot, reference):
+    """What the review found: the recorded arguments aliased the caller's array, and a deep copy
+    or a pickle came back with writable gains and a stale fused plan."""
+    import copy
+
+    kp = np.array([10.0, 11.0, 12.0])
+    ctrl = af.SMC(robot, reference, kp=kp)
+    kp[0] = 99.0
+    assert ctrl.parameters["kp"][0] == 10.0 and ctrl.with_(k=100.0).kp[0] == 10.0
+    with pytest.raises(ValueError, match="read-only"):
+        ctrl.parameters["kp"][1] = -5.0
+    first = _run(robot, ctrl)
+    for other in (copy.deepcopy(ctrl), pickle.loads(pickle.dumps(ctrl))):
+        assert not other.kp.flags.writeable and other._plan is None
+        with pytest.raises(ValueError, match="read-only"):
+            other.kp[0] = 50.0
+        assert np.array_equal(_run(robot, other).q, first.q)
+
+
+def test_the_nominal_model_is_the_controllers_own(robot, reference):
+    """A plant made heavier on the caller's model after the controller was built stays a
+    model error: the controller keeps its own copy of the nominal model."""
+    plant = af.load_robot()
+    ctrl = make_controller("ctc", plant, reference)
+    assert ctrl.model is not plant
+    nominal = _run(plant, ctrl)
+    plant.set_mass_scale(2.0)
+    heavy = _run(plant, ctrl)
+    assert np.all(ctrl.model.mass_scale == 1.0)
+    assert np.abs(heavy.q - nominal.q).max() > 1e-4
+
+
+def test_tick_law_hands_out_copies(robot, reference):
+    ctrl = make_controller("smc", robot, reference)
+    first = _run(robot, ctrl)
+    law = ctrl.tick_law()
+    law.gains[:] = 0.0
+    law.state_rows.clear()
+    assert np.array_equal(_run(robot, ctrl).q, first.q)
+
+
+def test_gains_for_different_batches_are_refused_at_construction(robot, reference):
+    with pytest.raises(af.InputError, match="disagree on the batch size"):
+        af.SMC(robot, reference, kp=np.ones((3, 3)), ki=np.ones((4, 3)))

@@ -26,9 +26,9 @@ from armfuzzy.control.controllers import make_controller  # noqa: E402
 from armfuzzy.core.errors import InputError  # noqa: E402
 from armfuzzy.sim.metrics import itae  # noqa: E402
 from armfuzzy.sim.simulate import simulate  # noqa: E402
-from armfuzzy.studies import sweep  # noqa: E402
+from armfuzzy.studies import scenarios, sweep  # noqa: E402
 from armfuzzy.studies.executors import DASK_HINT, InProcessExecutor, make_executor  # noqa: E402
-from armfuzzy.studies.scenarios import get_scenario  # noqa: E402
+from armfuzzy.studies.scenarios import Scenario, get_scenario  # noqa: E402
 from armfuzzy.studies.sweep import EXAMPLE_SPEC, Study, SweepInterrupted, run_study  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -783,3 +783,59 @@ def test_a_scenario_value_travels_to_the_workers(reference, cluster, tmp_path):
     )
     assert here.equals(there)
     assert not here.column("itae").equals(pq.read_table(reference).column("itae"))
+
+
+def test_scenario_values_and_registered_names_reach_the_workers_right(tmp_path):
+    """What the review found: an unpicklable value failed deep inside (leaving an empty parts
+    folder), a re-registered name kept its old cached scenario, and a registered name reached
+    the workers as a name they cannot know."""
+    from armfuzzy.sim import waveforms as wf
+    from armfuzzy.studies.scenarios import SCENARIO_REGISTRY, ScenarioSpec, register_scenario
+    from armfuzzy.studies.sweep import _chunks, cached_robot, cached_scenario
+
+    base = get_scenario("disturbance-1", cached_robot("thesis"))
+    with pytest.raises(InputError, match="cannot be pickled.*lambdas"):
+        Study(controllers=("pid",), scenario=base.with_(name="x", disturbance=lambda t: 1.0))
+    assert not list(tmp_path.iterdir())
+
+    def short(robot):
+        return get_scenario("high-speed", robot).with_(name="mine", duration=0.1)
+
+    def longer(robot):
+        return get_scenario("high-speed", robot).with_(name="mine", duration=0.3)
+
+    try:
+        register_scenario(ScenarioSpec("mine", "", short))
+        assert cached_scenario("thesis", "mine", None).duration == 0.1
+        register_scenario(ScenarioSpec("mine", "", longer), replace=True)
+        assert cached_scenario("thesis", "mine", None).duration == 0.3
+        study = Study(controllers=("pid",), scenario="mine", grid={"model_error": [1.0, 1.1]})
+        chunk = next(iter(_chunks(study)))
+        assert isinstance(chunk.scenario, Scenario) and chunk.scenario.duration == 0.3
+        assert scenarios.scenarios_for(6).keys() >= {"high-speed"}  # int arms: built-ins
+        study = Study(
+            controllers=("pid",),
+            scenario=base.with_(name="own", disturbance=wf.waveform(wf.constant(5.0))),
+        )
+        assert study.fingerprint() == study.fingerprint()
+    finally:
+        SCENARIO_REGISTRY.pop("mine", None)
+
+
+def test_a_function_reference_pickles_the_same_before_and_after_a_call():
+    import math
+    import pickle
+
+    from armfuzzy.control.trajectories import FunctionReference
+
+    ref = FunctionReference(_wave, 3)
+    before = pickle.dumps(ref)
+    ref(0.1)
+    assert pickle.dumps(ref) == before
+    assert pickle.loads(before)(0.2)[0][0] == math.sin(0.2)
+
+
+def _wave(t):
+    import math
+
+    return math.sin(t), math.cos(t), -math.sin(t)

@@ -208,7 +208,9 @@ class SlidingModeController(FrozenController):
         sdot_filter: float = 0.0,
     ):
         n = model.n
-        self.model = model
+        # Its own copy: the nominal model is fixed with the controller (a plant's masses scaled
+        # later, on the caller's model, must not reach it).
+        self.model = model.copy() if isinstance(model, RobotModel) else model
         self.reference = as_reference(reference, n)
         self.dt = positive_float(dt, "dt", "s")
         self.kp = _gain(kp, n, "kp")
@@ -307,12 +309,12 @@ class SlidingModeController(FrozenController):
                 rows["K_f"] = ws.K_F
         return TickLaw(
             plan.law,
-            plan.gains,
-            plan.params,
+            plan.gains.copy(),  # copies: the plan is this frozen controller's own
+            plan.params.copy(),
             rows,
             self.model,
             self.reference,
-            _SLIDING_STATE,
+            dict(_SLIDING_STATE),
             ws.TORQUE_EQ_SW,
             _SLIDING_ADVANCE,
         )
@@ -815,7 +817,9 @@ class PID(FrozenController):
 
     def __init__(self, model: RobotModel, reference, *, kp, ki, kd, dt: float = 1e-3):
         n = model.n
-        self.model = model
+        # Its own copy: the nominal model is fixed with the controller (a plant's masses scaled
+        # later, on the caller's model, must not reach it).
+        self.model = model.copy() if isinstance(model, RobotModel) else model
         self.reference = as_reference(reference, n)
         self.dt = positive_float(dt, "dt", "s")
         self.kp, self.ki, self.kd = (

@@ -16,6 +16,7 @@ constructor may still set its own attributes before the instance freezes.
 
 from __future__ import annotations
 
+import copy
 import inspect
 from collections.abc import Mapping
 from types import MappingProxyType
@@ -64,9 +65,22 @@ class _FrozenMeta(type):
             raise TypeError(f"{cls.__name__}() takes at most {len(names)} positional arguments")
         arguments = dict(zip(names, args))
         arguments.update(kwargs)
+        # Copies of mutable numbers: the caller may reuse its array or list afterwards.
+        arguments = {k: _frozen_copy(v) for k, v in arguments.items()}
         object.__setattr__(obj, "_arguments", arguments)
         object.__setattr__(obj, "_frozen", True)
+        # Validated once, here: gains of one batch size (a property that raises otherwise).
+        getattr(obj, "batch_size", None)
         return obj
+
+
+def _frozen_copy(value: Any) -> Any:
+    """A read-only copy of an array, a copy of a list of numbers; anything else as it is."""
+    if isinstance(value, np.ndarray):
+        return readonly(value.copy())
+    if isinstance(value, list):
+        return copy.deepcopy(value)
+    return value
 
 
 class FrozenController(metaclass=_FrozenMeta):
@@ -92,6 +106,15 @@ class FrozenController(metaclass=_FrozenMeta):
                 f"after construction{hint}"
             )
         object.__setattr__(self, name, value)
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # Unpickled arrays come back writable: make the parameters read-only again, and rebuild
+        # any cache from them (a stale one would disagree with the arrays).
+        for value in state.values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+        state = {**state, **({"_plan": None} if "_plan" in state else {})}
+        object.__getattribute__(self, "__dict__").update(state)
 
     def __delattr__(self, name: str) -> None:
         if getattr(self, "_frozen", False):

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..core.errors import InputError
 from ..core.validation import as_float_array
+from . import workspace as ws
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot.model import RobotModel
@@ -125,3 +126,42 @@ class TickLaw:
     torque: int
     advance: tuple[tuple[int, int], ...]
     step: Callable[..., int] | None = None
+
+    def __post_init__(self):
+        # The kernels index the workspace without bounds checks: every row is checked here.
+        def row(value: object, what: str) -> int:
+            if not (isinstance(value, int | np.integer) and 0 <= int(value) < ws.N_ROWS):
+                raise InputError(
+                    f"TickLaw {what} = {value!r} is not a workspace row (0 .. {ws.N_ROWS - 1})"
+                )
+            return int(value)
+
+        base = {"q", "v", "tau", "tau_command", "tau_d"}
+        for name, value in self.rows.items():
+            if name in base:
+                raise InputError(f"TickLaw rows may not map {name!r}: the loop records it itself")
+            row(value, f"rows[{name!r}]")
+        for name, value in self.state_rows.items():
+            row(value, f"state_rows[{name!r}]")
+        pairs = tuple(tuple(pair) for pair in self.advance)
+        if any(len(pair) != 2 for pair in pairs):
+            raise InputError(f"TickLaw advance must be (state row, next row) pairs, got {pairs}")
+        for a, b in pairs:
+            row(a, "advance state row")
+            row(b, "advance next-state row")
+        object.__setattr__(self, "advance", pairs)
+        if self.torque not in (ws.TORQUE_SW, ws.TORQUE_EQ, ws.TORQUE_EQ_SW):
+            raise InputError(
+                f"TickLaw torque = {self.torque!r}: one of TORQUE_SW, TORQUE_EQ, TORQUE_EQ_SW"
+            )
+        if self.torque != ws.TORQUE_SW and self.rnea_model is None:
+            raise InputError("TickLaw torque with an RNEA term needs rnea_model")
+        for name, ndim in (("gains", 3), ("params", 1)):
+            value = getattr(self, name)
+            if not (isinstance(value, np.ndarray) and value.ndim == ndim and value.dtype == float):
+                raise InputError(f"TickLaw {name} must be a float64 array of {ndim} dimensions")
+        if self.step is not None and not hasattr(self.step, "py_func"):
+            raise InputError(
+                "TickLaw step must be a numba-compiled function (numba.njit), got "
+                f"{type(self.step).__name__}"
+            )

@@ -258,6 +258,11 @@ class FunctionReference(Reference):
         object.__setattr__(self, "_checked", False)
         object.__setattr__(self, "_ones", np.ones(self.n_joints))
 
+    def __getstate__(self) -> dict:
+        # The shape check is a cache: a pickle (a study's fingerprint, a worker's copy) is the
+        # same whether or not the reference has been called.
+        return {**self.__dict__, "_checked": False}
+
     def __call__(self, t: float):
         out = self.fn(t)
         if not self._checked:

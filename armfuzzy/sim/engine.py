@@ -256,11 +256,16 @@ class Disturbance:
         """Whether the compiled loop can evaluate this disturbance itself: none, or a
         :class:`~armfuzzy.sim.waveforms.Waveform` whose values fit the batch (any other callable is
         called by the reference loop, once per stage time)."""
-        if self.fn is None:
+        fn = self.fn
+        if fn is None:
             return True
-        if not isinstance(self.fn, Waveform):
+        # Exactly a Waveform: a subclass may compute its values otherwise (its own __call__).
+        if type(fn) is not Waveform:
             return False
-        shape = self.fn.value_shape(self.shape[1])
+        n = self.shape[1]
+        if any(term.size() not in (None, n) for term in fn.terms):
+            return False  # values the reference loop broadcasts (or refuses, naming them)
+        shape = fn.value_shape(n)
         return len(shape) < 2 or shape == self.shape
 
     def _call(self, t: float) -> float | np.ndarray:

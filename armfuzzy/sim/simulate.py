@@ -248,7 +248,7 @@ def simulate(
     if (
         _compiled_loop.ENABLED
         and dist.compiled
-        and (schedule.fn is None or (isinstance(schedule.fn, Waveform) and target is plant))
+        and (schedule.fn is None or (type(schedule.fn) is Waveform and target is plant))
     ):
         tick_law = getattr(controller, "tick_law", None)
         law = tick_law() if callable(tick_law) else None

@@ -75,6 +75,17 @@ class Term:
     p1: float = 0.0
     p2: float = 0.0
 
+    def __post_init__(self):
+        if self.kind not in _KIND_NAMES:
+            raise InputError(
+                f"waveform term kind {self.kind!r} is not one of {sorted(_KIND_NAMES)} "
+                "(build terms with constant, sine, step or window)"
+            )
+        for name in ("a", "b"):
+            object.__setattr__(self, name, _value(getattr(self, name), f"term value {name}"))
+        for name in ("p1", "p2"):
+            object.__setattr__(self, name, _time(getattr(self, name), name, True))
+
     def __call__(self, t: float):
         kind = self.kind
         if kind == CONSTANT:
@@ -82,7 +93,7 @@ class Term:
         if kind == SINE:
             return self.a * math.sin(self.p1 * (t - self.p2))
         if kind == STEP:
-            return self.a if t >= self.p1 else 0.0
+            return self.a if t >= self.p1 else self.b
         return self.a if self.p1 <= t < self.p2 else self.b
 
     def size(self) -> int | None:
@@ -104,8 +115,10 @@ def sine(amplitude, omega: float, t0: float = 0.0) -> Term:
 
 
 def step(amplitude, start: float) -> Term:
-    """``amplitude`` for ``t >= start`` [s], else 0."""
-    return Term(STEP, _value(amplitude, "step amplitude"), 0.0, _time(start, "step start"))
+    """``amplitude`` for ``t >= start`` [s], else 0 (of the amplitude's shape)."""
+    a = _value(amplitude, "step amplitude")
+    zero = 0.0 if isinstance(a, float) else _value(np.zeros_like(a), "step")
+    return Term(STEP, a, zero, _time(start, "step start"))
 
 
 def window(inside, outside, start: float, stop: float) -> Term:
@@ -113,7 +126,13 @@ def window(inside, outside, start: float, stop: float) -> Term:
     lo, hi = _time(start, "window start", True), _time(stop, "window stop", True)
     if not lo < hi:
         raise InputError(f"waveform window needs start < stop, got [{start}, {stop})")
-    return Term(WINDOW, _value(inside, "inside value"), _value(outside, "outside value"), lo, hi)
+    a, b = _value(inside, "inside value"), _value(outside, "outside value")
+    # One value shape at every time: a scalar beside per-joint values takes their shape.
+    if isinstance(a, float) and not isinstance(b, float):
+        a = _value(np.full(b.shape, a), "inside value")
+    elif isinstance(b, float) and not isinstance(a, float):
+        b = _value(np.full(a.shape, b), "outside value")
+    return Term(WINDOW, a, b, lo, hi)
 
 
 @dataclass(frozen=True, eq=False)

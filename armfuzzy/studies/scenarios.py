@@ -646,6 +646,8 @@ def scenarios_for(robot) -> dict[str, Scenario]:
         :func:`thesis_scenarios`, and rest-to-rest sized from the thesis URDF's limits).
     """
     scenarios = _scenarios(robot, realistic=True)
+    if _is_int(robot) and int(robot) != 3:
+        return scenarios  # registered scenarios are built for robots (3 joints: the thesis arm)
     for name, spec in SCENARIO_REGISTRY.items():
         if spec.build is not None:
             scenarios[name] = spec.scenario_for(robot)

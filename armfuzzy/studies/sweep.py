@@ -276,7 +276,15 @@ class Study:
             raise _fail("controllers", f"names a controller twice: {list(controllers)}")
         put("controllers", tuple(controllers))
         if isinstance(self.scenario, Scenario):
-            pass  # a value: checked with the robot (check())
+            try:  # a value travels to the workers
+                pickle.dumps(self.scenario, protocol=4)
+            except Exception as exc:  # noqa: BLE001 - whatever pickle refuses, name it
+                raise _fail(
+                    "scenario",
+                    f"the Scenario value {self.scenario.name!r} cannot be pickled (it travels "
+                    f"to the workers): {type(exc).__name__}: {exc}; use waveforms and "
+                    "module-level functions instead of lambdas",
+                ) from None
         elif isinstance(self.scenario, str) and self.scenario.startswith(VARIANT_PREFIX):
             from .variants import parse_variant
 
@@ -671,6 +679,13 @@ def _chunks(
     inner = _inner_grid(study)
     step = _chunk_step(study)
     index = 0
+    from .scenarios import BUILTIN_SCENARIOS
+
+    scenario = study.scenario
+    if isinstance(scenario, str) and not scenario.startswith(VARIANT_PREFIX):
+        if scenario not in BUILTIN_SCENARIOS:
+            # Registered in this process only: the workers get the value, not the name.
+            scenario = cached_scenario(study.robot, scenario, None)
     for group in _groups(study):
         dims_gain = [len(v) for v in group.batched.values()]
         dims_grid = [len(v) for v in inner.values()]
@@ -698,7 +713,7 @@ def _chunks(
             yield _Chunk(
                 index=index,
                 robot=study.robot,
-                scenario=study.scenario,
+                scenario=scenario,
                 duration=study.duration,
                 dt=study.dt,
                 controller=group.controller,
@@ -746,11 +761,14 @@ def cached_scenario(robot: str, scenario: str | Scenario, duration: float | None
     """
     if isinstance(scenario, Scenario):
         return scenario if duration is None else scenario.with_(duration=duration)
-    return _named_scenario(robot, scenario, duration)
+    from .scenarios import SCENARIO_REGISTRY
+
+    # The registry entry is part of the key: a scenario registered again is built again.
+    return _named_scenario(robot, scenario, duration, SCENARIO_REGISTRY.get(scenario))
 
 
 @functools.lru_cache(maxsize=16)
-def _named_scenario(robot: str, name: str, duration: float | None) -> Scenario:
+def _named_scenario(robot: str, name: str, duration: float | None, spec: object) -> Scenario:
     from .scenarios import get_scenario
 
     if name.startswith(VARIANT_PREFIX):
