@@ -173,3 +173,24 @@ def test_tick_law_hands_out_copies(robot, reference):
 def test_gains_for_different_batches_are_refused_at_construction(robot, reference):
     with pytest.raises(af.InputError, match="disagree on the batch size"):
         af.SMC(robot, reference, kp=np.ones((3, 3)), ki=np.ones((4, 3)))
+
+
+def test_with_rebuilds_positional_and_forwarded_arguments(robot, reference):
+    """Subclasses with *args or positional-only parameters: with_ rebuilds them in place (it
+    shifted *args into keywords, or failed, before)."""
+
+    class Extra(af.SMC):
+        def __init__(self, model, reference, *extra, **kw):
+            super().__init__(model, reference, **kw)
+            self.extra = extra
+
+    class PositionalOnly(af.SMC):
+        def __init__(self, model, reference, /, **kw):
+            super().__init__(model, reference, **kw)
+
+    ctrl = Extra(robot, reference, 1, 2, k=100.0)
+    other = ctrl.with_(kp=3.0)
+    assert other.extra == (1, 2) and np.all(other.k == 100.0) and np.all(other.kp == 3.0)
+    assert ctrl.parameters["k"] == 100.0 and ctrl.parameters["extra"] == (1, 2)
+    other = PositionalOnly(robot, reference, k=7.0).with_(kp=4.0)
+    assert np.all(other.k == 7.0) and np.all(other.kp == 4.0)

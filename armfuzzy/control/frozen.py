@@ -56,15 +56,15 @@ def _init_parameters(cls: type) -> tuple[list[str], bool]:
 
 
 class _FrozenMeta(type):
-    """Records the constructor's arguments by name and freezes the instance after ``__init__``."""
+    """Records the constructor's arguments (bound to its signature) and freezes the instance after
+    ``__init__``."""
 
     def __call__(cls, *args: Any, **kwargs: Any):
         obj = super().__call__(*args, **kwargs)
-        names, _ = _init_parameters(cls)
-        if len(args) > len(names):
-            raise TypeError(f"{cls.__name__}() takes at most {len(names)} positional arguments")
-        arguments = dict(zip(names, args))
-        arguments.update(kwargs)
+        init = vars(type(obj)).get("__init__") or type(obj).__init__
+        bound = inspect.signature(init).bind(None, *args, **kwargs)  # None: self
+        arguments = dict(bound.arguments)
+        del arguments[next(iter(arguments))]
         # Copies of mutable numbers: the caller may reuse its array or list afterwards.
         arguments = {k: _frozen_copy(v) for k, v in arguments.items()}
         object.__setattr__(obj, "_arguments", arguments)
@@ -75,11 +75,14 @@ class _FrozenMeta(type):
 
 
 def _frozen_copy(value: Any) -> Any:
-    """A read-only copy of an array, a copy of a list of numbers; anything else as it is."""
+    """A read-only copy of an array, a copy of a list or of a ``**kwargs`` dict of such values;
+    anything else as it is."""
     if isinstance(value, np.ndarray):
         return readonly(value.copy())
     if isinstance(value, list):
         return copy.deepcopy(value)
+    if isinstance(value, dict):
+        return {k: _frozen_copy(v) for k, v in value.items()}
     return value
 
 
@@ -125,8 +128,16 @@ class FrozenController(metaclass=_FrozenMeta):
 
     @property
     def parameters(self) -> Mapping[str, Any]:
-        """The constructor arguments this controller was built with, by name (read-only)."""
-        return MappingProxyType(self._arguments)
+        """The constructor arguments this controller was built with, by name (read-only; those
+        passed on through ``**kwargs`` by their own names)."""
+        params = inspect.signature(type(self).__init__).parameters
+        flat: dict[str, Any] = {}
+        for name, value in self._arguments.items():
+            if params[name].kind is inspect.Parameter.VAR_KEYWORD:
+                flat.update(value)
+            else:
+                flat[name] = value
+        return MappingProxyType(flat)
 
     def with_(self, **changes: Any):
         """A new controller of the same class, built from this one's constructor arguments with
@@ -140,8 +151,25 @@ class FrozenController(metaclass=_FrozenMeta):
                 f"{cls.__name__}.with_() got unknown parameters {unknown}; valid: "
                 f"{', '.join(names)}"
             )
+        sig = inspect.signature(cls.__init__)
+        kinds = {p.name: p.kind for p in sig.parameters.values()}
+        var_kw = next((n for n, k in kinds.items() if k is inspect.Parameter.VAR_KEYWORD), None)
+        arguments = dict(self._arguments)
+        for name, value in changes.items():
+            kind = kinds.get(name)
+            if kind is not None and kind not in (
+                inspect.Parameter.VAR_POSITIONAL,
+                inspect.Parameter.VAR_KEYWORD,
+            ):
+                arguments[name] = value
+            elif var_kw is not None:
+                arguments[var_kw] = {**arguments.get(var_kw, {}), name: value}
+            else:  # pragma: no cover - _init_parameters refused it above
+                raise InputError(f"{cls.__name__}.with_() got an unknown parameter {name!r}")
+        first = next(iter(sig.parameters))  # self
+        call = inspect.BoundArguments(sig, {first: None, **arguments})
         try:
-            return cls(**{**self._arguments, **changes})
+            return cls(*call.args[1:], **call.kwargs)
         except TypeError as exc:  # a parameter the class sets itself (AFSMC's kf, say)
             raise InputError(f"{cls.__name__}.with_({', '.join(changes)}): {exc}") from None
 
