@@ -775,7 +775,9 @@ def test_a_scenario_value_travels_to_the_workers(reference, cluster, tmp_path):
         name="own-shove", disturbance=wf.waveform(wf.step(40.0, 0.1), wf.sine(5.0, 30.0))
     )
     study = SMALL.__class__(**{**SMALL.__dict__, "scenario": own})
-    run_study(study, tmp_path / "own-in.parquet")
+    run_study(study, tmp_path / "own-in.parquet", keep_series=True)
+    series = sweep.load_series(tmp_path / "own-in.parquet", 5)  # its study.json: "own-shove"
+    assert series["q"].shape[1] == 3 and np.abs(series["e"]).max() > 0
     run_study(study, tmp_path / "own-dask.parquet", executor=cluster)
     here, there = (
         pq.read_table(tmp_path / "own-in.parquet"),

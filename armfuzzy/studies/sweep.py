@@ -1092,7 +1092,10 @@ def load_series(out: str | os.PathLike, run_id: int) -> dict[str, np.ndarray]:
         raise InputError(
             f"{series} has no readable study.json: was the study run with --keep-series?"
         ) from None
-    study = Study.from_dict(stamp["study"], source=str(series / "study.json"))
+    # The chunk layout does not depend on the scenario, which a study may have carried as a
+    # value (recorded by its name only): a built-in stands in for it here.
+    layout = {**stamp["study"], "scenario": "high-speed"}
+    study = Study.from_dict(layout, source=str(series / "study.json"))
     if isinstance(run_id, bool) or not isinstance(run_id, int | np.integer):
         raise InputError(f"run_id must be an integer, got {run_id!r}")
     if not 0 <= run_id < study.n_runs:
