@@ -815,11 +815,13 @@ def test_scenario_values_and_registered_names_reach_the_workers_right(tmp_path):
         chunk = next(iter(_chunks(study)))
         assert isinstance(chunk.scenario, Scenario) and chunk.scenario.duration == 0.3
         assert scenarios.scenarios_for(6).keys() >= {"high-speed"}  # int arms: built-ins
-        study = Study(
-            controllers=("pid",),
-            scenario=base.with_(name="own", disturbance=wf.waveform(wf.constant(5.0))),
-        )
-        assert study.fingerprint() == study.fingerprint()
+
+        def own(level):
+            value = base.with_(name="own", disturbance=wf.waveform(wf.constant(level)))
+            return Study(controllers=("pid",), scenario=value)
+
+        # Same name, other values: a resume can tell them apart; equal values agree.
+        assert own(5.0).fingerprint() == own(5.0).fingerprint() != own(6.0).fingerprint()
     finally:
         SCENARIO_REGISTRY.pop("mine", None)
 

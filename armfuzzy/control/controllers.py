@@ -635,14 +635,8 @@ class AdaptiveSMC(SlidingModeController):
             and cls.equivalent_control is SlidingModeController.equivalent_control
         ):
             return None
-        n = self.model.n
-        rows = self.batch_size or 1
         block = {
-            _fk.G_KP: self.kp,
-            _fk.G_KI: self.ki,
-            _fk.G_KP_KD: self._kp_over_kd,
-            _fk.G_KI_KD: self._ki_over_kd,
-            _fk.G_ALPHA: self._alpha,
+            **_surface_rows(self),
             ws.A_PHI: self.boundary_layer,
             ws.A_DEAD: self.dead_zone,
             ws.A_GAMMA: self.gamma,
@@ -650,9 +644,7 @@ class AdaptiveSMC(SlidingModeController):
             ws.A_KMIN: self.k_min,
             ws.A_KMAX: self.k_max,
         }
-        gains = np.zeros((ws.N_ASMC_ROWS, rows, n))
-        for row, value in block.items():
-            gains[row] = np.broadcast_to(value, (rows, n))
+        gains = _gain_block(block, ws.N_ASMC_ROWS, self.batch_size, self.model.n)
         params = _fk.pack_params(_fk.ASMC, False, self.dt, _NO_SYSTEM, _NO_SYSTEM)
         recorded = {**_SLIDING_ROWS, "K_hat": ws.S_KHAT, "state.k_hat": ws.S_KHAT}
         state = {**_SLIDING_STATE, "k_hat": ws.S_KHAT}
@@ -738,15 +730,8 @@ def _make_plan(ctrl: SlidingModeController) -> _Plan | Literal[False]:
     else:
         return False
     n = ctrl.model.n
-    rows = ctrl.batch_size or 1
     ones = np.ones(n)
-    block = {
-        _fk.G_KP: ctrl.kp,
-        _fk.G_KI: ctrl.ki,
-        _fk.G_KP_KD: ctrl._kp_over_kd,
-        _fk.G_KI_KD: ctrl._ki_over_kd,
-        _fk.G_ALPHA: ctrl._alpha,
-    }
+    block = _surface_rows(ctrl)
     fuzzy = supervisor = _NO_SYSTEM
     span = False
     if law == _fk.SMC:
@@ -769,10 +754,29 @@ def _make_plan(ctrl: SlidingModeController) -> _Plan | Literal[False]:
                 span = True
                 block[_fk.G_KF_MIN] = ctrl.kf_min
                 block[_fk.G_KF_SPAN] = ctrl._kf_span
-    gains = np.zeros((_fk.N_GAIN_ROWS, rows, n))
+    gains = _gain_block(block, _fk.N_GAIN_ROWS, ctrl.batch_size, n)
+    return _Plan(law, gains, _fk.pack_params(law, span, ctrl.dt, fuzzy, supervisor))
+
+
+def _surface_rows(ctrl: SlidingModeController) -> dict[int, np.ndarray]:
+    """The gain rows of the sliding surface and the equivalent control, every sliding law's."""
+    return {
+        _fk.G_KP: ctrl.kp,
+        _fk.G_KI: ctrl.ki,
+        _fk.G_KP_KD: ctrl._kp_over_kd,
+        _fk.G_KI_KD: ctrl._ki_over_kd,
+        _fk.G_ALPHA: ctrl._alpha,
+    }
+
+
+def _gain_block(block: dict[int, Any], n_rows: int, batch: int | None, n: int) -> np.ndarray:
+    """A kernel's gain block ``(n_rows, R, n)`` (R = ``batch`` or 1) with ``block``'s rows, each
+    broadcast from a scalar, ``(n,)`` or ``(R, n)``; the other rows zero."""
+    rows = batch or 1
+    gains = np.zeros((n_rows, rows, n))
     for row, value in block.items():
         gains[row] = np.broadcast_to(value, (rows, n))
-    return _Plan(law, gains, _fk.pack_params(law, span, ctrl.dt, fuzzy, supervisor))
+    return gains
 
 
 def _fused_step(ctrl: SlidingModeController, plan: _Plan, t: float, q, v, state: State):
@@ -864,12 +868,8 @@ class PID(FrozenController):
             law, rnea_model = ws.CTC, self.model
         else:
             return None
-        n = self.model.n
-        rows = self.batch_size or 1
-        gains = np.zeros((3, rows, n))
-        gains[ws.C_KP] = np.broadcast_to(self.kp, (rows, n))
-        gains[ws.C_KI] = np.broadcast_to(self.ki, (rows, n))
-        gains[ws.C_KD] = np.broadcast_to(self.kd, (rows, n))
+        block = {ws.C_KP: self.kp, ws.C_KI: self.ki, ws.C_KD: self.kd}
+        gains = _gain_block(block, 3, self.batch_size, self.model.n)
         params = _fk.pack_params(law, False, self.dt, _NO_SYSTEM, _NO_SYSTEM)
         signals = {"q_d": ws.QD, "v_d": ws.VD, "e": ws.E, "edot": ws.EDOT}
         return TickLaw(

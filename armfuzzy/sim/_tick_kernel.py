@@ -76,6 +76,19 @@ _JIT_DEPENDS = ("armfuzzy.control.kernels",)
 
 
 @njit(cache=True, nogil=True)
+def _start(a4, W, ref, i, h, q_bound, v_bound, advance, frozen):
+    """A tick's start, before the law: the previous tick's RK4 combine (``advance``; False if an
+    active arm left the healthy set) and the reference row ``ref[i]`` broadcast to W[QD], W[VD]."""
+    if advance and not combine(a4, W, h, q_bound, v_bound, frozen):
+        return False
+    for b in range(W.shape[1]):
+        for j in range(W.shape[2]):
+            W[QD, b, j] = ref[i, 0, j]
+            W[VD, b, j] = ref[i, 1, j]
+    return True
+
+
+@njit(cache=True, nogil=True)
 def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen):
     """Finish the previous tick's RK4 step (``advance``: :func:`combine` with ``a4`` the last
     stage's acceleration and ``frozen`` as there) and compute the controller up to its RNEA from
@@ -85,12 +98,8 @@ def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen):
     the fused step refuses."""
     B = W.shape[1]
     n = W.shape[2]
-    if advance and not combine(a4, W, h, q_bound, v_bound, frozen):
+    if not _start(a4, W, ref, i, h, q_bound, v_bound, advance, frozen):
         return 1
-    for b in range(B):
-        for j in range(n):
-            W[QD, b, j] = ref[i, 0, j]
-            W[VD, b, j] = ref[i, 1, j]
     law = int(P[_fk.P_LAW])
     if law == CTC or law == PID:
         dt = P[_fk.P_DT]
@@ -133,14 +142,8 @@ def control_law(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen, step)
     combine, the reference rows, then ``step``, which writes the law's outputs into its rows of
     W (W[ACC] for its RNEA, W[TAU_SW], its signals and next state) and returns 0, or 2 to give
     way to the reference loop."""
-    B = W.shape[1]
-    n = W.shape[2]
-    if advance and not combine(a4, W, h, q_bound, v_bound, frozen):
+    if not _start(a4, W, ref, i, h, q_bound, v_bound, advance, frozen):
         return 1
-    for b in range(B):
-        for j in range(n):
-            W[QD, b, j] = ref[i, 0, j]
-            W[VD, b, j] = ref[i, 1, j]
     return step(W, ref[i], G, P)
 
 

@@ -172,7 +172,11 @@ def controller_step(controller: TorqueSource, t: float, q, v, state, shape: tupl
     A torque source that raises, or returns anything but a real torque of a shape that
     broadcasts to ``(B, n)``, is an :class:`InputError` naming it and the time (the common
     return, a float64 ``(B, n)`` array, costs one type and one shape comparison).
+
+    The state ``q, v`` is handed over read-only: a controller that writes into it fails loudly
+    instead of moving the arm.
     """
+    q.flags.writeable = v.flags.writeable = False
     try:
         out = controller.step(t, q, v, state)
     except (ArmfuzzyError, KeyboardInterrupt):
@@ -603,7 +607,6 @@ def integrate_tick(
             a4 = pin_aba(model, data, q4r, v4r, u3r)[None]
         new = np.empty(block_shape)
         ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new)
-        new.flags.writeable = False  # the plant's state: a controller may read it, not write it
         q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if not ok:
             failure = Failure.note(failure, q, v, q_bound, v_bound)

@@ -837,7 +837,6 @@ def _integrate_tick(
             a4 = pin_aba(model, data, q4r, v4r, u3r)[None]
         new = np.empty(block_shape)  # fresh: the caller keeps the previous state
         ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new)
-        new.flags.writeable = False  # the plant's state: read-only for the controller
         q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if not ok:  # as the ideal tick: every substep runs for every member
             from .engine import Failure  # the rare path: imported here, as the loop does
@@ -891,9 +890,6 @@ def simulate_with_realism(
     aba = target._aba_fn()  # after prepare_plant: the closure binds the plant's Pinocchio data
     guard = DivergenceGuard(run)
     q, v = run.q0, run.v0
-    # The plant's state is handed to the controller read-only: a controller that writes into the
-    # q or v it is given fails loudly instead of moving the arm.
-    q.flags.writeable = v.flags.writeable = False
     shape = (B, n)
     h = run.dt / run.substeps
     q_bound, v_bound = run.position_bound, run.velocity_bound
@@ -964,7 +960,6 @@ def simulate_with_realism(
                 guard.handle(t, failure.members, u, dist, q, v, failure.q, failure.v)
             if guard.any_frozen:
                 q_new, v_new, next_state = guard.hold(q, q_new, v_new, next_state)
-                q_new.flags.writeable = v_new.flags.writeable = False
         else:
             # No integration follows the last sample: check its command here.
             q_new, v_new = q, v

@@ -226,9 +226,6 @@ def simulate(
     aba = target._aba_fn()
     guard = DivergenceGuard(run)
     q, v = run.q0, run.v0
-    # The plant's state is handed to the controller read-only: a controller that writes into the
-    # q or v it is given fails loudly instead of moving the arm.
-    q.flags.writeable = v.flags.writeable = False
     shape = (B, n)
     h = run.dt / run.substeps
     q_bound, v_bound = run.position_bound, run.velocity_bound
@@ -299,7 +296,6 @@ def simulate(
                 guard.handle(t, failure.members, tau, dist, q, v, failure.q, failure.v)
             if guard.any_frozen:
                 q_new, v_new, next_state = guard.hold(q, q_new, v_new, next_state)
-                q_new.flags.writeable = v_new.flags.writeable = False
         else:
             # No integration follows the last sample: check its torque here.
             q_new, v_new = q, v
