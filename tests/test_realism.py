@@ -516,14 +516,13 @@ def test_reproduce_writes_the_realism_table_and_figure(robot, tmp_path):
     assert (tmp_path / "fig_realism_torques.png").stat().st_size > 10_000
 
 
-def test_readme_realism_example_runs():
+def test_docs_realism_example_runs():
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = text.split("## Realism: friction, actuators, sensors, delay", 1)[1]
-    code = section.split("```python", 1)[1].split("```", 1)[0]
+    text = (Path(__file__).resolve().parents[1] / "docs" / "realism.md").read_text()
+    code = text.split("```python", 1)[1].split("```", 1)[0]
     namespace: dict = {}
-    exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102
+    exec(compile(code, "docs/realism.md", "exec"), namespace)  # noqa: S102
     res = namespace["res"]
     assert res.q.shape == (6001, 8, 3) and res.signals["q_measured"].shape == res.q.shape
     assert not np.array_equal(res.q[:, 0], res.q[:, 1])  # each member its own noise
