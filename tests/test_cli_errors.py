@@ -274,9 +274,21 @@ def test_bad_argument(case, tmp_path, capsys, monkeypatch, no_work):
 def _bad_paths(tmp_path: Path, create: bool = True) -> dict[str, tuple[list, list[str]]]:
     a_file = tmp_path / "a-file.txt"
     folder = tmp_path / "folder"
+    fifo = tmp_path / "fifo"
+    sock = tmp_path / "sock"
+    link_to_folder = tmp_path / "link-to-folder"
+    spec = tmp_path / "study.toml"
     if create:
         a_file.write_text("x")
         folder.mkdir()
+        os.mkfifo(fifo)
+        import socket
+
+        server = socket.socket(socket.AF_UNIX)
+        server.bind(str(sock))  # the socket file stays after close
+        server.close()
+        link_to_folder.symlink_to(folder)
+        spec.write_text('controllers = ["smc"]\nscenario = "payload"\nduration = 0.05\n')
     missing = tmp_path / "missing" / "x"
     sim = ["simulate", "--controller", "smc", "--scenario", "payload"]
     tune = ["tune", "--controller", "smc"]
@@ -303,6 +315,16 @@ def _bad_paths(tmp_path: Path, create: bool = True) -> dict[str, tuple[list, lis
         "animate-out-existing-folder": ([*anim, "--out", folder], ["existing folder"]),
         "animate-out-missing-folder": ([*anim, "--out", f"{missing}.html"], ["does not exist"]),
         "verify-out-is-a-file": (["verify", "--out", a_file], ["is a file"]),
+        "tune-out-fifo": ([*tune, "--out", fifo], ["FIFO", "only regular files"]),
+        "tune-out-device": ([*tune, "--out", "/dev/null"], ["character device", "/dev/null"]),
+        "tune-out-socket": ([*tune, "--out", sock], ["socket"]),
+        "tune-out-link-to-folder": ([*tune, "--out", link_to_folder], ["link to", "folder"]),
+        "animate-out-fifo": ([*anim, "--out", fifo], ["FIFO"]),
+        "animate-out-device": ([*anim, "--out", "/dev/null"], ["character device"]),
+        "sweep-out-fifo": (["sweep", spec, "--out", fifo], ["FIFO"]),
+        "sweep-out-device": (["sweep", spec, "--out", "/dev/null"], ["character device"]),
+        "sweep-out-link-to-folder": (["sweep", spec, "--out", link_to_folder], ["link to"]),
+        "verify-out-fifo": (["verify", "--out", fifo], ["FIFO", "not a folder"]),
         "reproduce-out-under-a-file": (["reproduce", "--out", a_file / "out"], ["is a file"]),
     }
 

@@ -99,3 +99,68 @@ def test_atomic_writes_honour_the_umask(tmp_path):
     path.chmod(0o600)  # an overwrite keeps the mode the file has
     write_text_atomic(path, "{}")
     assert stat.S_IMODE(path.stat().st_mode) == 0o600
+
+
+def test_a_link_at_an_output_path_is_written_through(tmp_path):
+    """A symbolic link is kept and its target (re)written atomically, beside the target."""
+    from armfuzzy.core.files import atomic_output, write_bytes_atomic, write_text_atomic
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    target = elsewhere / "real.json"
+    target.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    assert check_output_file(link) == target
+    write_text_atomic(link, "new")
+    assert link.is_symlink() and link.resolve() == target and target.read_text() == "new"
+    write_bytes_atomic(link, b"bytes")
+    assert link.is_symlink() and target.read_bytes() == b"bytes"
+    with atomic_output(link) as tmp:
+        assert tmp.parent == elsewhere and tmp.suffix == ".json"  # beside the target
+        tmp.write_text("via a writer")
+    assert link.is_symlink() and target.read_text() == "via a writer"
+    assert sorted(p.name for p in elsewhere.iterdir()) == ["real.json"]  # no .tmp left
+    dangling = tmp_path / "dangling.json"
+    dangling.symlink_to(elsewhere / "not-yet.json")
+    write_text_atomic(dangling, "created")
+    assert dangling.is_symlink() and (elsewhere / "not-yet.json").read_text() == "created"
+
+
+@pytest.mark.parametrize("kind", ["fifo", "socket", "device", "folder", "link-to-fifo"])
+def test_only_regular_files_are_written(tmp_path, kind):
+    """A device, FIFO, socket or folder at an output path is refused, and left as it was."""
+    import os
+    import socket
+    import stat
+
+    from armfuzzy.core.files import atomic_output, write_text_atomic
+
+    path = tmp_path / "out"
+    if kind in ("fifo", "link-to-fifo"):
+        os.mkfifo(tmp_path / "fifo")
+        path = tmp_path / "fifo"
+        if kind == "link-to-fifo":
+            path = tmp_path / "link"
+            path.symlink_to(tmp_path / "fifo")
+    elif kind == "socket":
+        server = socket.socket(socket.AF_UNIX)
+        server.bind(str(path))
+        server.close()
+    elif kind == "device":
+        path = type(tmp_path)("/dev/null")
+    else:
+        path.mkdir()
+    mode = os.stat(path).st_mode
+    words = {"fifo": "FIFO", "link-to-fifo": "link to", "socket": "socket"}
+    words |= {"device": "character device", "folder": "existing folder"}
+    with pytest.raises(InputError, match=words[kind]):
+        check_output_file(path)
+    with pytest.raises(InputError, match="regular files|folder"):
+        write_text_atomic(path, "x")
+    with pytest.raises(InputError):
+        with atomic_output(path):
+            pass
+    assert os.stat(path).st_mode == mode and stat.S_IFMT(mode) != stat.S_IFREG
+    if kind != "device":
+        assert {p.name for p in tmp_path.iterdir()} <= {"fifo", "link", "out"}

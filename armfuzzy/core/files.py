@@ -2,8 +2,11 @@
 
 Every file armfuzzy writes is checked up front (:func:`check_output_file`,
 :func:`check_output_dir`), so that a long run (PSO, the reproduction) never fails at its very end
-because of a typo in a path. JSON is strict (RFC 8259): a non-finite float, such as a settling time
-that is never reached (``inf``), is written as ``null``, never as ``Infinity`` or ``NaN``.
+because of a typo in a path. armfuzzy writes only regular files: an existing folder, device, FIFO
+or socket at an output path is refused (an atomic write renames over what is there, and would
+replace a device node by a file), and a symbolic link is written through, atomically beside its
+target. JSON is strict (RFC 8259): a non-finite float, such as a settling time that is never
+reached (``inf``), is written as ``null``, never as ``Infinity`` or ``NaN``.
 """
 
 from __future__ import annotations
@@ -14,7 +17,8 @@ import os
 import secrets
 import stat
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -35,38 +39,72 @@ def _probe(folder: Path, what: str, target: Path) -> None:
     os.unlink(name)
 
 
+def _kind(mode: int) -> str | None:
+    """What a non-regular file is, in words (None for a regular file)."""
+    if stat.S_ISREG(mode):
+        return None
+    for test, name in (
+        (stat.S_ISDIR, "an existing folder"),
+        (stat.S_ISFIFO, "a FIFO (named pipe)"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _target(path: str | Path) -> Path:
+    """``path``, or the file a symbolic link at ``path`` points to (through every link, a
+    dangling one included): where the bytes are to go."""
+    p = Path(path)
+    return p.resolve() if p.is_symlink() else p
+
+
 def check_output_file(path: str | Path, what: str = "output file") -> Path:
-    """Check that ``path`` can be written as a file, before the work that produces it starts.
+    """Check that ``path`` can be written as a regular file, before the work that produces it
+    starts.
 
     Parameters
     ----------
     path : str or Path
-        The file to be written.
+        The file to be written. A symbolic link is followed: its target is written.
     what : str
         What the file is, for the error message (``"gains file"``, ``"--out"``).
 
     Returns
     -------
     Path
-        ``path`` as a :class:`~pathlib.Path`.
+        The file to write: ``path``, or the target of the link at ``path``.
 
     Raises
     ------
     InputError
-        If ``path`` is an existing folder, its folder does not exist or is not a folder, the folder
-        is not writable, or the file exists and is not writable.
+        If ``path`` (or its link's target) exists and is not a regular file (a folder, a device,
+        a FIFO, a socket), its folder does not exist or is not a folder, the folder is not
+        writable, or the file exists and is read-only.
     """
-    p = Path(path)
-    if p.is_dir():
-        raise InputError(f"{what} {p} is an existing folder; give a file name")
+    given = Path(path)
+    p = _target(given)
+    via = "" if p == given else f" (a link to {p})"
+    try:
+        mode = p.stat().st_mode
+    except (FileNotFoundError, NotADirectoryError):
+        mode = None
+    except OSError as exc:
+        raise InputError(f"cannot write {what} {given}{via}: {exc.strerror}") from None
+    if mode is not None and (kind := _kind(mode)) is not None:
+        hint = "give a file name" if stat.S_ISDIR(mode) else "armfuzzy writes only regular files"
+        raise InputError(f"{what} {given}{via} is {kind}; {hint}")
     parent = p.parent
     if not parent.exists():
-        raise InputError(f"cannot write {what} {p}: folder {parent} does not exist")
+        raise InputError(f"cannot write {what} {given}{via}: folder {parent} does not exist")
     if not parent.is_dir():
-        raise InputError(f"cannot write {what} {p}: {parent} is not a folder")
-    _probe(parent, what, p)
-    if p.exists() and not os.access(p, os.W_OK):
-        raise InputError(f"cannot write {what} {p}: the file exists and is read-only")
+        raise InputError(f"cannot write {what} {given}{via}: {parent} is not a folder")
+    _probe(parent, what, given)
+    if mode is not None and not os.access(p, os.W_OK):
+        raise InputError(f"cannot write {what} {given}{via}: the file exists and is read-only")
     return p
 
 
@@ -88,51 +126,80 @@ def check_output_dir(path: str | Path, what: str = "output folder") -> Path:
     Raises
     ------
     InputError
-        If ``path`` or one of its ancestors is an existing file, or the folder (or, when it does
-        not exist yet, its nearest existing ancestor) is not writable.
+        If ``path`` or one of its ancestors exists and is not a folder, or the folder (or, when
+        it does not exist yet, its nearest existing ancestor) is not writable.
     """
     p = Path(path)
     existing = p
     while not existing.exists() and existing != existing.parent:
         existing = existing.parent
     if not existing.is_dir():
-        raise InputError(f"{what} {p}: {existing} is a file, not a folder")
+        kind = _kind(existing.stat().st_mode) or "a file"
+        where = f" is {kind}" if existing == p else f": {existing} is {kind}"
+        raise InputError(f"{what} {p}{where}, not a folder")
     _probe(existing, what, p)
     return p
 
 
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename, so a
-    reader (or a crash, or Ctrl-C) never sees half a file; the temporary file never stays behind.
+@contextmanager
+def atomic_output(path: str | Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` (or beside its link's target) for a writer that takes a
+    file name (Parquet, a figure); on success it is renamed onto the target, so a reader, a crash
+    or Ctrl-C never sees half a file and the temporary file never stays behind.
 
     Parameters
     ----------
     path : str or Path
-        The file to (over)write.
-    text : str
-        Its content (UTF-8).
+        The file to (over)write; must not be an existing non-regular file
+        (:func:`check_output_file`).
+
+    Yields
+    ------
+    Path
+        Where to write. It keeps ``path``'s suffix (writers choose a format by it).
+    """
+    p = _target(path)
+    if p.exists() and (kind := _kind(p.stat().st_mode)) is not None:
+        raise InputError(f"output file {path} is {kind}; armfuzzy writes only regular files")
+    # os.open, not mkstemp: mkstemp makes the file 0600, and a report is for everyone who can
+    # read the folder (the umask decides, as for every other file written).
+    tmp = p.with_name(f".{p.stem}.{os.getpid()}.{secrets.token_hex(4)}.tmp{p.suffix}")
+    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    try:
+        if p.exists():  # an overwritten file keeps its mode, as open(p, "w") would
+            os.chmod(tmp, stat.S_IMODE(p.stat().st_mode))
+        yield tmp
+        os.replace(tmp, p)
+    except BaseException:
+        # BaseException: a KeyboardInterrupt during the write must not leave the .tmp either.
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_output`).
 
     Returns
     -------
     Path
-        ``path`` as a :class:`~pathlib.Path`.
+        The file written (a link's target).
     """
-    p = Path(path)
-    # os.open, not mkstemp: mkstemp makes the file 0600, and a report is for everyone who can
-    # read the folder (the umask decides, as for every other file written).
-    tmp = p.with_name(f".{p.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        if p.exists():  # an overwritten file keeps its mode, as open(p, "w") would
-            os.chmod(tmp, stat.S_IMODE(p.stat().st_mode))
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        # BaseException: a KeyboardInterrupt during the write must not leave the .tmp either.
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
+    with atomic_output(path) as tmp:
+        tmp.write_bytes(data)
+    return _target(path)
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (see :func:`atomic_output`).
+
+    Returns
+    -------
+    Path
+        ``path`` as given (a link at it is kept and its target written).
+    """
+    with atomic_output(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
 
 
 def finite_or_none(value: object) -> object:

@@ -13,6 +13,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..core.errors import InputError  # noqa: E402
+from ..core.files import atomic_output  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
 
 if TYPE_CHECKING:
@@ -24,8 +26,13 @@ JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
 
 def _save(fig, path: str | Path) -> Path:
     path = Path(path)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    try:
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    except OSError as exc:
+        raise InputError(f"cannot write figure {path}: {exc.strerror or exc}") from None
+    finally:
+        plt.close(fig)
     return path
 
 

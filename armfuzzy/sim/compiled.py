@@ -125,6 +125,7 @@ def run(
 
         def control(*args):
             return control_law(*args, step)
+
     rnea_model = law.rnea_model
 
     def diverged(t: float, failure: Failure | None = None) -> bool:

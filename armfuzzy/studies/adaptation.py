@@ -39,6 +39,7 @@ if TYPE_CHECKING:  # pragma: no cover
 from ..control.controllers import DEFAULT_GAINS
 from ..control.rules import SUPERVISOR_INPUT_RANGE
 from ..core.errors import InputError
+from ..core.files import atomic_output
 from ..sim import waveforms as wf
 
 #: Relative ITAE difference below which two controllers count as equal.
@@ -138,8 +139,10 @@ class AdaptationStudy:
             "adaptation.parquet": out / "adaptation.parquet",
             "pso.parquet": out / "pso.parquet",
         }
-        self.sweep.to_parquet(paths["adaptation.parquet"], index=False)
-        self.pso.to_parquet(paths["pso.parquet"], index=False)
+        with atomic_output(paths["adaptation.parquet"]) as tmp:
+            self.sweep.to_parquet(tmp, index=False)
+        with atomic_output(paths["pso.parquet"]) as tmp:
+            self.pso.to_parquet(tmp, index=False)
         return paths
 
 

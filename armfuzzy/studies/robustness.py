@@ -72,7 +72,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..control.controllers import AFSMC
 
 from ..core.errors import InputError
-from ..core.files import check_output_dir, write_text_atomic
+from ..core.files import atomic_output, check_output_dir, write_text_atomic
 from ..sim import waveforms as wf
 from .adaptation import THESIS_GAIN_RANGE
 from .campaign_table import (
@@ -551,7 +551,8 @@ class Campaign:
         out = check_output_dir(out_dir, "--out")
         out.mkdir(parents=True, exist_ok=True)
         written = {"campaign.parquet": out / "campaign.parquet"}
-        self.table.to_parquet(written["campaign.parquet"], index=False)
+        with atomic_output(written["campaign.parquet"]) as tmp:
+            self.table.to_parquet(tmp, index=False)
         written.update(heat_maps(self.table, out))
         written.update(kf_heat_map(self.table, out))
         if self.adaptation is not None:
@@ -759,7 +760,8 @@ def heat_maps(table, out: Path) -> dict[str, Path]:
             fig.colorbar(image, ax=axes, label=f"log10 {index} [{unit}] (x: diverged)")
         fig.suptitle(f"{index} over disturbance x payload (robustness campaign)")
         path = out / f"heatmap_{index}.png"
-        fig.savefig(path, dpi=110)
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, dpi=110)
         plt.close(fig)
         written[path.name] = path
     return written
@@ -820,7 +822,8 @@ def kf_heat_map(table, out: Path) -> dict[str, Path]:
         fig.colorbar(image, ax=ax)
     fig.suptitle("AFSMC supervisor K_f over disturbance x payload (blank: diverged)")
     path = out / "heatmap_kf.png"
-    fig.savefig(path, dpi=110)
+    with atomic_output(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return {path.name: path}
 

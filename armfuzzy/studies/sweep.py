@@ -88,7 +88,7 @@ import numpy as np
 
 from ..control.trajectories import Reference
 from ..core.errors import ArmfuzzyWarning, InputError
-from ..core.files import check_output_file, write_text_atomic
+from ..core.files import atomic_output, check_output_file, write_text_atomic
 from ..sim import waveforms as wf
 from .executors import DASK_HINT, Executor, make_executor
 from .scenarios import Scenario
@@ -1028,15 +1028,9 @@ def _write_series(series: Path, chunk: _Chunk, cols: dict[str, np.ndarray]) -> N
     arrays["run_id"] = np.asarray(chunk.run_id, dtype=np.int64)
     if "t" not in arrays:  # a failed chunk: its error instead of samples
         arrays["error"] = np.asarray(str(cols["error"][0]))
-    target = _series_file(series, chunk.index)
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:  # a file object: np.savez would append .npz to a name
-            np.savez(f, **arrays)  # type: ignore[arg-type]  # numpy stubs: allow_pickle
-        os.replace(tmp, target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_output(_series_file(series, chunk.index)) as tmp, open(tmp, "wb") as f:
+        # A file object: np.savez would append .npz to a name.
+        np.savez(f, **arrays)  # type: ignore[arg-type]  # numpy stubs: allow_pickle
 
 
 def _check_series(series: Path, study: Study, keep: bool, resuming: bool) -> bool:
@@ -1169,14 +1163,8 @@ def _part(parts: Path, index: int) -> Path:
 def _write_part(parts: Path, index: int, cols: dict[str, np.ndarray], schema) -> None:
     pa, pq = _pyarrow()
     table = pa.Table.from_pydict({f.name: cols[f.name] for f in schema}, schema=schema)
-    target = _part(parts, index)
-    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    try:
+    with atomic_output(_part(parts, index)) as tmp:
         pq.write_table(table, tmp)
-        os.replace(tmp, target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def _finished_parts(parts: Path, study: Study) -> set[int]:
@@ -1230,19 +1218,13 @@ def _assemble(parts: Path, out: Path, study: Study, n_chunks: int) -> tuple[int,
     failed)`` counts."""
     pa, pq = _pyarrow()
     schema = _schema(study)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
     diverged = failed = 0
-    try:
-        with pq.ParquetWriter(tmp, schema) as writer:
-            for index in range(n_chunks):
-                table = pq.read_table(_part(parts, index), schema=schema)
-                diverged += int(pa.compute.sum(table["diverged"]).as_py() or 0)
-                failed += int(pa.compute.sum(pa.compute.equal(table["status"], "failed")).as_py())
-                writer.write_table(table)
-        os.replace(tmp, out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_output(out) as tmp, pq.ParquetWriter(tmp, schema) as writer:
+        for index in range(n_chunks):
+            table = pq.read_table(_part(parts, index), schema=schema)
+            diverged += int(pa.compute.sum(table["diverged"]).as_py() or 0)
+            failed += int(pa.compute.sum(pa.compute.equal(table["status"], "failed")).as_py())
+            writer.write_table(table)
     shutil.rmtree(parts)
     return diverged, failed
 
