@@ -23,7 +23,7 @@ pytest.importorskip("dask.distributed")
 
 from armfuzzy.cli import main  # noqa: E402
 from armfuzzy.control.controllers import make_controller  # noqa: E402
-from armfuzzy.core.errors import InputError  # noqa: E402
+from armfuzzy.core.errors import ArmfuzzyWarning, InputError  # noqa: E402
 from armfuzzy.sim.metrics import itae  # noqa: E402
 from armfuzzy.sim.simulate import simulate  # noqa: E402
 from armfuzzy.studies import scenarios, sweep  # noqa: E402
@@ -271,6 +271,70 @@ def test_interrupt_then_resume_equals_the_uninterrupted_table(reference, tmp_pat
     assert _bytes(out) == _bytes(reference)
 
 
+def test_resume_of_a_finished_study_returns_at_once(reference, tmp_path, monkeypatch):
+    out = tmp_path / "r.parquet"
+    out.write_bytes(_bytes(reference))
+    monkeypatch.setattr(sweep, "evaluate_chunk", _must_not_run)
+    summary = run_study(SMALL, out, resume=True)
+    assert summary.finished_before and summary.chunks_run == 0 and summary.runs_run == 0
+    assert summary.n_runs == SMALL.n_runs and "nothing to resume" in summary.line()
+    assert _bytes(out) == _bytes(reference) and sorted(tmp_path.iterdir()) == [out]
+    # A different study in the same file is no finished resume: it would be run afresh.
+    monkeypatch.undo()
+    other = Study.from_dict({**SMALL.to_dict(), "seed": 8})
+    again = run_study(other, out, resume=True)
+    assert not again.finished_before and again.chunks_run == sweep._n_chunks(other)
+
+
+def test_a_second_writer_of_the_same_output_is_refused_naming_the_holder(tmp_path, monkeypatch):
+    import subprocess
+    import sys
+
+    out = tmp_path / "r.parquet"
+    lock = tmp_path / ".r.parquet.lock"
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time\n"
+            "from armfuzzy.core.locks import output_lock\n"
+            f"with output_lock({str(lock)!r}, 'x'):\n"
+            "    print('held', flush=True); sys.stdin.read()\n",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        monkeypatch.setattr(sweep, "evaluate_chunk", _must_not_run)
+        with pytest.raises(InputError, match=f"is being written by pid {holder.pid} on "):
+            run_study(SMALL, out, resume=True)
+    finally:
+        holder.communicate("", timeout=30)
+    assert holder.returncode == 0
+    assert list(tmp_path.iterdir()) == []  # the holder's lock went with it; nothing of ours
+
+
+def test_a_damaged_part_is_named_and_run_again(reference, tmp_path):
+    out = tmp_path / "r.parquet"
+
+    def stop_after_two(index, done, total):
+        if len(list(sweep.parts_dir(out).glob("chunk-*.parquet"))) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(SweepInterrupted):
+        run_study(SMALL, out, callback=stop_after_two)
+    part = sorted(sweep.parts_dir(out).glob("chunk-*.parquet"))[0]
+    data = bytearray(part.read_bytes())
+    data[len(data) // 3 : len(data) // 3 + 64] = b"\xff" * 64  # the footer intact: rows counted
+    part.write_bytes(bytes(data))
+    with pytest.warns(ArmfuzzyWarning, match=f"part file {part} is damaged .*run again"):
+        summary = run_study(SMALL, out, resume=True)
+    assert summary.chunks_skipped == 1 and summary.chunks_run == sweep._n_chunks(SMALL) - 1
+    assert _bytes(out) == _bytes(reference)
+
+
 # ------------------------------------------------------------------ errors before any work
 def test_unwritable_output_is_refused_before_any_work(tmp_path, monkeypatch):
     monkeypatch.setattr(sweep, "evaluate_chunk", _must_not_run)
@@ -403,9 +467,14 @@ def external(tmp_path_factory):
     ]
     try:
         deadline = time.monotonic() + 60
-        while not sched_file.exists() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(sched_file.read_text())["address"]
+        address = None
+        while address is None and time.monotonic() < deadline:
+            # The scheduler creates the file before it has written it: wait for whole JSON.
+            try:
+                address = json.loads(sched_file.read_text())["address"]
+            except (OSError, ValueError, KeyError):
+                time.sleep(0.1)
+        assert address is not None, "the dask scheduler wrote no address within 60 s"
         for _ in range(2):
             procs.append(
                 _start(

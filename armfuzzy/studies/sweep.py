@@ -89,6 +89,7 @@ import numpy as np
 from ..control.trajectories import Reference
 from ..core.errors import ArmfuzzyWarning, InputError
 from ..core.files import atomic_output, check_output_file, write_text_atomic
+from ..core.locks import output_lock
 from ..sim import waveforms as wf
 from .executors import DASK_HINT, Executor, make_executor
 from .scenarios import Scenario
@@ -1136,7 +1137,10 @@ def _schema(study: Study):
         pa.field("status", pa.string()),
         pa.field("error", pa.string()),
     ]
-    meta = {"armfuzzy.study": json.dumps(study.to_dict(), sort_keys=True)}
+    meta = {
+        "armfuzzy.study": json.dumps(study.to_dict(), sort_keys=True),
+        "armfuzzy.fingerprint": study.fingerprint(),
+    }
     return pa.schema(fields, metadata=meta)
 
 
@@ -1164,19 +1168,30 @@ def _write_part(parts: Path, index: int, cols: dict[str, np.ndarray], schema) ->
     pa, pq = _pyarrow()
     table = pa.Table.from_pydict({f.name: cols[f.name] for f in schema}, schema=schema)
     with atomic_output(_part(parts, index)) as tmp:
-        pq.write_table(table, tmp)
+        # Page checksums: a part damaged on disk is found on resume, not joined as numbers.
+        pq.write_table(table, tmp, write_page_checksum=True)
 
 
 def _finished_parts(parts: Path, study: Study) -> set[int]:
-    """Chunks whose part file is complete (the right number of rows)."""
+    """Chunks whose part file is complete (the right number of rows) and intact (every page's
+    checksum verified); a damaged part is named in a warning and its chunk run again."""
     _, pq = _pyarrow()
     sizes = {c.index: c.size for c in _chunks(study)}
     done = set()
-    for path in parts.glob("chunk-*.parquet"):
+    for path in sorted(parts.glob("chunk-*.parquet")):
         try:
             index = int(path.stem.split("-")[1])
-            rows = pq.read_metadata(path).num_rows
-        except (ValueError, OSError, IndexError):
+        except (ValueError, IndexError):
+            continue
+        try:
+            rows = pq.read_table(path, page_checksum_verification=True).num_rows
+        except (OSError, ValueError) as exc:  # ValueError: pyarrow's ArrowInvalid
+            warnings.warn(
+                f"part file {path} is damaged ({' '.join(str(exc).split())[:200]}): "
+                f"its chunk is run again",
+                ArmfuzzyWarning,
+                stacklevel=2,
+            )
             continue
         if sizes.get(index) == rows:
             done.add(index)
@@ -1221,7 +1236,15 @@ def _assemble(parts: Path, out: Path, study: Study, n_chunks: int) -> tuple[int,
     diverged = failed = 0
     with atomic_output(out) as tmp, pq.ParquetWriter(tmp, schema) as writer:
         for index in range(n_chunks):
-            table = pq.read_table(_part(parts, index), schema=schema)
+            try:
+                table = pq.read_table(
+                    _part(parts, index), schema=schema, page_checksum_verification=True
+                )
+            except (OSError, ValueError) as exc:  # ValueError: pyarrow's ArrowInvalid
+                raise InputError(
+                    f"part file {_part(parts, index)} cannot be read ({' '.join(str(exc).split())}"
+                    "): remove it and run with --resume again to recompute its chunk"
+                ) from None
             diverged += int(pa.compute.sum(table["diverged"]).as_py() or 0)
             failed += int(pa.compute.sum(pa.compute.equal(table["status"], "failed")).as_py())
             writer.write_table(table)
@@ -1246,6 +1269,8 @@ class SweepSummary:
     executor : str
     series : Path or None
         The folder of time series (``keep_series``).
+    finished_before : bool
+        ``resume`` found ``out`` already holding the whole study: nothing was run.
     """
 
     out: Path
@@ -1258,6 +1283,7 @@ class SweepSummary:
     wall_time: float
     executor: str
     series: Path | None = None
+    finished_before: bool = False
 
     @property
     def runs_per_second(self) -> float:
@@ -1266,6 +1292,11 @@ class SweepSummary:
 
     def line(self) -> str:
         """The one-line summary the CLI prints."""
+        if self.finished_before:
+            return (
+                f"{self.out} already holds the finished study ({self.n_runs} runs, "
+                f"{self.n_diverged} diverged, {self.n_failed} failed): nothing to resume"
+            )
         resumed = f", {self.chunks_skipped} chunks resumed" if self.chunks_skipped else ""
         return (
             f"{self.n_runs} runs ({self.n_diverged} diverged, {self.n_failed} failed{resumed}) "
@@ -1342,16 +1373,70 @@ def run_study(
     InputError
         Before any simulation: an unwritable ``out``, leftover parts without ``resume``, parts
         of another study, an ``OUT.series`` folder not resumed with ``keep_series``, a spec
-        the robot or scenario cannot run, an unreachable scheduler, missing dask or pyarrow.
+        the robot or scenario cannot run, an unreachable scheduler, missing dask or pyarrow,
+        another process writing the same ``out`` (its lock ``.OUT.lock``, beside ``out``).
     SweepInterrupted
         On Ctrl-C; the parts written so far are kept.
     """
     if not isinstance(study, Study):
         raise InputError(f"run_study needs a Study, got {type(study).__name__}")
     out_path = check_output_file(Path(out), "--out")
-    parts = parts_dir(out_path)
     _pyarrow()
     study.check()
+    lock = out_path.with_name(f".{out_path.name}.lock")
+    with output_lock(lock, f"--out {out_path}"):
+        return _run_locked(
+            study,
+            out_path,
+            executor,
+            workers,
+            scheduler,
+            resume,
+            keep_series,
+            progress,
+            callback,
+            timeout,
+        )
+
+
+def _finished_study(out: Path, study: Study, keep_series: bool) -> SweepSummary | None:
+    """The summary of ``out`` when it already holds the whole of ``study`` (a resume of a
+    finished study has nothing to do), else None."""
+    _, pq = _pyarrow()
+    if not out.is_file() or (keep_series and not series_dir(out).is_dir()):
+        return None
+    try:
+        meta = pq.read_metadata(out)
+        table = pq.read_table(out, columns=["diverged", "status"])
+    except (OSError, ValueError):
+        return None
+    stamp = (meta.metadata or {}).get(b"armfuzzy.fingerprint", b"").decode()
+    if stamp != study.fingerprint() or meta.num_rows != study.n_runs:
+        return None
+    diverged = sum(bool(x) for x in table["diverged"].to_pylist())
+    failed = sum(x == "failed" for x in table["status"].to_pylist())
+    n = _n_chunks(study)
+    series = series_dir(out) if keep_series else None
+    return SweepSummary(out, study.n_runs, diverged, failed, 0, n, 0, 0.0, "none", series, True)
+
+
+def _run_locked(
+    study: Study,
+    out_path: Path,
+    executor: Executor | None,
+    workers: int | None,
+    scheduler: str | None,
+    resume: bool,
+    keep_series: bool,
+    progress: bool,
+    callback: Callable[[int, int, int], None] | None,
+    timeout: float,
+) -> SweepSummary:
+    parts = parts_dir(out_path)
+    if resume and not parts.exists():
+        finished = _finished_study(out_path, study, keep_series)
+        if finished is not None:
+            return finished
     earlier = _check_parts(parts, study, resume)
     done = set() if earlier is None else earlier
     series = series_dir(out_path)
