@@ -292,13 +292,23 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def _cmd_robustness(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out, "--out")
-    from .studies.robustness import run_campaign
+    from .studies.robustness import CampaignInterrupted, run_campaign
 
     say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    campaign = run_campaign(
-        args.robot, args.budget, args.seed, workers=args.workers, progress=say or False
-    )
-    written = campaign.write(out)
+    try:
+        campaign = run_campaign(
+            args.robot,
+            args.budget,
+            args.seed,
+            workers=args.workers,
+            progress=say or False,
+            out=out,
+            resume=args.resume,
+        )
+    except CampaignInterrupted as exc:
+        print(f"armfuzzy: {exc}", file=sys.stderr)
+        return 130
+    written = campaign.written or {}
     t = campaign.table
     print(
         f"{len(t)} runs ({int(t['diverged'].sum())} diverged) in {campaign.wall_time:.1f} s "
@@ -316,7 +326,9 @@ def _robustness_parser(sub) -> None:
         description="Run every controller over families of references, disturbances, "
         "payloads, model errors and initial offsets (batched sweeps), and the AFSMC adaptation "
         "study; write campaign.parquet (a row per run), heat maps (controller x disturbance "
-        "scale x payload) and summary.md (numbers computed from the table) into --out.",
+        "scale x payload) and summary.md (numbers computed from the table) into --out. "
+        "Each finished study is saved in --out/studies/ as it completes; after Ctrl-C, "
+        "--resume runs the rest.",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder, created")
     p.add_argument(
@@ -335,6 +347,12 @@ def _robustness_parser(sub) -> None:
         type=_positive_int,
         metavar="N",
         help='run the chunks on a Dask LocalCluster of N processes (pip install "armfuzzy[dask]")',
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish an interrupted campaign in --out (its studies/ folder), running only the "
+        "studies not saved yet",
     )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_cmd_robustness)

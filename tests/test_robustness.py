@@ -4,6 +4,7 @@ at the tiny budget: the table, its reproducibility, the summary's numbers, the h
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from dataclasses import replace
@@ -551,3 +552,123 @@ def test_adaptation_needs_an_odd_number_of_fixed_gains(fixed_gains):
 
     with pytest.raises(InputError, match="fixed_gains must be an odd integer >= 3"):
         run_adaptation("thesis", AdaptationBudget(fixed_gains=fixed_gains))
+
+
+# ------------------------------------------------------------------ interrupt, resume, lock
+def _stop_at(line_start: str):
+    """A progress callable that presses Ctrl-C when a line starting with ``line_start`` comes."""
+
+    def say(line: str) -> None:
+        if line.startswith(line_start):
+            raise KeyboardInterrupt
+
+    return say
+
+
+@pytest.mark.slow
+def test_interrupted_campaign_keeps_its_studies_and_resume_equals_a_whole_run(
+    tiny_campaign, tmp_path, capsys, monkeypatch
+):
+    from armfuzzy.studies.robustness import CampaignInterrupted
+
+    _, whole = tiny_campaign
+    out = tmp_path / "camp"
+    with pytest.raises(CampaignInterrupted, match="3 of 11 studies saved") as info:
+        run_campaign(budget="tiny", out=out, progress=_stop_at("[3/11]"))
+    studies = out / "studies"
+    assert info.value.folder == studies and info.value.done == 3
+    saved = sorted(p.name for p in studies.glob("study-*.parquet"))
+    assert saved == [f"study-{i:03d}.parquet" for i in range(3)]
+    assert json.loads((studies / "campaign.json").read_text())["state"] == "interrupted"
+    assert not (out / "campaign.parquet").exists()
+
+    code, _, err = _cli(["robustness", "--out", out, "--budget", "tiny"], capsys)
+    assert code == 2 and "pass --resume" in err and err.count("\n") == 1
+    code, _, err = _cli(
+        ["robustness", "--out", out, "--budget", "tiny", "--resume", "--seed", "1"], capsys
+    )
+    assert code == 2 and "other settings" in err
+
+    ran = []
+    real = armfuzzy.studies.sweep.run_study
+    monkeypatch.setattr(
+        armfuzzy.studies.sweep,
+        "run_study",
+        lambda study, o, **kw: ran.append(o) or real(study, o, **kw),
+    )
+    code, printed, err = _cli(["robustness", "--out", out, "--budget", "tiny", "--resume"], capsys)
+    assert code == 0, err
+    assert err.count("saved by an earlier run") == 3 and len(ran) == 8
+    for name in ("campaign.parquet", "adaptation.parquet", "pso.parquet"):
+        assert (out / name).read_bytes() == whole[name].read_bytes(), name
+    assert not studies.exists()  # the finished campaign's working folder is gone
+
+    ran.clear()
+    code, printed, err = _cli(["robustness", "--out", out, "--budget", "tiny", "--resume"], capsys)
+    assert code == 0 and ran == [] and "nothing to resume" in err and "90 runs" in printed
+
+
+def test_real_sigint_leaves_the_finished_studies(tmp_path):
+    """SIGINT to the CLI process (not a simulated KeyboardInterrupt): exit 130, one line, the
+    studies finished so far in --out/studies/."""
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "camp"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys; from armfuzzy.cli import main; sys.exit(main())",
+            "robustness",
+            "--budget",
+            "tiny",
+            "--out",
+            str(out),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    lines = []
+    for line in proc.stderr:
+        lines.append(line)
+        if line.startswith("[2/11]"):
+            proc.send_signal(signal.SIGINT)
+            break
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=60) == 130, rest
+    assert "campaign interrupted" in rest and "rerun with --resume" in rest
+    assert "Traceback" not in rest
+    kept = sorted(p.name for p in (out / "studies").glob("study-*.parquet"))
+    assert kept[:2] == ["study-000.parquet", "study-001.parquet"]
+
+
+def test_a_second_campaign_writer_is_refused_naming_the_holder(tmp_path, monkeypatch):
+    import subprocess
+    import sys
+
+    out = tmp_path / "camp"
+    out.mkdir()
+    lock = out / ".armfuzzy.lock"
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys\n"
+            "from armfuzzy.core.locks import output_lock\n"
+            f"with output_lock({str(lock)!r}, 'x'):\n"
+            "    print('held', flush=True); sys.stdin.read()\n",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        monkeypatch.setattr(armfuzzy.studies.sweep, "run_study", None)
+        with pytest.raises(InputError, match=f"--out {out} is being written by pid {holder.pid}"):
+            run_campaign(budget="tiny", out=out, resume=True)
+    finally:
+        holder.communicate("", timeout=30)
+    assert list(out.iterdir()) == []

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
@@ -39,7 +39,7 @@ if TYPE_CHECKING:  # pragma: no cover
 from ..control.controllers import DEFAULT_GAINS
 from ..control.rules import SUPERVISOR_INPUT_RANGE
 from ..core.errors import InputError
-from ..core.files import atomic_output
+from ..core.files import atomic_output, dumps, loads_strict, write_text_atomic
 from ..sim import waveforms as wf
 
 #: Relative ITAE difference below which two controllers count as equal.
@@ -144,6 +144,45 @@ class AdaptationStudy:
         with atomic_output(paths["pso.parquet"]) as tmp:
             self.pso.to_parquet(tmp, index=False)
         return paths
+
+    def meta(self) -> dict[str, Any]:
+        """What the tables do not hold (:meth:`from_files` needs it), as JSON data."""
+        return {
+            "reference_errors": self.reference_errors,
+            "wall_time": self.wall_time,
+            "budget": asdict(self.budget),
+            "gain_scale": self.gain_scale,
+        }
+
+    def save(self, folder: Path) -> None:
+        """Write the study whole into ``folder`` (its tables and ``adaptation.json``) so that
+        :meth:`load` gives it back: how an interrupted campaign keeps a finished study."""
+        self.write(folder)
+        write_text_atomic(folder / "adaptation.json", dumps(self.meta()) + "\n")
+
+    @classmethod
+    def load(cls, folder: Path) -> AdaptationStudy:
+        """The study :meth:`save` wrote into ``folder``."""
+        meta = loads_strict((folder / "adaptation.json").read_text(encoding="utf-8"))
+        return cls.from_files(folder, cast(dict, meta))
+
+    @classmethod
+    def from_files(cls, folder: Path, meta: dict[str, Any]) -> AdaptationStudy:
+        """The study whose tables :meth:`write` put in ``folder``, and whose :meth:`meta` is
+        ``meta``."""
+        import pandas as pd
+
+        def frozen(v: Any) -> Any:  # JSON lists back to the budget's tuples
+            return tuple(frozen(x) for x in v) if isinstance(v, list) else v
+
+        return cls(
+            pd.read_parquet(folder / "adaptation.parquet"),
+            pd.read_parquet(folder / "pso.parquet"),
+            {k: float(v) for k, v in meta["reference_errors"].items()},
+            float(meta["wall_time"]),
+            AdaptationBudget(**{k: frozen(v) for k, v in meta["budget"].items()}),
+            meta["gain_scale"],
+        )
 
 
 def gain_scale(robot, reference) -> np.ndarray | None:

@@ -57,12 +57,13 @@ measured errors it saw.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import shutil
 import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
@@ -72,7 +73,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..control.controllers import AFSMC
 
 from ..core.errors import InputError
-from ..core.files import atomic_output, check_output_dir, write_text_atomic
+from ..core.files import atomic_output, check_output_dir, dumps, loads_strict, write_text_atomic
+from ..core.locks import output_lock
 from ..sim import waveforms as wf
 from .adaptation import THESIS_GAIN_RANGE
 from .campaign_table import (
@@ -517,6 +519,8 @@ class Campaign:
         Of the campaign's runs (the adaptation study's are in ``adaptation.wall_time``).
     executor : str
     adaptation : armfuzzy.studies.adaptation.AdaptationStudy or None
+    written : dict of str to Path, optional
+        What :func:`run_campaign` wrote into its ``out`` folder, by name.
     """
 
     table: Any
@@ -526,6 +530,7 @@ class Campaign:
     wall_time: float
     executor: str
     adaptation: Any = None
+    written: dict[str, Path] | None = None
 
     def summary_markdown(self) -> str:
         """The Markdown summary; every number in it computed from :attr:`table` (and the
@@ -572,8 +577,15 @@ def run_campaign(
     controllers: Sequence[str] = CAMPAIGN_CONTROLLERS,
     families: Sequence[str] = FAMILIES,
     adaptation: bool = True,
+    out: str | Path | None = None,
+    resume: bool = False,
 ) -> Campaign:
     """Run the robustness campaign (see the module docstring) and its adaptation study.
+
+    With ``out``, each finished study is written into ``OUT/studies/`` as it completes, Ctrl-C
+    keeps them (:class:`CampaignInterrupted`), ``resume=True`` runs only the rest (the final
+    tables equal an uninterrupted run's byte for byte), and the outputs of :meth:`Campaign.write`
+    go into ``out``; one process at a time writes a folder (a lock, ``OUT/.armfuzzy.lock``).
 
     Parameters
     ----------
@@ -597,6 +609,12 @@ def run_campaign(
         Families to run (default every one of :data:`FAMILIES`).
     adaptation : bool
         Also run the adaptation study (:mod:`armfuzzy.studies.adaptation`; needs afsmc and fsmc).
+    out : str or path, optional
+        The output folder (created); without it the studies go to a temporary folder and
+        nothing is written.
+    resume : bool
+        Finish the unfinished campaign in ``out`` (the same settings); a finished one is read
+        back at once.
 
     Returns
     -------
@@ -607,10 +625,13 @@ def run_campaign(
     InputError
         Before any run: an unknown budget, family, controller or robot, a bad seed, a
         sensor-noise level that is not a finite number >= 0 (or repeats), an unknown noise
-        family.
+        family; an ``out`` that holds an unfinished campaign without ``resume``, or one of other
+        settings; another process writing ``out``.
+    CampaignInterrupted
+        On Ctrl-C with ``out``; the finished studies are kept.
     """
     try:
-        import pandas as pd
+        import pandas  # noqa: F401  (the table's library: refuse before any run without it)
     except ImportError as exc:
         raise InputError(
             f"the robustness campaign writes its table with pandas, which is not installed "
@@ -618,7 +639,7 @@ def run_campaign(
         ) from None
 
     from .executors import make_executor
-    from .sweep import cached_robot, run_study, series_dir
+    from .sweep import cached_robot
 
     b = _budget(budget)
     if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
@@ -635,52 +656,232 @@ def run_campaign(
         plan.study.check()  # robot, scenario and gains: every error before the first run
     model = cached_robot(str(robot))
     say = _sayer(progress)
-    say(
+    header = (
         f"robustness campaign on {robot}, budget {b.name}: "
         f"{n_runs(b, controllers=controllers, families=families)} runs in {len(plans)} studies"
     )
-    own = executor is None
-    ex = make_executor(workers) if own else executor
-    frames = []
-    start = time.perf_counter()
-    try:
-        with tempfile.TemporaryDirectory(prefix="armfuzzy-campaign-") as tmp:
-            for i, plan in enumerate(plans):
-                out = Path(tmp) / f"study-{i:03d}.parquet"
-                summary = run_study(plan.study, out, executor=ex, keep_series=True)
-                table = pd.read_parquet(out)
-                extra = _series_columns(plan, table, series_dir(out), model)
-                shutil.rmtree(series_dir(out))
-                out.unlink()
+    key = {
+        "robot": str(robot),
+        "budget": asdict(b),
+        "seed": int(seed),
+        "controllers": list(controllers),
+        "families": list(families),
+        "adaptation": bool(adaptation),
+    }
+    fingerprint = hashlib.sha256(dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+    run = _CampaignRun(plans, fingerprint, str(robot), b, int(seed), adaptation, model, say, header)
+    if out is None:
+        own = executor is None
+        ex = make_executor(workers) if own else executor
+        try:
+            with tempfile.TemporaryDirectory(prefix="armfuzzy-campaign-") as tmp:
+                return run.in_folder(Path(tmp) / "studies", ex)
+        finally:
+            if own:
+                ex.close()
+    folder = check_output_dir(out, "--out")
+    folder.mkdir(parents=True, exist_ok=True)
+    with output_lock(folder / ".armfuzzy.lock", f"--out {folder}"):
+        return run.persistent(folder, resume, executor, workers)
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`run_campaign` with ``out``: the finished studies stay in
+    ``OUT/studies/``; ``resume=True`` (``--resume``) runs the rest.
+
+    Attributes
+    ----------
+    folder : Path
+        ``OUT/studies``.
+    done, total : int
+        Studies saved, and in the campaign.
+    """
+
+    def __init__(self, folder: Path, done: int, total: int):
+        self.folder, self.done, self.total = folder, done, total
+        super().__init__(
+            f"campaign interrupted: {done} of {total} studies saved in {folder}; "
+            "rerun with --resume to finish it"
+        )
+
+
+#: Files of a finished campaign's ``out`` folder, besides the heat maps.
+_STATE = "campaign.json"
+
+
+@dataclass
+class _CampaignRun:
+    """One campaign's studies, run into a folder of finished studies (``study-NNN.parquet``,
+    the adaptation study in ``adaptation/``) that a resume continues."""
+
+    plans: list[_Plan]
+    fingerprint: str
+    robot: str
+    budget: Budget
+    seed: int
+    adaptation: bool
+    model: Any
+    say: Callable[[str], None]
+    header: str  # the first progress line, once the folder's state is checked
+
+    def _manifest(self, studies: Path, state: str, walls: dict[str, float]) -> None:
+        doc = {"fingerprint": self.fingerprint, "state": state, "studies": len(self.plans)}
+        write_text_atomic(studies / _STATE, dumps({**doc, "walls": walls}) + "\n")
+
+    def persistent(self, folder: Path, resume: bool, executor, workers) -> Campaign:
+        from .executors import make_executor
+
+        studies = folder / "studies"
+        final = folder / _STATE
+        if studies.exists():
+            if not resume:
+                raise InputError(
+                    f"{folder} holds an unfinished campaign ({studies}): pass --resume to finish "
+                    "it, or remove that folder to start afresh"
+                )
+            old = _read_state(studies / _STATE)
+            if old.get("fingerprint") != self.fingerprint:
+                raise InputError(
+                    f"--resume: the campaign in {studies} was run with other settings (robot, "
+                    "budget, seed, controllers or families); remove that folder to start afresh"
+                )
+        elif resume and final.is_file():
+            state = _read_state(final)
+            if state.get("fingerprint") == self.fingerprint and state.get("state") == "complete":
+                self.say(f"the campaign in {folder} is finished: nothing to resume")
+                return _load_campaign(folder, state)
+        own = executor is None
+        ex = make_executor(workers) if own else executor
+        try:
+            campaign = self.in_folder(studies, ex)
+            campaign.written = campaign.write(folder)
+            state = {
+                "fingerprint": self.fingerprint,
+                "state": "complete",
+                "robot": campaign.robot,
+                "budget": campaign.budget,
+                "seed": campaign.seed,
+                "wall_time": campaign.wall_time,
+                "executor": campaign.executor,
+                "adaptation": None if campaign.adaptation is None else campaign.adaptation.meta(),
+            }
+            write_text_atomic(final, dumps(state) + "\n")
+            shutil.rmtree(studies)
+        finally:
+            if own:
+                ex.close()
+        return campaign
+
+    def in_folder(self, studies: Path, ex) -> Campaign:
+        """Run the studies not yet in ``studies`` (created), then join them all."""
+        import pandas as pd
+
+        from .sweep import run_study, series_dir
+
+        self.say(self.header)
+        studies.mkdir(exist_ok=True)
+        state_file = studies / _STATE
+        walls: dict[str, float] = (
+            _read_state(state_file).get("walls", {}) if state_file.is_file() else {}
+        )
+        self._manifest(studies, "running", walls)
+        n = len(self.plans)
+        try:
+            for i, plan in enumerate(self.plans):
+                name = plan.study.scenario_name
+                done = studies / f"study-{i:03d}.parquet"
+                if done.is_file():
+                    self.say(f"[{i + 1}/{n}] {plan.family} {name}: saved by an earlier run")
+                    continue
+                work = studies / f"work-{i:03d}.parquet"
+                started = time.perf_counter()
+                summary = run_study(plan.study, work, executor=ex, keep_series=True, resume=True)
+                table = pd.read_parquet(work)
+                extra = _series_columns(plan, table, series_dir(work), self.model)
                 waveform = DISTURBANCES.get(plan.family, "none")
                 if waveform == "none":  # the sweep writes 1 for a parameter it does not vary
                     table["disturbance_scale"] = 0.0
                 table = table.assign(
                     family=plan.family,
-                    scenario=plan.study.scenario_name,
+                    scenario=name,
                     disturbance=waveform,
                     tool_mass=plan.tool_mass,
                     initial_offset=plan.initial_offset,
                     sensor_noise=plan.noise,
                     **extra,
                 )
-                frames.append(table)
-                name = plan.study.scenario_name
-                say(f"[{i + 1}/{len(plans)}] {plan.family} {name}: {summary.line()}")
-        wall = time.perf_counter() - start
+                with atomic_output(done) as tmp:
+                    table.to_parquet(tmp, index=False)
+                walls[str(i)] = time.perf_counter() - started
+                self._manifest(studies, "running", walls)
+                shutil.rmtree(series_dir(work))
+                work.unlink()
+                self.say(
+                    f"[{i + 1}/{n}] {plan.family} {name}: {summary.n_runs} runs "
+                    f"({summary.n_diverged} diverged, {summary.n_failed} failed) in "
+                    f"{walls[str(i)]:.1f} s; saved {done.name}"
+                )
+        except KeyboardInterrupt:
+            saved = sum((studies / f"study-{i:03d}.parquet").is_file() for i in range(n))
+            self._manifest(studies, "interrupted", walls)
+            raise CampaignInterrupted(studies, saved, n) from None
+        # Every table is read back from its file, fresh or resumed: one path, the same bytes.
+        frames = [pd.read_parquet(studies / f"study-{i:03d}.parquet") for i in range(n)]
         table = pd.concat(frames, ignore_index=True)
         table["run_id"] = np.arange(len(table), dtype=np.int64)
         table = table[list(COLUMNS)]
-        campaign = Campaign(table, str(robot), b.name, int(seed), wall, ex.name)
-        if adaptation:
-            from .adaptation import AdaptationBudget, run_adaptation
+        wall = float(sum(walls.values()))
+        campaign = Campaign(table, self.robot, self.budget.name, self.seed, wall, ex.name)
+        if self.adaptation:
+            from .adaptation import AdaptationBudget, AdaptationStudy, run_adaptation
 
-            campaign.adaptation = run_adaptation(
-                str(robot), AdaptationBudget(**b.adaptation), seed, executor=ex, say=say
-            )
-    finally:
-        if own:
-            ex.close()
+            folder = studies / "adaptation"
+            if not (folder / "adaptation.json").is_file():
+                study = run_adaptation(
+                    self.robot,
+                    AdaptationBudget(**self.budget.adaptation),
+                    self.seed,
+                    executor=ex,
+                    say=self.say,
+                )
+                folder.mkdir(exist_ok=True)
+                study.save(folder)
+            campaign.adaptation = AdaptationStudy.load(folder)
+        return campaign
+
+
+def _read_state(path: Path) -> dict[str, Any]:
+    try:
+        state = loads_strict(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InputError(
+            f"{path} cannot be read ({exc}): not a campaign's state; remove its folder"
+        ) from None
+    if not isinstance(state, dict):
+        raise InputError(f"{path} is not a campaign's state; remove its folder")
+    return state
+
+
+def _load_campaign(folder: Path, state: dict[str, Any]) -> Campaign:
+    """The finished campaign in ``folder``, from its files."""
+    import pandas as pd
+
+    table = pd.read_parquet(folder / "campaign.parquet")
+    campaign = Campaign(
+        table,
+        state["robot"],
+        state["budget"],
+        int(state["seed"]),
+        float(state["wall_time"]),
+        state["executor"],
+    )
+    if state.get("adaptation") is not None:
+        from .adaptation import AdaptationStudy
+
+        campaign.adaptation = AdaptationStudy.from_files(folder, state["adaptation"])
+    names: tuple[str, ...] = ("campaign.parquet", "summary.md", "adaptation.parquet", "pso.parquet")
+    names += tuple(p.name for p in sorted(folder.glob("heatmap_*.png")))
+    campaign.written = {n: folder / n for n in names if (folder / n).is_file()}
     return campaign
 
 
