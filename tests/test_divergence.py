@@ -218,3 +218,51 @@ def test_cause_is_read_at_the_substep_that_left_the_bound(loop, monkeypatch):
         simulate(robot, ctrl, 0.2, np.zeros(3), **kwargs)
     assert info.value.causes == ["bound"]
     assert "> velocity_bound = 100" in str(info.value)
+
+
+@pytest.mark.parametrize("bad", [0, 2, 4])
+def test_indices_of_a_frozen_member_are_flagged_not_plausible(robot, bad):
+    """compute_indices marks the frozen member (first, middle, last) and gives it no finite
+    value; the healthy members keep the values the index functions give them."""
+    from armfuzzy.control.controllers import make_controller
+    from armfuzzy.sim import metrics
+    from armfuzzy.sim.metrics import compute_indices
+
+    sc = get_scenario("disturbance-1")
+
+    def dist(t):
+        out = np.full((B, 3), sc.disturbance(t))
+        if t >= T_BAD:
+            out[bad, 1] = 1e7  # runs away: frozen at the bound, its samples finite before
+        return out
+
+    ctrl = make_controller("smc", robot, sc.reference)
+    res = simulate(
+        robot,
+        ctrl,
+        DURATION,
+        np.zeros((B, 3)),
+        disturbance=dist,
+        velocity_bound=1e3,
+        on_diverge="freeze",
+    )
+    assert res.diverged.tolist() == [k == bad for k in range(B)]
+    assert np.isfinite(metrics.itae(res)[bad])  # what a plain index says about the frozen samples
+    out = compute_indices(res)
+    assert out["diverged"] == [k == bad for k in range(B)]
+    for name in (*metrics.INDICES, "itae_per_joint", "peak_tau", "saturation_fraction"):
+        values = np.asarray(out[name], dtype=float)
+        assert np.all(np.isnan(values[bad])), name
+        healthy = np.delete(values, bad, axis=0)
+        assert not np.any(np.isnan(healthy)), name
+    np.testing.assert_array_equal(
+        np.delete(np.asarray(out["itae"]), bad), np.delete(metrics.itae(res), bad)
+    )
+
+
+def test_indices_of_a_single_run_carry_its_flag(robot):
+    from armfuzzy.sim.metrics import compute_indices
+    from armfuzzy.studies.experiment import run_scenario
+
+    out = compute_indices(run_scenario("smc", get_scenario("payload").with_(duration=0.1), robot))
+    assert out["diverged"] is False and isinstance(out["itae"], float)

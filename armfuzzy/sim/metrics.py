@@ -157,15 +157,28 @@ def compute_indices(result: SimulationResult) -> dict[str, object]:
     """All indices: totals as floats (lists for a batch), ITAE per joint and, for a result of
     :func:`~armfuzzy.sim.simulate.simulate`, the per-joint :func:`limit_report`.
 
-    A settling time that never comes is ``inf`` here; JSON writers turn it into ``null``.
+    ``diverged`` (a bool, a list for a batch) flags the members the divergence guard froze; each
+    of their values is NaN, never the plausible finite number their frozen samples would give
+    (the index functions themselves compute over the samples as recorded). A settling time that
+    never comes is ``inf``. JSON writers turn both into ``null``.
     """
     _check(result)
-    out: dict[str, object] = {}
+    frozen = np.asarray(result.diverged, dtype=bool)
+    lead = result.q.shape[1:-1]
+    if frozen.shape != lead:
+        frozen = np.broadcast_to(frozen, lead)
+
+    def masked(value: np.ndarray) -> object:
+        value = np.array(value, dtype=float)
+        if frozen.any():
+            value[frozen] = np.nan  # a member's entry: a scalar of a batch, or its joint row
+        return value.tolist() if np.ndim(value) else float(value)
+
+    out: dict[str, object] = {"diverged": frozen.tolist()}
     for name, fn in INDICES.items():
-        value = fn(result)
-        out[name] = value.tolist() if np.ndim(value) else float(value)
-    out["itae_per_joint"] = itae(result, per_joint=True).tolist()
+        out[name] = masked(fn(result))
+    out["itae_per_joint"] = masked(itae(result, per_joint=True))
     if result.limits is not None:
         for key, value in limit_report(result).items():
-            out[key] = value.tolist()
+            out[key] = masked(value)
     return out
