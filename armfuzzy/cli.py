@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.errors import ArmfuzzyError, InputError
+from .core.errors import ArmfuzzyError, InputError, OutputError
 from .core.files import check_output_dir, check_output_file, dumps
 from .report.figures import indices_table
 from .sim.realism import EFFECTS as _EFFECTS
@@ -137,10 +137,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     sc = _scenario_with_effects(args, robot)
     res = run_scenario(args.controller, sc, robot, gains=gains, dt=args.dt, substeps=args.substeps)
     indices = compute_indices(res)
+    failure = None
     if plot is not None:
         from .report.plotting import plot_comparison
 
-        plot_comparison({args.controller: res}, plot, f"{args.controller.upper()}, {args.scenario}")
+        title = f"{args.controller.upper()}, {args.scenario}"
+        failure = _try_write(lambda: plot_comparison({args.controller: res}, plot, title))
     if args.json:
         doc = {
             "controller": args.controller,
@@ -150,15 +152,26 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             "indices": indices,
         }
         if plot is not None:
-            doc["plot"] = str(plot)
+            doc["plot"] = None if failure else str(plot)
         print(dumps(doc))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s, {args.substeps} RK4 substep(s)")
         _print_effects(sc)
         print(indices_table({args.controller: indices}))
-        if plot is not None:
+        if plot is not None and failure is None:
             print(f"figure: {plot}")
+    if failure is not None:
+        raise failure  # after the indices: the run's numbers are never lost to a full disk
     return 0
+
+
+def _try_write(write: Callable[[], object]) -> OutputError | None:
+    """Run ``write``; the OutputError it raised (a full disk), or None."""
+    try:
+        write()
+    except OutputError as exc:
+        return exc
+    return None
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -177,15 +190,19 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     sc = _scenario_with_effects(args, robot)
     results = compare(sc, CONTROLLERS, robot, gains=gains, dt=args.dt, substeps=args.substeps)
     indices = {name: compute_indices(res) for name, res in results.items()}
-    plot_comparison(results, plot, f"all controllers, {args.scenario}")
+    title = f"all controllers, {args.scenario}"
+    failure = _try_write(lambda: plot_comparison(results, plot, title))
     if args.json:
         doc = {"scenario": args.scenario, "robot": args.robot, **_effects_doc(sc)}
-        print(dumps({**doc, "indices": indices, "plot": str(plot)}))
+        print(dumps({**doc, "indices": indices, "plot": None if failure else str(plot)}))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s")
         _print_effects(sc)
         print(indices_table(indices))
-        print(f"figure: {plot}")
+        if failure is None:
+            print(f"figure: {plot}")
+    if failure is not None:
+        raise failure
     return 0
 
 
@@ -214,10 +231,14 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         )
     except TuningInterrupted as exc:
         r = exc.result
+        kept = (
+            f'best-so-far gains (ITAE {r.best_cost:.6g}, marked "interrupted": true) saved to {out}'
+            if exc.checkpoint is not None
+            else f"every particle so far diverged; nothing written to {out}"
+        )
         print(
             f"armfuzzy: interrupted after {r.iterations_completed} of {args.iters} PSO "
-            f"iterations; best-so-far gains (ITAE {r.best_cost:.6g}, marked "
-            f'"interrupted": true) saved to {out}',
+            f"iterations; {kept}",
             file=sys.stderr,
         )
         return 130
@@ -240,13 +261,14 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     n_div = sum(result.diverged_per_iteration)
     if result.failed:
         print(
-            f"armfuzzy: tuning failed: every particle of {len(result.cost_history)} iterations "
-            f"diverged or did no better than the penalty ({result.settings['penalty']:g}, the "
-            f"cost of a diverged run; {n_div} diverged evaluations); the result in {out} is "
-            'marked "failed": narrow the bounds or start from working gains (--warm-start)',
+            f"armfuzzy: error: tuning failed: every particle of {len(result.cost_history)} "
+            f"iterations diverged or did no better than the penalty "
+            f"({result.settings['penalty']:g}, the cost of a diverged run; {n_div} diverged "
+            f"evaluations); nothing written to {out}: narrow the bounds or start from working "
+            "gains (--warm-start)",
             file=sys.stderr,
         )
-        return 1
+        return 2
     print(
         f"best ITAE {result.best_cost:.6g} after {len(result.cost_history)} iterations "
         f"({n_div} diverged particle evaluations); gains written to {out}"

@@ -375,33 +375,37 @@ def test_gains_file_is_strict_json_and_refuses_non_finite_gains(tmp_path):
 
 def test_a_swarm_that_only_diverges_is_a_failed_tuning_not_a_result(robot, tmp_path, capsys):
     """Every particle's K_d far beyond the discrete limit: the result says it failed, its file
-    is marked so and refused as gains, and the CLI exits 1 saying why (it printed 'best ITAE 1e+06
-    ... gains written' and exited 0 before)."""
+    would be marked so and refused as gains, the checkpoint (an existing good gains file) is left
+    as it was, and the CLI exits 2 in one line saying why (it printed 'best ITAE 1e+06 ... gains
+    written' and exited 0 before)."""
     from armfuzzy.cli import main
     from armfuzzy.control.gains import load_gains
 
-    kw = dict(n_particles=3, iters=1, seed=0, lower=[400, 0, 1e5] * 3, upper=[401, 1, 2e5] * 3)
-    res = tune("ctc", SHORT, robot, **kw)
+    good = tune("ctc", SHORT, robot, n_particles=3, iters=1, seed=0)
+    assert not good.failed
+    existing = good.save(tmp_path / "existing.json")
+    assert not json.loads(existing.read_text())["failed"]
+    before = existing.read_bytes()
+    kw = dict(n_particles=3, iters=2, seed=0, lower=[400, 0, 1e5] * 3, upper=[401, 1, 2e5] * 3)
+    res = tune("ctc", SHORT, robot, checkpoint=existing, **kw)
     assert res.failed and res.best_cost == res.settings["penalty"]
+    assert existing.read_bytes() == before  # not replaced by gains that diverge
     path = res.save(tmp_path / "failed.json")
     assert json.loads(path.read_text())["failed"] is True
     with pytest.raises(InputError, match="failed tuning"):
         load_gains(path)
-    ok = tune("ctc", SHORT, robot, n_particles=3, iters=1, seed=0)
-    assert not ok.failed and not json.loads(ok.save(tmp_path / "ok.json").read_text())["failed"]
 
+    argv = ["tune", "--controller", "ctc", "--quiet", "--out", str(existing), "--iters", "2"]
     import armfuzzy.studies.tuning as tuning_module
 
-    def failed_tune(*args, checkpoint=None, **kwargs):
-        if checkpoint is not None:
-            res.save(checkpoint)
-        return res
-
     monkeypatch = pytest.MonkeyPatch()
-    monkeypatch.setattr(tuning_module, "tune", failed_tune)
+    real = tuning_module.tune
+    monkeypatch.setattr(tuning_module, "tune", lambda *a, **k: real(*a, **{**k, **kw}))
     try:
-        code = main(["tune", "--controller", "ctc", "--quiet", "--out", str(tmp_path / "cli.json")])
+        code = main(argv)
     finally:
         monkeypatch.undo()
     err = capsys.readouterr().err
-    assert code == 1 and "tuning failed" in err and "cli.json" in err and "--warm-start" in err
+    assert code == 2 and err.count("\n") == 1 and err.startswith("armfuzzy: error: tuning failed")
+    assert f"nothing written to {existing}" in err and "--warm-start" in err
+    assert existing.read_bytes() == before

@@ -21,6 +21,11 @@ class InputError(ArmfuzzyError, ValueError):
     """An argument has the wrong shape, is not finite or is out of its valid range."""
 
 
+class OutputError(ArmfuzzyError, OSError):
+    """An output file could not be written (a full disk, a quota, a vanished folder): the message
+    names the file."""
+
+
 class FrozenError(ArmfuzzyError, AttributeError):
     """A frozen object (a controller) was assigned a parameter after construction: build a new
     one with its ``with_(...)`` instead."""

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, OutputError
 
 
 def _probe(folder: Path, what: str, target: Path) -> None:
@@ -157,6 +157,11 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
     ------
     Path
         Where to write. It keeps ``path``'s suffix (writers choose a format by it).
+
+    Raises
+    ------
+    OutputError
+        When the file cannot be written (a full disk): names ``path``; nothing is left behind.
     """
     p = _target(path)
     if p.exists() and (kind := _kind(p.stat().st_mode)) is not None:
@@ -164,12 +169,22 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
     # os.open, not mkstemp: mkstemp makes the file 0600, and a report is for everyone who can
     # read the folder (the umask decides, as for every other file written).
     tmp = p.with_name(f".{p.stem}.{os.getpid()}.{secrets.token_hex(4)}.tmp{p.suffix}")
-    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    try:
+        os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    except OSError as exc:
+        raise OutputError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
     try:
         if p.exists():  # an overwritten file keeps its mode, as open(p, "w") would
             os.chmod(tmp, stat.S_IMODE(p.stat().st_mode))
         yield tmp
         os.replace(tmp, p)
+    except OutputError:
+        tmp.unlink(missing_ok=True)
+        raise
+    except OSError as exc:
+        # A full disk or a quota shows here, at the end of the work: name the file at least.
+        tmp.unlink(missing_ok=True)
+        raise OutputError(exc.errno, f"cannot write {path}: {exc.strerror or exc}") from None
     except BaseException:
         # BaseException: a KeyboardInterrupt during the write must not leave the .tmp either.
         tmp.unlink(missing_ok=True)

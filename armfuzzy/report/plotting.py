@@ -13,7 +13,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..core.errors import InputError  # noqa: E402
 from ..core.files import atomic_output  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
 
@@ -29,8 +28,6 @@ def _save(fig, path: str | Path) -> Path:
     try:
         with atomic_output(path) as tmp:
             fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    except OSError as exc:
-        raise InputError(f"cannot write figure {path}: {exc.strerror or exc}") from None
     finally:
         plt.close(fig)
     return path

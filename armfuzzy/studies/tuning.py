@@ -20,7 +20,9 @@ pyswarms draws its random numbers from numpy's global generator; :func:`tune` se
 Long runs can be kept: with ``checkpoint=PATH`` the best-so-far result is written (atomically) to
 PATH after every iteration, and Ctrl-C (:class:`KeyboardInterrupt`) during the search raises
 :class:`TuningInterrupted`, a ``KeyboardInterrupt`` that carries the best-so-far
-:class:`TuningResult` (``interrupted=True``) and has saved it to PATH first.
+:class:`TuningResult` (``interrupted=True``) and has saved it to PATH first. A best-so-far that
+is a penalty (:attr:`TuningResult.failed`: every particle diverged) is never written, so an
+existing gains file at PATH is not replaced by gains that do not work.
 """
 
 from __future__ import annotations
@@ -388,8 +390,8 @@ def tune(
     checkpoint : str or Path, optional
         Gains file to (over)write atomically with the best-so-far result after every iteration
         (``"interrupted": false``, ``"iterations_completed": k``), with the final result at the
-        end, and with the best-so-far result marked ``"interrupted": true`` on Ctrl-C. Checked
-        before the search starts.
+        end, and with the best-so-far result marked ``"interrupted": true`` on Ctrl-C; never with
+        a failed one (the file is left as it was). Checked before the search starts.
     executor : executor, optional
         Evaluate each swarm split into one chunk per worker on this executor of
         :mod:`armfuzzy.studies.executors` (``make_executor(workers=N)`` or ``scheduler=ADDRESS``);
@@ -508,8 +510,7 @@ def tune(
             )
         iteration_costs.append(cost.tolist())
         diverged_counts.append(int(diverged.sum()))
-        if ckpt is not None:
-            best_so_far(interrupted=False).save(ckpt)
+        _keep(best_so_far(interrupted=False), ckpt)
         best = float(min(min(c) for c in iteration_costs))
         if bar is not None:
             bar.set_postfix(best_itae=f"{best:.5g}", diverged=int(diverged.sum()))
@@ -547,9 +548,7 @@ def tune(
         if not iteration_costs:
             raise
         partial = best_so_far(interrupted=True)
-        if ckpt is not None:
-            partial.save(ckpt)
-        raise TuningInterrupted(partial, ckpt) from None
+        raise TuningInterrupted(partial, _keep(partial, ckpt)) from None
     finally:
         np.random.set_state(saved)  # noqa: NPY002
         if bar is not None:
@@ -558,6 +557,13 @@ def tune(
     final = result(
         best_cost, best_pos, optimizer.cost_history, interrupted=False, done=len(iteration_costs)
     )
-    if ckpt is not None:
-        final.save(ckpt)
+    _keep(final, ckpt)
     return final
+
+
+def _keep(result: TuningResult, checkpoint: Path | None) -> Path | None:
+    """Save ``result`` to ``checkpoint``, unless it failed (see the module docstring); where it
+    was saved, or None."""
+    if checkpoint is None or result.failed:
+        return None
+    return result.save(checkpoint)
