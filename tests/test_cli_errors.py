@@ -173,6 +173,30 @@ BAD_ARGS = {
     ),
     "compare-unknown-scenario": (["compare", "--scenario", "moon"], ["'moon'"]),
     "tune-unknown-controller": (["tune", "--controller", "lqr", "--out", "x.json"], ["'lqr'"]),
+    "scheduler-http": (
+        ["tune", "--controller", "smc", "--out", "x.json", "--scheduler", "http://127.0.0.1:1"],
+        ["unknown scheme http://", "tcp://HOST:PORT"],
+    ),
+    "scheduler-tls": (
+        ["tune", "--controller", "smc", "--out", "x.json", "--scheduler", "tls://127.0.0.1:1"],
+        ["tls:// needs TLS certificates", "DaskExecutor(client)"],
+    ),
+    "scheduler-made-up-scheme": (
+        ["tune", "--controller", "smc", "--out", "x.json", "--scheduler", "foo://x"],
+        ["unknown scheme foo://"],
+    ),
+    "scheduler-no-port": (
+        ["tune", "--controller", "smc", "--out", "x.json", "--scheduler", "tcp://127.0.0.1"],
+        ["tcp://HOST:PORT", "'tcp://127.0.0.1'"],
+    ),
+    "scheduler-port-out-of-range": (
+        ["tune", "--controller", "smc", "--out", "x.json", "--scheduler", "tcp://h:70000"],
+        ["port 70000"],
+    ),
+    "workers-beyond-the-cap": (
+        ["tune", "--controller", "smc", "--out", "x.json", "--workers", "1000"],
+        ["--workers 1000", "at most", "per CPU", "--scheduler"],
+    ),
     "dt-not-a-number": (
         ["simulate", "--controller", "smc", "--scenario", "payload", "--dt", "fast"],
         ["--dt", "'fast'"],

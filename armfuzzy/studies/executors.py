@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import os
 import re
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
@@ -28,7 +29,57 @@ CONNECT_TIMEOUT = 10.0
 #: Seconds to wait for an existing scheduler to have at least one worker.
 WORKER_TIMEOUT = 60.0
 
-_ADDRESS = re.compile(r"^[a-z][a-z0-9+.-]*://[^\s/]+$")
+#: Worker processes of a LocalCluster per CPU, at most: the work is CPU-bound, so more only
+#: costs memory and start-up (and, in the thousands, exhausts the system's semaphores).
+WORKERS_PER_CPU = 4
+
+# tcp://HOST:PORT, HOST a name, an IPv4 address or a bracketed IPv6 address.
+_ADDRESS = re.compile(r"^tcp://(\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):[0-9]{1,5}$")
+#: Address schemes Dask knows (distributed.comm), and why armfuzzy takes only tcp.
+_OTHER_SCHEMES = {
+    "tls": "needs TLS certificates, which armfuzzy does not pass",
+    "wss": "needs TLS certificates, which armfuzzy does not pass",
+    "ws": "needs the websocket extra of distributed",
+    "ucx": "needs ucx-py",
+    "inproc": "is within one process only",
+}
+
+
+def max_workers() -> int:
+    """The most worker processes :func:`make_executor` starts here: :data:`WORKERS_PER_CPU` x
+    the CPUs this process may use."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return WORKERS_PER_CPU * max(1, cpus)
+
+
+def check_scheduler_address(address: object) -> str:
+    """``address`` if it is ``tcp://HOST:PORT``, else an InputError saying what to give."""
+    if not isinstance(address, str):
+        raise InputError(f"scheduler address must be a string tcp://HOST:PORT, got {address!r}")
+    if _ADDRESS.match(address):
+        port = int(address.rsplit(":", 1)[1])
+        if 1 <= port <= 65535:
+            return address
+        raise InputError(f"scheduler address {address}: port {port} is not in 1..65535")
+    scheme = address.split("://", 1)[0].lower() if "://" in address else None
+    if scheme in _OTHER_SCHEMES:
+        raise InputError(
+            f"scheduler address {address}: {scheme}:// {_OTHER_SCHEMES[scheme]}; give "
+            "tcp://HOST:PORT (for TLS, connect a distributed.Client yourself and pass "
+            "DaskExecutor(client) to the library)"
+        )
+    if scheme is not None and scheme != "tcp":
+        raise InputError(
+            f"scheduler address {address}: unknown scheme {scheme}:// (Dask's are tcp, tls, ws, "
+            "wss, ucx, inproc); give tcp://HOST:PORT, as 'dask scheduler' prints it"
+        )
+    raise InputError(
+        f"scheduler address must look like tcp://HOST:PORT (as 'dask scheduler' prints it), "
+        f"got {address!r}"
+    )
 
 
 def require_dask(what: str) -> Any:
@@ -172,9 +223,10 @@ def make_executor(
     Parameters
     ----------
     workers : int, optional
-        Start a ``LocalCluster`` of this many worker processes, one thread each.
+        Start a ``LocalCluster`` of this many worker processes, one thread each (at most
+        :func:`max_workers`).
     scheduler : str, optional
-        Address of a running scheduler, ``tcp://HOST:PORT``.
+        Address of a running scheduler, ``tcp://HOST:PORT`` (:func:`check_scheduler_address`).
     timeout : float s
         How long to try to reach ``scheduler`` before giving up with an :class:`InputError`.
     worker_timeout : float s
@@ -187,6 +239,12 @@ def make_executor(
     if workers is not None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+        if workers > max_workers():
+            raise InputError(
+                f"--workers {workers}: a LocalCluster here takes at most {max_workers()} worker "
+                f"processes ({WORKERS_PER_CPU} per CPU the process may use); for more, start "
+                "workers on other machines and give --scheduler tcp://HOST:PORT"
+            )
         dd = require_dask("--workers")
         # Worker processes print their own startup lines; keep the terminal for the progress bar.
         cluster = dd.LocalCluster(
@@ -198,8 +256,7 @@ def make_executor(
         )
         return DaskExecutor(dd.Client(cluster, set_as_default=False), cluster)
     assert scheduler is not None
-    if not isinstance(scheduler, str) or not _ADDRESS.match(scheduler):
-        raise InputError(f"scheduler address must look like tcp://HOST:PORT, got {scheduler!r}")
+    check_scheduler_address(scheduler)
     dd = require_dask("--scheduler")
     try:
         client = dd.Client(scheduler, timeout=timeout, set_as_default=False)
