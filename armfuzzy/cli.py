@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.errors import ArmfuzzyError, InputError, OutputError
+from .core.errors import ArmfuzzyError, InputError, MemoryBudgetError, OutputError
 from .core.files import check_output_dir, check_output_file, dumps
 from .report.figures import indices_table
 from .sim.realism import EFFECTS as _EFFECTS
@@ -94,6 +94,13 @@ def _scenario_with_effects(args: argparse.Namespace, robot):
     sc = get_scenario(args.scenario, robot)
     if args.effects is not None:
         names = [e.strip() for e in args.effects.split(",")]
+        alone = {"all", "none"} & set(names)
+        if alone and len(names) > 1:
+            raise InputError(
+                f"--effects {args.effects!r}: {' and '.join(sorted(alone))} "
+                f"{'stand' if len(alone) > 1 else 'stands'} alone; give "
+                f"--effects all, --effects none, or a comma-separated list of {', '.join(_EFFECTS)}"
+            )
         if names in (["all"], ["none"]):
             names = list(_EFFECTS) if names == ["all"] else []
         unknown = sorted(set(names) - set(_EFFECTS))
@@ -103,6 +110,9 @@ def _scenario_with_effects(args: argparse.Namespace, robot):
                 f"--effects {args.effects!r}: {what}; give a comma-separated list of "
                 f"{', '.join(_EFFECTS)}, or all, or none"
             )
+        twice = sorted({e for e in names if names.count(e) > 1})
+        if twice:
+            raise InputError(f"--effects {args.effects!r}: {', '.join(twice)} given twice")
         full = sc.realism if sc.realism is not None else realistic_effects(robot)
         kept = full.with_(**{e: None for e in _EFFECTS if e not in names})
         sc = sc.with_(realism=kept if names else None)
@@ -788,6 +798,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))
+    except MemoryBudgetError as exc:
+        # The library's advice names its own options; the command line has --duration.
+        print(
+            f"armfuzzy: error: the run would record {exc.nbytes / 1e9:.3g} GB, above the "
+            f"{exc.budget / 1e9:.3g} GB memory budget: give a duration of at most "
+            f"{exc.duration_fit:.6g} s (--duration, or duration in a study spec)",
+            file=sys.stderr,
+        )
+        return 2
     except (ArmfuzzyError, OSError) as exc:
         print(f"armfuzzy: error: {_one_line(exc)}", file=sys.stderr)
         return 2

@@ -173,6 +173,18 @@ BAD_ARGS = {
     ),
     "compare-unknown-scenario": (["compare", "--scenario", "moon"], ["'moon'"]),
     "tune-unknown-controller": (["tune", "--controller", "lqr", "--out", "x.json"], ["'lqr'"]),
+    "effects-all-and-none": (
+        ["simulate", "--controller", "smc", "--scenario", "payload", "--effects", "all,none"],
+        ["all and none stand alone", "--effects all"],
+    ),
+    "effects-all-and-one": (
+        ["simulate", "--controller", "smc", "--scenario", "payload", "--effects", "all,friction"],
+        ["all stands alone"],
+    ),
+    "effects-twice": (
+        ["simulate", "--controller", "smc", "--scenario", "payload", "--effects", "delay,delay"],
+        ["delay given twice"],
+    ),
     "scheduler-http": (
         ["tune", "--controller", "smc", "--out", "x.json", "--scheduler", "http://127.0.0.1:1"],
         ["unknown scheme http://", "tcp://HOST:PORT"],

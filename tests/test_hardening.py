@@ -274,3 +274,22 @@ def test_a_controller_cannot_move_the_arm_by_writing_into_its_inputs(where, real
     kw = {"realism": af.Realism(friction=af.JointFriction(viscous=1.0))} if realistic else {}
     with pytest.raises(af.InputError, match=r"writer.step\(t = 0.006 s\).*read-only.*copy them"):
         af.simulate(robot, Writer(), 0.02, np.full(3, 0.1), **kw)
+
+
+def test_memory_budget_error_states_the_duration_that_fits(robot, capsys):
+    """The error carries the longest run that fits: it fits, and 1 % more does not; the CLI
+    names --duration instead of the library's options (verify --duration 1e9)."""
+    from armfuzzy.cli import main
+    from armfuzzy.core.errors import MemoryBudgetError
+
+    with pytest.raises(MemoryBudgetError) as info:
+        simulate(robot, ZERO, 1.0, np.zeros(3), memory_budget=1e4)
+    fit = info.value.duration_fit
+    assert 0 < fit < 1.0 and info.value.budget == 1e4 and info.value.nbytes > 1e4
+    simulate(robot, ZERO, fit, np.zeros(3), memory_budget=1e4)  # fits
+    with pytest.raises(MemoryBudgetError):
+        simulate(robot, ZERO, fit * 1.01 + 2e-3, np.zeros(3), memory_budget=1e4)
+    code = main(["verify", "--duration", "1e9", "--out", "unused-folder"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--duration" in err
+    assert "record_every" not in err and "memory_budget" not in err

@@ -21,6 +21,22 @@ class InputError(ArmfuzzyError, ValueError):
     """An argument has the wrong shape, is not finite or is out of its valid range."""
 
 
+class MemoryBudgetError(InputError):
+    """A run's recording would exceed its memory budget (raised before allocating).
+
+    Attributes
+    ----------
+    nbytes, budget : int
+        The recording's size and the budget [bytes].
+    duration_fit : float s
+        The longest run of the same settings whose recording fits.
+    """
+
+    def __init__(self, message: str, nbytes: int, budget: float, duration_fit: float):
+        super().__init__(message)
+        self.nbytes, self.budget, self.duration_fit = nbytes, budget, duration_fit
+
+
 class OutputError(ArmfuzzyError, OSError):
     """An output file could not be written (a full disk, a quota, a vanished folder): the message
     names the file."""

@@ -24,7 +24,13 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ..control.protocol import State, TorqueSource
-from ..core.errors import ArmfuzzyError, ArmfuzzyWarning, InputError, SimulationDiverged
+from ..core.errors import (
+    ArmfuzzyError,
+    ArmfuzzyWarning,
+    InputError,
+    MemoryBudgetError,
+    SimulationDiverged,
+)
 from ..core.validation import as_float_array, as_vector_batch, choice, positive_float, positive_int
 from ..robot.model import RobotModel
 from ..robot.payload import Payload
@@ -440,11 +446,15 @@ class Recorder:
         self.nbytes = 8 * self.n_rec * (per_sample + 1)
         if self.nbytes > run.memory_budget:
             fits = max(1, math.ceil(self.nbytes / run.memory_budget)) * run.record_every
-            raise InputError(
+            samples_fit = max(1, math.floor(run.memory_budget / (8 * (per_sample + 1))) - 1)
+            raise MemoryBudgetError(
                 f"recording {self.n_rec} samples of {B} arm(s) would take "
                 f"{self.nbytes / 1e9:.2f} GB, above memory_budget = "
                 f"{run.memory_budget / 1e9:.2f} GB: decimate (record_every >= {fits}), keep fewer "
-                f"signals (record=('e',)) or raise memory_budget"
+                f"signals (record=('e',)) or raise memory_budget",
+                self.nbytes,
+                run.memory_budget,
+                samples_fit * run.record_every * run.dt,
             )
         self.t = np.empty(self.n_rec)
         self.q = _memory.empty((self.n_rec, B, n))
