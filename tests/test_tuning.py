@@ -409,3 +409,35 @@ def test_a_swarm_that_only_diverges_is_a_failed_tuning_not_a_result(robot, tmp_p
     assert code == 2 and err.count("\n") == 1 and err.startswith("armfuzzy: error: tuning failed")
     assert f"nothing written to {existing}" in err and "--warm-start" in err
     assert existing.read_bytes() == before
+
+
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"options": {"w": np.nan, "c1": 1.8, "c2": 1.8}}, "PSO option w must be a finite number"),
+        ({"options": {"w": 0.9, "c1": np.inf, "c2": 1.8}}, "PSO option c1 must be a finite"),
+        ({"options": {"w": "0.9", "c1": 1.8, "c2": 1.8}}, "PSO option w must be a finite"),
+        ({"options": {"w": 0.9, "c1": 1.8, "c2": 1.8, "foo": 1}}, "unknown PSO options ['foo']"),
+        ({"options": {"w": 0.9, "c1": 1.8}}, "missing ['c2']"),
+        ({"options": {"w": 1e6, "c1": 1.8, "c2": 1.8}}, "w = 1e+06 must be in [0, 1)"),
+        ({"options": {"w": 0.9, "c1": -1, "c2": 1.8}}, "c1 = -1 must be >= 0"),
+        ({"options": {"w": 0.5, "c1": 0, "c2": 0}}, "both 0"),
+        ({"options": [1, 2, 3]}, "must be a mapping of w, c1 and c2"),
+        ({"lower": "abc"}, "lower bounds must be a list of numbers"),
+        ({"upper": [1.0] * 8 + ["x"]}, "upper bounds must be a list of numbers"),
+        ({"lower": [np.nan] + [0.0] * 8}, "lower bounds must be finite numbers: kp1 = nan"),
+        ({"upper": [1e3] * 8 + [np.inf]}, "upper bounds must be finite numbers: kd3 = inf"),
+    ],
+)
+def test_bad_pso_options_and_bounds_are_named_before_any_run(kwargs, fragment, monkeypatch):
+    """They were blamed on a gain ("gain kp must be finite") after an iteration, raised numpy's
+    own errors, or (unknown names, c1 < 0, w = 1e6) were accepted."""
+    import armfuzzy.studies.tuning as tuning_module
+
+    def forbidden(*args, **kw):
+        raise AssertionError("a swarm was evaluated before the input was checked")
+
+    monkeypatch.setattr(tuning_module, "evaluate_swarm", forbidden)
+    with pytest.raises(InputError) as info:
+        tune("smc", SHORT, n_particles=2, iters=2, **kwargs)
+    assert fragment in str(info.value), str(info.value)

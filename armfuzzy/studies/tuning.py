@@ -301,8 +301,8 @@ def _check_bounds(
     dims: int,
     variables: Sequence[str] = VARIABLES,
 ):
-    lo = np.asarray(lower, dtype=float)
-    hi = np.asarray(upper, dtype=float)
+    lo = _bound_array(lower, "lower")
+    hi = _bound_array(upper, "upper")
     if lo.shape != (dims,) or hi.shape != (dims,):
         raise InputError(
             f"bounds must have {dims} entries "
@@ -310,11 +310,16 @@ def _check_bounds(
             f"got lower {lo.shape[0] if lo.ndim == 1 else lo.shape}, "
             f"upper {hi.shape[0] if hi.ndim == 1 else hi.shape}"
         )
-    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-        raise InputError("bounds must be finite")
+    names = variable_names(dims // len(variables), variables)
+    for which, values in (("lower", lo), ("upper", hi)):
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            raise InputError(
+                f"{which} bounds must be finite numbers: "
+                + ", ".join(f"{names[i]} = {values[i]}" for i in bad)
+            )
     bad = np.flatnonzero(lo > hi)
     if bad.size:
-        names = variable_names(dims // len(variables), variables)
         raise InputError(
             "lower bound > upper bound for "
             + ", ".join(f"{names[i]} ({lo[i]} > {hi[i]})" for i in bad)
@@ -322,6 +327,46 @@ def _check_bounds(
     if np.any(lo < 0):
         raise InputError(f"gains are >= 0: lower bounds must be >= 0, got {lo.tolist()}")
     return lo, hi
+
+
+def _bound_array(values: object, which: str) -> np.ndarray:
+    try:
+        return np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{which} bounds must be a list of numbers, got {values!r}") from None
+
+
+#: The options pyswarms' GlobalBestPSO takes: inertia w, cognitive c1, social c2.
+PSO_OPTIONS = ("w", "c1", "c2")
+
+
+def _check_options(options: object) -> dict[str, float]:
+    """PSO options as floats; refuses unknown names and values the swarm cannot use."""
+    if not isinstance(options, Mapping):
+        raise InputError(f"PSO options must be a mapping of w, c1 and c2, got {options!r}")
+    unknown = sorted(set(map(str, options)) - set(PSO_OPTIONS))
+    if unknown:
+        raise InputError(f"unknown PSO options {unknown}; GlobalBestPSO takes w, c1 and c2")
+    missing = sorted(set(PSO_OPTIONS) - set(options))
+    if missing:
+        raise InputError(f"PSO options need w, c1 and c2; missing {missing}")
+    opts = {}
+    for key in PSO_OPTIONS:
+        value = options[key]
+        if not (_is_real(value) and np.isfinite(value)):
+            raise InputError(f"PSO option {key} must be a finite number, got {value!r}")
+        opts[key] = float(value)
+    if not 0 <= opts["w"] < 1:
+        raise InputError(
+            f"PSO option w = {opts['w']:g} must be in [0, 1): the inertia multiplies each "
+            "particle's velocity every iteration, so w >= 1 lets the velocities grow without bound"
+        )
+    for key in ("c1", "c2"):
+        if opts[key] < 0:
+            raise InputError(f"PSO option {key} = {opts[key]:g} must be >= 0 (an attraction)")
+    if opts["c1"] + opts["c2"] == 0:
+        raise InputError("PSO options c1 and c2 are both 0: no particle would ever move")
+    return opts
 
 
 def _is_real(x: object) -> bool:
@@ -436,10 +481,7 @@ def tune(
         dims,
         variables,
     )
-    opts = dict(THESIS_OPTIONS if options is None else options)
-    missing = {"w", "c1", "c2"} - set(opts)
-    if missing:
-        raise InputError(f"PSO options need w, c1 and c2; missing {sorted(missing)}")
+    opts = _check_options(THESIS_OPTIONS if options is None else options)
     base = dict(default_gains(controller, robot, sc.reference, dt=dt))
     base.update(base_gains or {})
     settings = {
