@@ -293,3 +293,38 @@ def test_memory_budget_error_states_the_duration_that_fits(robot, capsys):
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "--duration" in err
     assert "record_every" not in err and "memory_budget" not in err
+
+
+def test_a_controller_built_for_another_arm_is_named_not_a_q0_shape(robot):
+    """A thesis-arm controller on the UR5 was a q0 shape error, or numpy's broadcast error from
+    inside the control law."""
+    from armfuzzy import robots
+
+    ur5 = robots.load("ur5")
+    ctrl = make_controller("smc", robot, high_speed(3))
+    for q0 in (np.zeros(3), np.zeros(6), np.zeros((4, 6))):
+        with pytest.raises(InputError, match="built for a 3-joint arm.*plant has 6 joints"):
+            simulate(ur5, ctrl, 0.01, q0)
+
+
+@pytest.mark.parametrize(
+    "scale, fragment",
+    [
+        (np.ones(2), "shape (2,); this arm has 3 joints"),
+        (np.ones(4), "shape (4,); this arm has 3 joints"),
+        (np.ones((3, 1)), "shape (3, 1)"),
+        ("heavy", "must be a number or 3 numbers"),
+        ([1.0, -1.0, 1.0], "joint 'joint2' -1"),
+        ([np.nan, 1.0, 1.0], "joint 'joint1' nan"),
+        ([1.0, 1.0, 0.0], "joint 'joint3' 0"),
+    ],
+)
+def test_set_mass_scale_names_shape_and_joint(scale, fragment):
+    """np.ones(2) on the 3-joint arm was numpy's broadcast error."""
+    model = af.RobotModel()
+    with pytest.raises(InputError) as info:
+        model.set_mass_scale(scale)
+    assert fragment in str(info.value), str(info.value)
+    np.testing.assert_array_equal(
+        model.mass(np.ones(3)), af.RobotModel().mass(np.ones(3))
+    )  # as it was

@@ -537,9 +537,24 @@ class RobotModel:
         scale : float or (n,) array
             Scale of each joint's body, > 0 (a mimic follower's body takes its leader's).
         """
-        s = np.broadcast_to(np.asarray(scale, dtype=float), (self.n,))
-        if not np.all(np.isfinite(s)) or np.any(s <= 0):
-            raise InputError(f"mass scale must be finite and > 0, got {s}")
+        try:
+            raw = np.asarray(scale, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"mass scale must be a number or {self.n} numbers, got {scale!r}"
+            ) from None
+        if raw.ndim > 1 or (raw.ndim == 1 and raw.size != self.n):
+            raise InputError(
+                f"mass scale has shape {raw.shape}; this arm has {self.n} joints: give one "
+                f"scale or {self.n} (one per joint)"
+            )
+        s = np.broadcast_to(raw, (self.n,))
+        bad = np.flatnonzero(~np.isfinite(s) | (s <= 0))
+        if bad.size:
+            raise InputError(
+                "mass scale must be finite and > 0: "
+                + ", ".join(f"joint {self.joint_names[j]!r} {s[j]:g}" for j in bad)
+            )
         if np.array_equal(s, self._mass_scale):
             return
         self._mass_scale = s.copy()

@@ -99,6 +99,14 @@ def validate(
         raise InputError(
             f"controller must have step() and initial_state() (TorqueSource), got {controller!r}"
         )
+    nominal = getattr(controller, "model", None)
+    if isinstance(nominal, RobotModel) and nominal.n != plant.n:
+        # Before q0: a q0 sized for either arm would otherwise be blamed for the mismatch.
+        raise InputError(
+            f"the controller ({type(controller).__name__}) was built for a {nominal.n}-joint arm "
+            f"(its model and gains); the plant has {plant.n} joints: build the controller for "
+            "this robot (make_controller(name, robot, reference))"
+        )
     duration_f = positive_float(duration, "duration", "s")
     dt_f = positive_float(dt, "dt", "s")
     substeps_i = positive_int(substeps, "substeps")
