@@ -185,6 +185,18 @@ BAD_ARGS = {
         ["simulate", "--controller", "smc", "--scenario", "payload", "--effects", "delay,delay"],
         ["delay given twice"],
     ),
+    "robot-is-a-folder": (
+        ["simulate", "--controller", "smc", "--scenario", "payload", "--robot", "/tmp"],
+        ["robot '/tmp' is a folder", "give its .urdf file"],
+    ),
+    "gains-is-a-folder": (
+        ["simulate", "--controller", "smc", "--scenario", "payload", "--gains", "/tmp"],
+        ["gains file /tmp is a folder"],
+    ),
+    "gains-is-a-device": (
+        ["simulate", "--controller", "smc", "--scenario", "payload", "--gains", "/dev/null"],
+        ["gains file /dev/null is not a regular file"],
+    ),
     "scheduler-http": (
         ["tune", "--controller", "smc", "--out", "x.json", "--scheduler", "http://127.0.0.1:1"],
         ["unknown scheme http://", "tcp://HOST:PORT"],

@@ -387,3 +387,82 @@ def test_model_api_finite_or_input_error(robot, data):
         assert np.all(np.isfinite(out)), name
         lead = np.broadcast_shapes(*(a.shape for a in args))[:-1]
         assert out.shape[: len(lead)] == lead, name
+
+
+def _nth_variant(tmp_path: Path, old: str, new: str, nth: int) -> Path:
+    """The thesis arm with the ``nth`` (0-based) occurrence of ``old`` replaced by ``new``."""
+    text = default_urdf_path().read_text()
+    parts = text.split(old)
+    assert len(parts) > nth + 1
+    path = tmp_path / "variant.urdf"
+    path.write_text(old.join(parts[: nth + 1]) + new + old.join(parts[nth + 1 :]))
+    return path
+
+
+@pytest.mark.parametrize("nth, joint", [(0, "joint1"), (1, "joint2"), (2, "joint3")])
+def test_an_inverted_position_range_names_its_joint(tmp_path, nth, joint):
+    """lower 1 > upper -1 loaded, and every run then failed at its first waypoint."""
+    limit = 'lower="-6.283185307179586" upper="6.283185307179586"'
+    path = _nth_variant(tmp_path, limit, 'lower="1" upper="-1"', nth)
+    with pytest.raises(
+        URDFError,
+        match=f"joint '{joint}' has an inverted position range: lower 1 rad > upper -1 rad",
+    ):
+        RobotModel(path)
+
+
+@pytest.mark.parametrize("nth, link", [(0, "link1"), (1, "link2"), (2, "link3")])
+def test_an_absurd_mass_is_named_with_its_cause_not_the_neighbour(tmp_path, nth, link):
+    """1e30 kg on a link was reported as another joint having no effective inertia."""
+    path = _nth_variant(tmp_path, '<mass value="10"/>', '<mass value="1e30"/>', nth)
+    with pytest.raises(URDFError) as info:
+        RobotModel(path)
+    text = str(info.value)
+    assert f"link '{link}' mass 1e+30 kg" in text and "double precision" in text, text
+
+
+def _model_with(change) -> object:
+    import pinocchio as pin
+
+    model = pin.buildModelFromUrdf(str(default_urdf_path()))
+    change(model)
+    return model
+
+
+def _set_mass(j, mass):
+    import pinocchio as pin
+
+    def change(model):
+        old = model.inertias[j]
+        model.inertias[j] = pin.Inertia(mass, old.lever, old.inertia)
+
+    return change
+
+
+def _set_lower(j, value):
+    def change(model):
+        lower = model.lowerPositionLimit.copy()
+        lower[j] = value
+        model.lowerPositionLimit = lower
+
+    return change
+
+
+@pytest.mark.parametrize(
+    "change, fragment",
+    [
+        (_set_mass(1, -10.0), "link 'link1' (joint 'joint1') has negative mass -10 kg"),
+        (_set_mass(3, np.nan), "link 'link3' (joint 'joint3') has a non-finite mass"),
+        (_set_lower(1, 10.0), "joint 'joint2' has an inverted position range: lower 10 rad"),
+    ],
+)
+def test_impossible_physics_is_refused_on_the_pinocchio_model_path(change, fragment):
+    """A pinocchio.Model was accepted with a negative mass and no warning."""
+    with pytest.raises(URDFError) as info:
+        RobotModel(_model_with(change))
+    assert fragment in str(info.value), str(info.value)
+
+
+def test_a_folder_given_as_a_urdf_says_so(tmp_path):
+    with pytest.raises(URDFError, match=f"{tmp_path} is a folder, not a URDF file"):
+        RobotModel(tmp_path)

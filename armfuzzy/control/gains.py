@@ -153,6 +153,10 @@ def read_gains(path: str | Path) -> tuple[str, dict[str, object]]:
         unknown controller or gain, a value of the wrong type, or a failed tuning's file.
     """
     path = Path(path)
+    if path.is_dir():
+        raise InputError(f"gains file {path} is a folder: give the .json file")
+    if path.exists() and not path.is_file():
+        raise InputError(f"gains file {path} is not a regular file")
     if not path.is_file():
         raise InputError(f"gains file not found: {path}")
     try:

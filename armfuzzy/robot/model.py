@@ -178,11 +178,74 @@ def _check_inertias(model: pin.Model, where: str) -> None:
                 for i in range(1, model.njoints)
                 if model.joints[i].nv == 1 and model.joints[i].idx_v == k - 1
             )
+            _refuse_mass_range(model, where, str(model.names[j]))
             raise URDFError(
                 f"{where}: joint {str(model.names[j])!r} (link {_body_name(model, j)!r}) has no "
                 "effective inertia about its axis at the neutral configuration (M(q) is "
                 "singular): forward dynamics would give NaN"
             )
+
+
+#: Heaviest over lightest moving body beyond which M(q) loses the light bodies' terms in double
+#: precision (rounding 1e-16 x the heavy ones' is their size): the cause named when M(q) is
+#: singular, instead of the joint whose effective inertia vanished.
+MASS_RANGE = 1e12
+
+
+def _refuse_mass_range(model: pin.Model, where: str, joint: str) -> None:
+    masses = {j: float(model.inertias[j].mass) for j in range(1, model.njoints)}
+    positive = {j: m for j, m in masses.items() if m > 0}
+    if len(positive) < 2:
+        return
+    heavy = max(positive, key=positive.__getitem__)
+    light = min(positive, key=positive.__getitem__)
+    ratio = positive[heavy] / positive[light]
+    if ratio > MASS_RANGE:
+        raise URDFError(
+            f"{where}: link {_body_name(model, heavy)!r} mass {positive[heavy]:g} kg is "
+            f"{ratio:.3g} x link {_body_name(model, light)!r}'s ({positive[light]:g} kg), beyond "
+            f"{MASS_RANGE:g}: M(q) cannot hold both in double precision (joint {joint!r} is "
+            "left with no effective inertia); check that link's mass"
+        )
+
+
+def _check_limits_and_masses(model: pin.Model, where: str) -> None:
+    """Refuse impossible physics on every path (URDF, pinocchio.Model, RobotWrapper): a
+    negative or non-finite body mass, an inverted position range, a negative effort or velocity
+    limit."""
+    for j in range(1, model.njoints):
+        inertia = model.inertias[j]
+        name = str(model.names[j])
+        values = [inertia.mass, *np.ravel(inertia.lever), *np.ravel(inertia.inertia)]
+        if not np.all(np.isfinite(values)):
+            raise URDFError(
+                f"{where}: link {_body_name(model, j)!r} (joint {name!r}) has a non-finite mass, "
+                f"centre of mass or inertia (mass {inertia.mass} kg)"
+            )
+        if inertia.mass < 0:
+            raise URDFError(
+                f"{where}: link {_body_name(model, j)!r} (joint {name!r}) has negative mass "
+                f"{inertia.mass:g} kg"
+            )
+        joint = model.joints[j]
+        if joint.nq != 1:
+            continue
+        unit = "m" if "Prismatic" in joint.shortname() else "rad"
+        lo = float(model.lowerPositionLimit[joint.idx_q])
+        hi = float(model.upperPositionLimit[joint.idx_q])
+        if lo > hi:
+            raise URDFError(
+                f"{where}: joint {name!r} has an inverted position range: lower {lo:g} {unit} > "
+                f"upper {hi:g} {unit}"
+            )
+        for what, limit in (
+            ("effort", model.effortLimit[joint.idx_v]),
+            ("velocity", model.velocityLimit[joint.idx_v]),
+        ):
+            if not limit >= 0:  # NaN too
+                raise URDFError(
+                    f"{where}: joint {name!r} has {what} limit {limit:g} (must be >= 0)"
+                )
 
 
 class RobotModel:
@@ -293,6 +356,7 @@ class RobotModel:
             where = str(path)
             full = self._build_from_urdf(path, continuous, package_dirs, check_visual_meshes)
         _check_joint_types(full, where)
+        _check_limits_and_masses(full, where)
         self._where = where
         self._full_model = full
         model, locked, self._locked_ids, self._q_ref = self._reduce(

@@ -137,6 +137,12 @@ def names() -> list[str]:
 def spec(name: str) -> RobotSpec:
     """The preset of a named robot (URDF, tool frame, locked joints)."""
     if name not in _SPECS:
+        if Path(name).is_dir():
+            urdfs = sorted(p.name for p in Path(name).glob("*.urdf"))[:3]
+            hint = f" (it holds {', '.join(urdfs)})" if urdfs else ""
+            raise InputError(
+                f"robot {name!r} is a folder{hint}: give its .urdf file, or a name of {names()}"
+            )
         raise InputError(f"unknown robot {name!r}; robots: {names()} or a path ending in .urdf")
     return _SPECS[name]
 

@@ -76,6 +76,8 @@ def check_urdf(path: str | Path, continuous: str = "refuse") -> ET.Element:
     if continuous not in ("refuse", "revolute"):
         raise URDFError(f"continuous must be 'refuse' or 'revolute', got {continuous!r}")
     path = Path(path)
+    if path.is_dir():
+        raise URDFError(f"{path} is a folder, not a URDF file: give the .urdf file in it")
     if not path.is_file():
         raise URDFError(f"URDF file not found: {path}")
     try:
