@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -796,6 +797,17 @@ def main(argv: list[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    with warnings.catch_warnings():
+        warnings.showwarning = _warning_line
+        return _run(args)
+
+
+def _warning_line(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning as one line ``armfuzzy: warning: ...`` (not Python's file:line: source)."""
+    print(f"armfuzzy: warning: {_one_line(message)}", file=sys.stderr, flush=True)
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args))
     except MemoryBudgetError as exc:

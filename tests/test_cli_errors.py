@@ -555,3 +555,14 @@ def test_console_script_error_has_no_traceback(gains, tmp_path):
     assert proc.returncode == 2 and proc.stdout == ""
     assert "Traceback" not in proc.stderr
     assert len(proc.stderr.splitlines()) == 1 and proc.stderr.startswith("armfuzzy: error:")
+
+
+def test_a_warning_is_one_line_naming_armfuzzy(capsys):
+    """Warnings printed as Python's 'file:line: ArmfuzzyWarning:' and the source line before."""
+    code, out, err = run_cli(
+        ["simulate", "--controller", "pid", "--scenario", "payload", "--robot", "so100"], capsys
+    )
+    assert code == 0 and "itae" in out
+    lines = err.splitlines()
+    assert lines and all(line.startswith("armfuzzy: warning: ") for line in lines), err
+    assert "left the robot's limits" in err and ".py:" not in err
