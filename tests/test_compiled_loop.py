@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import pickle
+import re
 
 import numpy as np
 import pytest
@@ -307,20 +308,79 @@ def test_waveform_calls_equal_the_compiled_evaluation():
 
 
 # ----------------------------------------------------------------- what takes the reference loop
-def test_callable_disturbances_and_per_arm_masses_take_the_reference_loop(compiled_runs, arms):
+def test_callable_disturbances_and_mass_schedules_take_the_reference_loop(compiled_runs, arms):
     """A Python callable may keep state of its own (a random draw per call): it is called by
-    the reference loop, exactly once per stage time; a (B, n) mass schedule needs one plant per
-    arm."""
-    from armfuzzy.sim import waveforms as wf
-
+    the reference loop, exactly once per stage time (a mass schedule once per tick)."""
     robot = arms["thesis"]
     sc = get_scenario("high-speed")
     ctrl = AFSMC(robot, sc.reference)
     af.simulate(robot, ctrl, 0.05, np.zeros(3), disturbance=lambda t: np.ones(3))
     af.simulate(robot, ctrl, 0.05, np.zeros(3), mass_scale=lambda t: 1.0)
-    per_arm = wf.waveform(wf.constant(1.2)).per_member(np.array([1.0, 1.1]), 3)
-    af.simulate(robot, ctrl, 0.05, np.zeros((2, 3)), mass_scale=per_arm)
+    per_arm = np.array([[1.0] * 3, [1.1] * 3])
+    af.simulate(robot, ctrl, 0.05, np.zeros((2, 3)), mass_scale=lambda t: per_arm)
     assert compiled_runs == []
+
+
+@pytest.mark.parametrize("substeps", [1, 2])
+@pytest.mark.parametrize("name", ["smc", "afsmc", "ctc"])
+def test_per_arm_masses_are_bit_identical(monkeypatch, compiled_runs, arms, name, substeps):
+    """(B, n) mass schedules as data (the sweeps' model errors and per-arm payload windows): one
+    model per arm on both loops, the same bits; with a disturbance, a tool payload in a window and
+    a member (first, middle, last) that runs away and is frozen."""
+    from armfuzzy.sim import waveforms as wf
+
+    robot = arms["thesis"]
+    sc = get_scenario("disturbance-1")
+    error = np.array([0.8, 1.0, 1.2, 0.9, 1.1])[:, None] * np.ones((1, 3))
+    schedules = {
+        "model error": wf.PiecewiseConstant([error]),
+        "payload window": wf.PiecewiseConstant.window(
+            error * [[2.0], [1.0], [5.0], [3.0], [1.5]], error, 0.1, 0.3
+        ),
+        "waveform": wf.waveform(wf.window(1.3, 1.0, 0.05, 0.2)).per_member(error[:, 0], 3),
+    }
+    payload = af.Payload(robot.tool_frame, 5.0, start=0.15, stop=0.25)
+    for bad in (0, 2, 4):
+        scale = np.ones(5)
+        scale[bad] = 1e4
+        dist = sc.disturbance.per_member(scale, 3)
+        for what, schedule in schedules.items():
+            compiled_runs.clear()
+            fast, ref = _both(
+                monkeypatch,
+                lambda: make_controller(name, robot, sc.reference),
+                robot,
+                0.35,
+                np.zeros((5, 3)),
+                disturbance=dist,
+                mass_scale=schedule,
+                payload=payload,
+                substeps=substeps,
+                velocity_bound=8.0,
+                on_diverge="freeze",
+            )
+            assert compiled_runs == [True], what
+            _assert_identical(fast, ref)
+            assert fast.diverged[bad] and fast.diverged.sum() == 1, (what, fast.diverged)
+
+
+def test_per_arm_masses_on_one_arm(monkeypatch, compiled_runs, arms):
+    """A (1, n) schedule: the one-arm tick on the arm's own model."""
+    from armfuzzy.sim import waveforms as wf
+
+    robot = arms["thesis"]
+    sc = get_scenario("payload", robot)
+    window = wf.PiecewiseConstant.window(np.full((1, 3), 1.7), np.full((1, 3), 1.0), 0.0105, 0.2)
+    fast, ref = _both(
+        monkeypatch,
+        lambda: make_controller("fsmc", robot, sc.reference),
+        robot,
+        0.3,
+        np.zeros((1, 3)),
+        mass_scale=window,
+    )
+    assert compiled_runs == [True]
+    _assert_identical(fast, ref)
 
 
 def test_subclasses_with_their_own_law_take_the_reference_loop(compiled_runs, arms):
@@ -776,3 +836,28 @@ def test_a_tick_law_that_would_write_outside_the_workspace_is_refused(pid_ff, ar
     ctrl = make_controller("pid-ff", arms["thesis"], get_scenario("high-speed").reference)
     with pytest.raises(af.InputError, match=match):
         replace(ctrl.tick_law(), **change)
+
+
+def test_piecewise_constant_values_and_errors():
+    from armfuzzy.sim import waveforms as wf
+
+    inside, outside = np.full((2, 3), 2.0), np.ones((2, 3))
+    w = wf.PiecewiseConstant.window(inside, outside, 0.1, 0.3)
+    assert w(0.0) is w(0.0999) and np.array_equal(w(0.0), outside)
+    assert np.array_equal(w(0.1), inside) and np.array_equal(w(0.2999), inside)
+    assert np.array_equal(w(0.3), outside) and np.array_equal(w(1e9), outside)
+    assert not w(0.2).flags.writeable  # the schedule's own object: a caller cannot change it
+    inside[:] = 7.0
+    assert np.all(w(0.2) == 2.0)  # copied at construction
+    assert wf.PiecewiseConstant([1.5])(3.0) == 1.5
+    for args, fragment in [
+        (([1.0, 2.0], ()), "one value more than times"),
+        (([1.0, 2.0, 3.0], (0.5, 0.2)), "must increase"),
+        (([np.ones(3), np.ones(2)], (0.5,)), "different shapes"),
+        (([np.nan], ()), "value 0 must be finite"),
+        (([np.ones((2, 2, 2))], ()), "(B, n)"),
+        ((["x"], ()), "value 0 must be finite"),
+        (([1.0, 2.0], (np.nan,)), "time 0 must be finite"),
+    ]:
+        with pytest.raises(af.InputError, match=re.escape(fragment)):
+            wf.PiecewiseConstant(*args)

@@ -5,14 +5,16 @@ controller object, dict or array created per tick on one arm.
 
 It takes the runs whose whole tick the kernels know: a controller that declares a
 :class:`~armfuzzy.control.protocol.TickLaw` (the built-in SMC, FSMC, AFSMC, ASMC, computed-torque
-and PID laws; None for subclasses that change the law), a reference that samples its ticks
-exactly (:meth:`Reference.tick_values`), a disturbance and a mass schedule that are
-:class:`~armfuzzy.sim.waveforms.Waveform` data (or none), any payload, Pinocchio's own ABA (no
-mimic joints), every recorded signal one the kernels know. Arms that diverge go through the run's
-divergence guard as in the reference loop (raise, or freeze and hold). Anything else takes the
-reference loop in :mod:`armfuzzy.sim.simulate`, and so does a run in which a fuzzy input is NaN or
-the reference raises or gives other shapes: the compiled run gives way (it is thrown away) and the
-reference loop, from t = 0, names the problem. :data:`ENABLED` False forces the reference loop;
+and PID laws; None for subclasses that change the law), a reference that samples its ticks exactly
+(:meth:`Reference.tick_values`), a disturbance that is :class:`~armfuzzy.sim.waveforms.Waveform`
+data (or none), a mass schedule that is a waveform or a
+:class:`~armfuzzy.sim.waveforms.PiecewiseConstant` (per-arm ``(B, n)`` values too: each arm then
+has its own model, and its four ABA calls a tick are made arm by arm), any payload, Pinocchio's own
+ABA (no mimic joints), every recorded signal one the kernels know. Arms that diverge go through the
+run's divergence guard as in the reference loop (raise, or freeze and hold). Anything else takes
+the reference loop in :mod:`armfuzzy.sim.simulate`, and so does a run in which a fuzzy input is NaN
+or the reference raises or gives other shapes: the compiled run gives way (it is thrown away) and
+the reference loop, from t = 0, names the problem. :data:`ENABLED` False forces the reference loop;
 the tests hold the two bit-identical.
 
 A reference is a function of time: this loop evaluates it in blocks of :data:`REFERENCE_BLOCK`
@@ -78,18 +80,22 @@ def run(
 
     ``dist``: the run's disturbance, zero or a :class:`~armfuzzy.sim.waveforms.Waveform` (evaluated
     by the kernels at every RK4 stage time, as the reference loop calls it); ``schedule``: a
-    mass schedule that is a waveform of scalar or ``(n,)`` values, applied to ``plant`` at each
-    tick where its value changes (the reference loop applies it every tick; an unchanged value
-    leaves the model as it is); ``payload``: switched in and out at its window's ticks."""
+    mass schedule that is data (a waveform or a piecewise-constant function), applied to its
+    target (``plant``, or one model per arm for ``(B, n)`` values) at each tick where its value
+    changes (the reference loop applies it every tick; an unchanged value leaves the model as it
+    is); ``payload``: switched in and out at its window's ticks."""
     from .engine import Failure
 
     names = recorder.recorded_names()
     rows = {**_BASE_ROWS, **law.rows}
     reference = law.reference
+    # One model per arm (a (B, n) schedule) or one for the batch; Pinocchio's own ABA for each.
+    target = plant if schedule is None else schedule.target
+    arms = None if target is plant else target.members  # type: ignore[union-attr]
     if (
         any(name not in rows for name in names)
         or any(buf.shape != recorder.q.shape for buf in recorder.signals.values())
-        or plant._aba_one() is None
+        or any(model._aba_one() is None for model in (arms or [plant]))
         or not callable(getattr(reference, "tick_values", None))
     ):
         return False
@@ -152,8 +158,9 @@ def run(
     one = B == 1
     flat = W.reshape(ws.N_ROWS, B * n)
     a4, tau_eq = flat[ws.A4], flat[ws.TAU_EQ]
+    aba = pin.aba
     if one:
-        m, d, aba = plant.model, plant.data, pin.aba
+        m, d = (plant if arms is None else arms[0])._aba_one()  # type: ignore[misc]
         q1, v1, t1, acc1 = W[ws.Q, 0], W[ws.V, 0], W[ws.TAU, 0], W[ws.ACC, 0]
         # The plant's torque at the stage times: the controller's, plus the disturbance.
         u1, u2, u3 = (W[ws.U1, 0], W[ws.U2, 0], W[ws.U3, 0]) if disturbed else (t1, t1, t1)
@@ -177,6 +184,22 @@ def run(
         qT, vT, accT, tau_eqT = cols[ws.Q], cols[ws.V], cols[ws.ACC], cols[ws.TAU_EQ]
         if rnea_model is not None:
             rpool, rthreads = rnea_model._pool(), rnea_model.threads
+        if arms is not None:
+            arm_models = [arm._aba_one() for arm in arms]
+            u_rows = (ws.U1, ws.U2, ws.U2, ws.U3) if disturbed else (ws.TAU,) * 4
+            arm_rows = (
+                (ws.Q, ws.V, u_rows[0], ws.A1),
+                (ws.Q2, ws.V2, u_rows[1], ws.A2),
+                (ws.Q3, ws.V3, u_rows[2], ws.A3),
+                (ws.Q4, ws.V4, u_rows[3], ws.A4),
+            )
+
+            def aba_arms(rows: tuple[int, int, int, int]) -> None:
+                """Each arm's ABA with its own model, into its row of the stage's slope."""
+                qs, vs, us, out = W[rows[0]], W[rows[1]], W[rows[2]], W[rows[3]]
+                for i, (mi, di) in enumerate(arm_models):  # type: ignore[misc]
+                    out[i] = aba(mi, di, qs[i], vs[i], us[i])
+
     ref_block = np.empty((0, 3, n))
     k0 = 0
     pending = False  # the last substep's RK4 combine, done by the next control() call
@@ -201,14 +224,14 @@ def run(
             if scale is not last_scale and not np.array_equal(scale, last_scale):  # type: ignore[arg-type]
                 schedule.apply(t)  # type: ignore[union-attr]
                 last_scale = scale
-                if not one:
+                if not one and arms is None:
                     pool = plant._pool()  # rebuilt with the new masses
         if k > 0 and payload is not None:
             active = payload.active(t)
             if active != last_active:
-                plant.set_payload_active(active)
+                target.set_payload_active(active)
                 last_active = active
-                if not one:
+                if not one and arms is None:
                     pool = plant._pool()
         if rnea_model is not None:
             if one:
@@ -235,6 +258,11 @@ def run(
                 stage(aba(m, d, q2, v2, u2), W, 1, half_h)
                 stage(aba(m, d, q3, v3, u2), W, 2, h)
                 a4 = aba(m, d, q4, v4, u3)
+            elif arms is not None:
+                for which in range(3):
+                    aba_arms(arm_rows[which])
+                    stage(stage_flat[which], W, which, steps[which])
+                aba_arms(arm_rows[3])
             else:
                 for which in range(3):
                     aba_many(threads, pool, *stage_in[which], stage_tau[which], stage_out[which])

@@ -17,10 +17,11 @@ The engine is four pieces, each readable and testable alone:
 * :class:`_DivergenceGuard` finds, per batch member, a non-finite or runaway state at the tick it
   happens, names its cause, and raises or freezes that member.
 
-These make the reference loop at the end of :func:`simulate`. A run of a built-in law without a
-disturbance, mass schedule or payload first goes to :mod:`armfuzzy.sim.compiled`, the same
-tick in five numba calls around Pinocchio's, bit-identical to the reference loop (which the tests
-hold it to) and sharing its validation, recorder, guard and result.
+These make the reference loop at the end of :func:`simulate`. A run of a built-in law whose
+disturbance and mass schedule are data (:mod:`armfuzzy.sim.waveforms`) first goes to
+:mod:`armfuzzy.sim.compiled`, the same tick in five numba calls around Pinocchio's, bit-identical
+to the reference loop (which the tests hold it to) and sharing its validation, recorder, guard and
+result.
 
 Errors: an argument that is wrong (shape, type, value, a disturbance of the wrong shape) is an
 :class:`InputError` raised before the run or at the call that misbehaves; only what happens
@@ -58,7 +59,7 @@ from .engine import (
     validate,
 )
 from .result import JointLimits, SimulationResult
-from .waveforms import Waveform
+from .waveforms import PiecewiseConstant, Waveform
 
 if TYPE_CHECKING:  # pragma: no cover
     from .realism import Realism
@@ -245,7 +246,7 @@ def simulate(
     if (
         _compiled_loop.ENABLED
         and dist.compiled
-        and (schedule.fn is None or (type(schedule.fn) is Waveform and target is plant))
+        and (schedule.fn is None or type(schedule.fn) in (Waveform, PiecewiseConstant))
     ):
         tick_law = getattr(controller, "tick_law", None)
         law = tick_law() if callable(tick_law) else None

@@ -20,6 +20,10 @@ simulation loop uses; the compiled loop evaluates :meth:`Waveform.packed` in a n
 the same operations in the same order (numba's ``math.sin`` is the C library's, as CPython's), so
 the two give the same bits -- the tests hold them so. Because a waveform is data, a run with one
 keeps the compiled loop; any other callable disturbance runs on the reference loop.
+
+A :class:`PiecewiseConstant` is a mass schedule as data whose values may differ per batch member
+(``(B, n)``): the sweeps' model errors and per-arm payload windows. The compiled loop keeps it too
+(each arm then gets its own Pinocchio model, as on the reference loop).
 """
 
 from __future__ import annotations
@@ -259,7 +263,82 @@ def waveform(*terms: Term) -> Waveform:
     return Waveform(tuple(terms))
 
 
+class PiecewiseConstant:
+    """``values[k]`` for ``times[k-1] <= t < times[k]`` (``values[0]`` before ``times[0]``, the
+    last after the last time): a pure function of time whose values are arrays of any one shape
+    (a scalar, ``(n,)``, ``(B, n)``), returned as the same read-only objects at every call.
+
+    Parameters
+    ----------
+    values : sequence of float or array
+        One more than ``times``, all of one shape.
+    times : sequence of float s
+        Increasing switch times.
+    """
+
+    __slots__ = ("times", "values")
+
+    def __init__(self, values, times=()) -> None:
+        vals: list[float | np.ndarray] = []
+        for i, v in enumerate(values):
+            try:
+                a = np.array(v, dtype=float)
+            except (TypeError, ValueError):
+                a = np.array(np.nan)
+            if isinstance(v, bool | str | bytes) or a.ndim > 2 or not np.all(np.isfinite(a)):
+                raise InputError(
+                    f"piecewise-constant value {i} must be finite numbers (a scalar, (n,) or "
+                    f"(B, n)), got {v!r}"
+                )
+            a.setflags(write=False)
+            vals.append(a if a.ndim else float(a))
+        ts = tuple(
+            _time(t, f"piecewise-constant time {i}", allow_inf=True) for i, t in enumerate(times)
+        )
+        if len(vals) != len(ts) + 1:
+            raise InputError(
+                f"a piecewise-constant function needs one value more than times: got "
+                f"{len(vals)} values and {len(ts)} times"
+            )
+        if any(b <= a for a, b in zip(ts, ts[1:])):
+            raise InputError(f"piecewise-constant times must increase, got {list(ts)}")
+        if len({np.shape(v) for v in vals}) != 1:
+            raise InputError(
+                f"piecewise-constant values have different shapes "
+                f"{sorted({np.shape(v) for v in vals})}"
+            )
+        self.values: tuple[float | np.ndarray, ...] = tuple(vals)
+        self.times: tuple[float, ...] = ts
+
+    @classmethod
+    def window(cls, inside, outside, start: float, stop: float) -> PiecewiseConstant:
+        """``inside`` for ``start <= t < stop``, else ``outside``."""
+        return cls((outside, inside, outside), (start, stop))
+
+    def __call__(self, t: float):
+        """The value at ``t`` [s] (the stored object itself: do not write into it)."""
+        k = 0
+        for switch in self.times:
+            if t < switch:
+                break
+            k += 1
+        return self.values[k]
+
+    def __repr__(self) -> str:
+        shape = np.shape(self.values[0])
+        return f"PiecewiseConstant({len(self.values)} values of shape {shape}, times={self.times})"
+
+
 #: No disturbance, packed (no terms).
 NONE_PACKED = np.zeros(HEAD)
 
-__all__ = ["Term", "Waveform", "constant", "sine", "step", "waveform", "window"]
+__all__ = [
+    "PiecewiseConstant",
+    "Term",
+    "Waveform",
+    "constant",
+    "sine",
+    "step",
+    "waveform",
+    "window",
+]

@@ -849,7 +849,8 @@ def _mass_function(sc, chunk: _Chunk, n: int) -> Callable[[float], Any] | None:
             return wf.waveform(wf.window(float(inside[0]), float(me[0]), start, stop))
         inside_bn = np.repeat(inside[:, None], n, axis=1)
         outside_bn = np.repeat(me[:, None], n, axis=1)
-        return lambda t: inside_bn if start <= t < stop else outside_bn
+        # Data, not a closure: the compiled loop runs it (a model per arm).
+        return wf.PiecewiseConstant.window(inside_bn, outside_bn, start, stop)
     base = sc.mass_scale
     if "model_error" not in chunk.varied:
         return base
@@ -863,8 +864,7 @@ def _mass_function(sc, chunk: _Chunk, n: int) -> Callable[[float], Any] | None:
     me_b1 = me[:, None]
     ones = np.ones((1, n))
     if base is None:
-        const = me_b1 * ones
-        return lambda t: const
+        return wf.PiecewiseConstant([me_b1 * ones])
     return lambda t: me_b1 * (ones * np.asarray(base(t), dtype=float))
 
 
