@@ -861,3 +861,142 @@ def test_piecewise_constant_values_and_errors():
     ]:
         with pytest.raises(af.InputError, match=re.escape(fragment)):
             wf.PiecewiseConstant(*args)
+
+
+# --------------------------------------------------------------- realism: sensors only
+def _sensor_realisms():
+    from armfuzzy import Encoder, Realism, SensorNoise, VelocityEstimator
+
+    return {
+        "noise": Realism(noise=SensorNoise(q_std=1e-4, v_std=2e-3), seed=3),
+        "encoder": Realism(encoder=Encoder(counts_per_rev=4096)),
+        "estimator": Realism(encoder=Encoder(counts_per_rev=4096), velocity=VelocityEstimator()),
+        "all sensors": Realism(
+            encoder=Encoder(counts_per_rev=4096),
+            noise=SensorNoise(q_std=1e-4, v_std=2e-3),
+            velocity=VelocityEstimator(),
+            seed=[5, 6, 7, 8],
+        ),
+    }
+
+
+@pytest.mark.parametrize("effect", sorted(_sensor_realisms()))
+@pytest.mark.parametrize("name", LAWS)
+def test_sensor_realism_is_bit_identical_to_the_realism_loop(
+    monkeypatch, compiled_runs, arms, effect, name
+):
+    """A realism whose effects are on the measurement only runs in the compiled tick: the law
+    and its RNEA see the measured state, the plant the true one; every array (measured state,
+    true and measured error, setpoint) equals the realism loop's, the noise drawn alike."""
+    robot = arms["thesis"]
+    sc = get_scenario("disturbance-1")
+    realism = _sensor_realisms()[effect]
+    fast, ref = _both(
+        monkeypatch,
+        lambda: make_controller(name, robot, sc.reference),
+        robot,
+        0.6,
+        np.zeros((4, 3)),
+        disturbance=sc.disturbance,
+        realism=realism,
+    )
+    assert compiled_runs == [True]
+    _assert_identical(fast, ref)
+    assert "q_measured" in fast.signals and "tau_setpoint" in fast.signals
+
+
+@pytest.mark.parametrize(
+    "record", [None, ("e",), ("e", "e_measured"), ("q_measured",), ("e_measured",)]
+)
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_sensor_realism_with_everything_else_is_bit_identical(
+    monkeypatch, compiled_runs, arms, record, substeps
+):
+    """Per-arm masses, a payload window, a saturating arm, a recorded subset (the true error
+    needs q_m recorded aside), and a member (first, middle, last) that runs away and is frozen."""
+    from armfuzzy.sim import waveforms as wf
+
+    realism = _sensor_realisms()["all sensors"]
+    for arm, bad in (("thesis", 0), ("ur5", 2), ("thesis", 3)):
+        robot = arms[arm]
+        sc = get_scenario("disturbance-1", robot)
+        scale = np.ones(4)
+        scale[bad] = 1e4
+        error = np.array([0.9, 1.0, 1.1, 1.2])[:, None] * np.ones((1, robot.n))
+        compiled_runs.clear()
+
+        def make(robot=robot, sc=sc):
+            return make_controller("afsmc", robot, sc.reference)
+
+        fast, ref = _both(
+            monkeypatch,
+            make,
+            robot,
+            0.3,
+            np.zeros((4, robot.n)),
+            disturbance=sc.disturbance.per_member(scale, robot.n),
+            mass_scale=wf.PiecewiseConstant.window(error * 1.5, error, 0.1, 0.2),
+            payload=af.Payload(robot.tool_frame, 2.0, start=0.05, stop=0.25),
+            realism=realism,
+            substeps=substeps,
+            record=record,
+            velocity_bound=20.0,
+            on_diverge="freeze",
+        )
+        assert compiled_runs == [True]
+        _assert_identical(fast, ref)
+        assert fast.diverged[bad] and fast.diverged.sum() == 1, (arm, fast.diverged)
+        assert set(fast.signals) == set(ref.signals)
+
+
+def test_sensor_realism_on_one_arm_and_a_law_of_ones_own(monkeypatch, compiled_runs, arms, pid_ff):
+    robot = arms["thesis"]
+    sc = get_scenario("high-speed")
+    realism = _sensor_realisms()["all sensors"].with_(seed=11)
+    for law in ("fsmc", "pid-ff"):
+
+        def make(law=law):
+            return make_controller(law, robot, sc.reference)
+
+        compiled_runs.clear()
+        fast, ref = _both(monkeypatch, make, robot, 0.4, np.zeros(3), realism=realism)
+        assert compiled_runs == [True]
+        _assert_identical(fast, ref)
+
+
+def test_a_realism_run_that_gives_way_redraws_the_same_noise(monkeypatch, compiled_runs, arms):
+    """A compiled realism run that must give way (a NaN fuzzy input) is redone by the realism
+    loop from t = 0 with the noise generators where they started: the same result as never
+    trying."""
+    robot = arms["thesis"]
+    sc = get_scenario("high-speed")
+    realism = _sensor_realisms()["noise"]
+
+    def make():
+        return make_controller("fsmc", robot, sc.reference)
+
+    real = _compiled_loop.run
+    monkeypatch.setattr(
+        _compiled_loop,
+        "run",
+        lambda *a, **k: real(*a, **k) and False,  # ran, then gave way
+    )
+    fast = af.simulate(robot, make(), 0.3, np.zeros(3), realism=realism)
+    monkeypatch.setattr(_compiled_loop, "ENABLED", False)
+    ref = af.simulate(robot, make(), 0.3, np.zeros(3), realism=realism)
+    _assert_identical(fast, ref)
+
+
+def test_realism_with_the_torque_path_keeps_the_realism_loop(compiled_runs, arms):
+    from armfuzzy import Actuator, Delay, JointFriction, Realism
+
+    robot = arms["thesis"]
+    sc = get_scenario("high-speed")
+    for realism in (
+        Realism(friction=JointFriction(viscous=0.5)),
+        Realism(actuator=Actuator(time_constant=0.002)),
+        Realism(delay=Delay(ticks=2)),
+    ):
+        af.simulate(robot, make_controller("smc", robot, sc.reference), 0.05, np.zeros(3),
+                    realism=realism)  # fmt: skip
+    assert compiled_runs == []

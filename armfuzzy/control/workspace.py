@@ -27,7 +27,10 @@ TAU_D = 35  # the disturbance at the tick (recorded)
 S_KHAT, KHAT_NEXT = 36, 37  # ASMC: the adapted gain, and its value at the next tick
 #: Rows a law of the user's may use for its signals and state (USER, USER + 1, ...).
 USER, N_USER_ROWS = 38, 12
-N_ROWS = USER + N_USER_ROWS
+#: The measured state of a run with sensors (realism): the law reads it from W[Q], W[V] while
+#: the true state waits here, then the two are swapped back (the kernels' swap_measured).
+QM, VM = USER + N_USER_ROWS, USER + N_USER_ROWS + 1
+N_ROWS = VM + 1
 
 #: How the compiled tick forms the torque from the law's rows (TickLaw.torque): W[TAU_SW] alone
 #: (no model), the RNEA of W[ACC] alone, or the RNEA plus W[TAU_SW].

@@ -45,6 +45,7 @@ from ..control.workspace import (  # the laws' contract: rows of W, law codes, g
     PID,
     Q2,
     QD,
+    QM,
     QP,
     S_INT,
     S_KHAT,
@@ -64,6 +65,7 @@ from ..control.workspace import (  # the laws' contract: rows of W, law codes, g
     V3,
     V4,
     VD,
+    VM,
     VP,
     E,
     Q,
@@ -96,12 +98,41 @@ def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen):
     the healthy set (non-finite or beyond the bounds: nothing else is computed, the caller
     handles it and calls again without ``advance``); 2 if a fuzzy input is NaN; -1 on a shape
     the fused step refuses."""
-    B = W.shape[1]
-    n = W.shape[2]
     if not _start(a4, W, ref, i, h, q_bound, v_bound, advance, frozen):
         return 1
-    law = int(P[_fk.P_LAW])
-    if law == CTC or law == PID:
+    return law(W, ref, i, G, P)
+
+
+@njit(cache=True, nogil=True)
+def start(a4, W, ref, i, h, q_bound, v_bound, advance, frozen):
+    """:func:`control`'s first half, for a run with sensors: the previous tick's RK4 combine
+    and the reference rows; 1 if an active arm left the healthy set, else 0."""
+    return 0 if _start(a4, W, ref, i, h, q_bound, v_bound, advance, frozen) else 1
+
+
+@njit(cache=True, nogil=True)
+def swap_measured(W):
+    """Exchange the true state W[Q], W[V] and the measured one W[QM], W[VM]: before the law (it
+    reads the measured state, as the controller does) and after its RNEA (the plant moves on
+    from the true state)."""
+    for b in range(W.shape[1]):
+        for j in range(W.shape[2]):
+            x = W[Q, b, j]
+            W[Q, b, j] = W[QM, b, j]
+            W[QM, b, j] = x
+            y = W[V, b, j]
+            W[V, b, j] = W[VM, b, j]
+            W[VM, b, j] = y
+
+
+@njit(cache=True, nogil=True)
+def law(W, ref, i, G, P):
+    """:func:`control`'s second half: the built-in law from W[Q], W[V] and ``ref[i]``; 0, or 2
+    if a fuzzy input is NaN, -1 on a shape the fused step refuses."""
+    B = W.shape[1]
+    n = W.shape[2]
+    code = int(P[_fk.P_LAW])
+    if code == CTC or code == PID:
         dt = P[_fk.P_DT]
         R = G.shape[1]
         for b in range(B):
@@ -112,7 +143,7 @@ def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen):
                 int_e = W[S_INT, b, j]
                 W[E, b, j] = e
                 W[EDOT, b, j] = ed
-                if law == CTC:
+                if code == CTC:
                     # ComputedTorque._law: ad + kd ed + kp e + ki int_e, left to right.
                     W[ACC, b, j] = (ref[i, 2, j] + G[C_KD, r, j] * ed + G[C_KP, r, j] * e) + G[
                         C_KI, r, j
@@ -130,7 +161,7 @@ def control(a4, W, ref, i, G, P, h, q_bound, v_bound, advance, frozen):
     )  # fmt: skip
     if n_nan != 0:
         return 2 if n_nan > 0 else -1
-    if law == _fk.ASMC:
+    if code == _fk.ASMC:
         _adapt(W, G, P[_fk.P_DT])
     return 0
 

@@ -27,7 +27,7 @@ once per stage time.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -71,6 +71,9 @@ def run(
     dist: Disturbance,
     schedule: MassSchedule | None = None,
     payload: Payload | None = None,
+    sensors: tuple[Any, np.ndarray] | None = None,
+    extra_rows: dict[str, int] | None = None,
+    scratch: tuple[str, ...] = (),
 ) -> bool:
     """Run the simulation ``checked`` (the simulator's validated arguments) into ``recorder``'s
     arrays (rebound to one stacked block), with ``guard`` raising or freezing diverging arms as
@@ -83,17 +86,25 @@ def run(
     mass schedule that is data (a waveform or a piecewise-constant function), applied to its
     target (``plant``, or one model per arm for ``(B, n)`` values) at each tick where its value
     changes (the reference loop applies it every tick; an unchanged value leaves the model as it
-    is); ``payload``: switched in and out at its window's ticks."""
+    is); ``payload``: switched in and out at its window's ticks.
+
+    A run with sensors (:mod:`armfuzzy.sim.realism` whose effects are on the measurement
+    only): ``sensors`` is ``(bound, measured0)``, the realism fitted to the run and the measured
+    state at t = 0 ``(2, B, n)``; every later tick is measured by ``bound.measure`` into
+    W[QM], W[VM] after the RK4 combine, and the law and its RNEA see the measured state
+    (:func:`~armfuzzy.sim._tick_kernel.swap_measured`) while the plant moves on from the true one.
+    ``extra_rows``: recorded names beyond the law's and their rows; ``scratch``: names recorded
+    into ``recorder.scratch`` only (buffers the caller needs, not in the result)."""
     from .engine import Failure
 
     names = recorder.recorded_names()
-    rows = {**_BASE_ROWS, **law.rows}
+    rows = {**_BASE_ROWS, **law.rows, **(extra_rows or {})}
     reference = law.reference
     # One model per arm (a (B, n) schedule) or one for the batch; Pinocchio's own ABA for each.
     target = plant if schedule is None else schedule.target
     arms = None if target is plant else target.members  # type: ignore[union-attr]
     if (
-        any(name not in rows for name in names)
+        any(name not in rows for name in (*names, *scratch))
         or any(buf.shape != recorder.q.shape for buf in recorder.signals.values())
         or any(model._aba_one() is None for model in (arms or [plant]))
         or not callable(getattr(reference, "tick_values", None))
@@ -114,8 +125,8 @@ def run(
     for key, row in law.state_rows.items():
         W[row] = state[key]
     state_rows = tuple(law.state_rows.values())
-    rec = recorder.stack(names)
-    src = np.array([rows[name] for name in names], dtype=np.int64)
+    rec = recorder.stack(names, scratch)
+    src = np.array([rows[name] for name in (*names, *scratch)], dtype=np.int64)
     dt, n_ticks, every = checked.dt, checked.n_ticks, checked.record_every
     substeps, h = checked.substeps, checked.dt / checked.substeps
     half_h = 0.5 * h
@@ -131,6 +142,29 @@ def run(
 
         def control(*args):
             return control_law(*args, step)
+
+    if sensors is not None:
+        # The tick's start, the measurement, then the law on the measured state.
+        bound, measured0 = sensors
+        start, swap, measure = _tk.start, _tk.swap_measured, bound.measure
+        measured = W[ws.QM : ws.VM + 1]
+        if law.step is not None:
+            own_step = law.step
+
+            def law_on(W, ref, i, G, P):
+                return own_step(W, ref[i], G, P)
+        else:
+            law_on = _tk.law
+
+        def control(a4, W, ref, i, G, P, h, qb, vb, advance, frozen):  # noqa: F811
+            if start(a4, W, ref, i, h, qb, vb, advance, frozen):
+                return 1
+            if k == 0:
+                measured[...] = measured0
+            else:
+                measure(k, W[ws.Q], W[ws.V], measured)
+            swap(W)
+            return law_on(W, ref, i, G, P)
 
     rnea_model = law.rnea_model
 
@@ -238,6 +272,8 @@ def run(
                 tau_eq = pin.rnea(rm, rd, q1, v1, acc1)
             else:
                 rnea_many(rthreads, rpool, qT, vT, accT, tau_eqT)
+        if sensors is not None:
+            swap(W)  # the true state back: the sample and the integration start from it
         finish(
             tau_eq, W, rec, src, k, every, effort, saturating, torque, advance, frozen, D, Dw, t,
             half_h, h,

@@ -431,6 +431,7 @@ class Recorder:
         self.n_rec = run.n_ticks // run.record_every + 1
         self.has_disturbance = has_disturbance
         self.keep = keep
+        self.scratch: dict[str, np.ndarray] = {}  # buffers a compiled loop fills for its caller
         shapes: dict[str, tuple[int, ...]] = {}
         for prefix, values in (("", signals), ("state.", state)):
             for key, val in values.items():
@@ -524,16 +525,19 @@ class Recorder:
         (with a disturbance; zero without) and the kept signals."""
         return ["q", "v", "tau", *(["tau_d"] if self.has_disturbance else []), *self.signals]
 
-    def stack(self, names: Sequence[str]) -> np.ndarray:
-        """One ``(len(names), T, B, n)`` block whose rows become the arrays ``names`` (of
-        :meth:`recorded_names`, each ``(T, B, n)``): a compiled loop fills them in one array."""
+    def stack(self, names: Sequence[str], scratch: Sequence[str] = ()) -> np.ndarray:
+        """One ``(len(names) + len(scratch), T, B, n)`` block whose rows become the arrays
+        ``names`` (of :meth:`recorded_names`, each ``(T, B, n)``), then the buffers
+        :attr:`scratch` (recorded for the caller, not part of the result): a compiled loop fills
+        them in one array."""
         first = self.q
-        block = _memory.empty((len(names), *first.shape))
+        block = _memory.empty((len(names) + len(scratch), *first.shape))
         for row, name in zip(block, names):
             if name in ("q", "v", "tau", "tau_d"):
                 setattr(self, name, row)
             else:
                 self.signals[name] = row
+        self.scratch = dict(zip(scratch, block[len(names) :]))
         return block
 
     def take_over(self, names: Sequence[str]) -> list[np.ndarray | None]:

@@ -59,16 +59,19 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from ..control import workspace as ws
 from ..core.errors import InputError
 from ..core.jit import njit
 from ..core.validation import as_float_array, check_sign, nonnegative_float, short_repr
 from . import _rk4_kernel as _rk4
+from . import compiled as _compiled_loop
+from .waveforms import PiecewiseConstant, Waveform
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot.model import RobotModel
@@ -687,17 +690,20 @@ class _Bound:
         self._block = np.zeros((1, *q0.shape[:1], 2, q0.shape[1]))
         self._flags = int(self.encoder) | 2 * int(self.noisy)
 
-    def measure(self, k: int, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def measure(
+        self, k: int, q: np.ndarray, v: np.ndarray, out: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The measured ``(q_m, v_m)`` ``(B, n)`` at tick k (k = 0, 1, 2, ... in order) from
-        the true state."""
+        the true state, written into ``out`` ``(2, B, n)`` when given (the compiled loop's
+        workspace rows), else into fresh arrays (the controller may keep what it is given)."""
         row = k % NOISE_BLOCK
         if self.noisy and row == 0:
             # Each member's next NOISE_BLOCK ticks, from its own generator: (K, B, 2, n).
             self._block = np.stack(
                 [g.standard_normal((NOISE_BLOCK, 2, self.n)) for g in self.generators], axis=1
             )
-        # Fresh arrays: the controller may keep the measured state it is given.
-        out = np.empty((2, *q.shape))
+        if out is None:
+            out = np.empty((2, *q.shape))
         _measure(q, v, self._sense_par, self._block, row, self._state, self._flags, out)
         qm, vm = out[0], out[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if k == 0:
@@ -754,6 +760,21 @@ class _Bound:
             f[self.T == 0] = 0.0
             out.append(np.vstack([self.fr, f]))
         return out
+
+    @property
+    def sensors_only(self) -> bool:
+        """No effect on the torque path but saturation (no delay, quantisation, lag or
+        friction): the compiled tick runs such a run, its law reading the measured state."""
+        return not (self.delay or self.quantise or self.lag or self.friction)
+
+    def generator_states(self) -> list[Any]:
+        """The noise generators' states, to start them again (:meth:`restore_generators`)."""
+        return [g.bit_generator.state for g in self.generators]
+
+    def restore_generators(self, states: list[Any]) -> None:
+        """Put the generators back at ``states`` (a compiled run that gave way is redone)."""
+        for g, state in zip(self.generators, states):
+            g.bit_generator.state = state
 
     def freeze(self, active: np.ndarray) -> None:
         """Frozen (diverged) members apply no torque from now on."""
@@ -904,23 +925,78 @@ def simulate_with_realism(
 
     if payload is not None:
         target.set_payload_active(payload.active(0.0))
-    bound.start_sensors(q, v)
     sensing = bound.sensing
-    qm, vm = bound.measure(0, q, v) if sensing else (q, v)
-    state = controller.initial_state(0.0, qm.copy(), vm.copy())
-    tau_c, next_state, signals = controller_step(controller, 0.0, qm, vm, state, shape)
-    bound.start_actuators(tau_c, limits.effort, saturating)
-    extra = {"q_measured": qm, "v_measured": vm, "tau_setpoint": tau_c}
+    generators0 = bound.generator_states()
+
+    def begin():
+        """Tick 0's measurement and controller call, and the recorder they size."""
+        bound.start_sensors(q, v)
+        qm, vm = bound.measure(0, q, v) if sensing else (q, v)
+        state = controller.initial_state(0.0, qm.copy(), vm.copy())
+        tau_c, next_state, signals = controller_step(controller, 0.0, qm, vm, state, shape)
+        bound.start_actuators(tau_c, limits.effort, saturating)
+        extra = {"q_measured": qm, "v_measured": vm, "tau_setpoint": tau_c}
+        if sensing and "e" in signals:
+            extra["e_measured"] = signals["e"]
+        signals_all = {**signals, **extra}
+        recorder = Recorder(run, n, not dist.is_zero, signals_all, state, keep, command=True)
+        return qm, vm, state, tau_c, next_state, signals, recorder
+
+    qm, vm, state, tau_c, next_state, signals, recorder = begin()
     # The controller's "e" is q_d - q_m; the indices must score the arm, not the sensor, so the
     # recorded "e" is the true q_d - q = e_m + (q_m - q) and the controller's is "e_measured".
     true_error = sensing and "e" in signals
-    if true_error:
-        extra["e_measured"] = signals["e"]
-    recorder = Recorder(run, n, not dist.is_zero, {**signals, **extra}, state, keep, command=True)
+    info = {**(meta or {}), "realism": realism.describe()}
+    if (
+        bound.sensors_only
+        and _compiled_loop.ENABLED
+        and dist.compiled
+        and (schedule.fn is None or type(schedule.fn) in (Waveform, PiecewiseConstant))
+    ):
+        tick_law = getattr(controller, "tick_law", None)
+        law = tick_law() if callable(tick_law) else None
+        if law is not None:
+            measured_rows = (ws.QM, ws.VM) if sensing else (ws.Q, ws.V)
+            extra_rows = {
+                "q_measured": measured_rows[0],
+                "v_measured": measured_rows[1],
+                "tau_setpoint": ws.TAU,  # no lag, quantisation or delay: u is the applied torque
+                "e_measured": ws.E,
+            }
+            if not saturating:  # the ideal tick writes W[TAU_CMD] only when it saturates
+                extra_rows["tau_command"] = ws.TAU
+            scratch = ("q_measured",) if true_error and "q_measured" not in recorder.signals else ()
+            sensors = (bound, np.stack([qm, vm])) if sensing else None
+            sched = schedule if schedule.fn is not None else None
+            if _compiled_loop.run(
+                law, run, plant, recorder, state, saturating, limits.effort, guard, dist, sched,
+                payload, sensors=sensors, extra_rows=extra_rows, scratch=scratch,
+            ):  # fmt: skip
+                e_rec = recorder.signals.get("e") if true_error else None
+                if e_rec is not None:  # as the loop below: e = e_m + (q_m - q), after the run
+                    em_rec = recorder.signals.get("e_measured")
+                    if em_rec is not None:
+                        em_rec[...] = e_rec
+                    qm_rec = recorder.signals.get("q_measured", recorder.scratch.get("q_measured"))
+                    e_rec += qm_rec
+                    e_rec -= recorder.q
+                return make_result(
+                    run, controller, plant, limits, recorder, guard, payload, info, stacklevel=5
+                )
+            # It gave way (a NaN fuzzy input, a reference it cannot sample): from t = 0 below,
+            # the sensors' noise drawn again from the same generator states.
+            bound.restore_generators(generators0)
+            schedule.apply(0.0)
+            if payload is not None:
+                target.set_payload_active(payload.active(0.0))
+            guard = DivergenceGuard(run)
+            qm, vm, state, tau_c, next_state, signals, recorder = begin()
     # The added signals are written here, not merged into the controller's dict every sample.
     qm_rec, vm_rec, u_rec = recorder.take_over(("q_measured", "v_measured", "tau_setpoint"))
     (em_rec,) = recorder.take_over(("e_measured",)) if true_error else (None,)
     e_rec = recorder.signals.get("e") if true_error else None
+    # With "e" not kept, "e_measured" cannot be copied from it after the run: sample by sample.
+    em_live = em_rec if e_rec is None else None
     if e_rec is not None and qm_rec is None:  # q_m is needed for the true error, kept or not
         qm_rec = np.empty_like(recorder.q)
     record = recorder.record
@@ -974,13 +1050,14 @@ def simulate_with_realism(
                 vm_rec[k_rec] = vm
             if u_rec is not None:
                 u_rec[k_rec] = u
+            if em_live is not None:
+                em_live[k_rec] = signals["e"]
         if guard.any_frozen:
             bound.freeze(guard.active)
         q, v, state = q_new, v_new, next_state
 
     # stacklevel 5: warnings name the caller of simulate() (this loop is one frame deeper).
-    info = {**(meta or {}), "realism": realism.describe()}
-    if em_rec is not None:
+    if em_rec is not None and e_rec is not None:
         em_rec[...] = e_rec
     if e_rec is not None:
         assert qm_rec is not None
