@@ -2,7 +2,9 @@
 
 Goals: all effects on cost at most 25 % more per simulated second than the ideal plant (AFSMC,
 thesis arm, Disturbance I), and a batch of 1,000 seeds stays within 1.3x the per-arm cost of the
-ideal batch of 1,000 arms.
+ideal batch of 1,000 arms. Issue 19: a realism on the sensors only (the campaign's sensor-noise
+studies) runs in the compiled tick, within 1.3x of the ideal run (its own group, beside the same
+run through the realism loop).
 
 The two benchmark groups give the medians side by side; ``test_ratios`` times the ideal and the
 realistic run alternately (best of several rounds each, so a busy machine slows both alike) and
@@ -108,3 +110,31 @@ def test_ratios(arms, capsys):
         )
     with capsys.disabled():
         print("\n" + "\n".join(lines))
+
+
+def _sensor_noise(arm, loop: str):
+    """AFSMC on Disturbance I for one second with the realistic scenario's sensor noise alone
+    (``loop``: "ideal" without it, "compiled" or "realism-loop" with it)."""
+    sc = get_scenario("realistic", arm).with_(duration=1.0)
+    realism = None if loop == "ideal" else af.Realism(noise=sc.realism.noise, seed=1)
+    q0, v0 = sc.initial_state(arm.n)
+
+    def run():
+        ctrl = af.make_controller("afsmc", arm, sc.reference)
+        return af.simulate(
+            arm, ctrl, sc.duration, q0, v0, disturbance=sc.disturbance, realism=realism
+        )
+
+    return run
+
+
+@pytest.mark.benchmark(group="realism: sensor noise only, AFSMC one simulated second, thesis")
+@pytest.mark.parametrize("loop", ["ideal", "compiled", "realism-loop"])
+def test_sensor_noise_second(benchmark, arms, loop, monkeypatch):
+    from armfuzzy.sim import compiled
+
+    monkeypatch.setattr(compiled, "ENABLED", loop != "realism-loop")
+    run = _sensor_noise(arms["thesis"], loop)
+    run()
+    res = benchmark(run)
+    assert ("q_measured" in res.signals) == (loop != "ideal")

@@ -77,8 +77,22 @@ def main(arm_name: str = "thesis", name: str = "afsmc") -> None:
         )
         rows["compiled: finish kernel (torque, record, state)"] = _cpu_us(
             lambda: _tk.finish(
-                a, W, rec, src, 5, 1, effort, False, law.torque, advance, False, none, none_w,
-                5e-3, 5e-4, 1e-3,
+                a,
+                W,
+                rec,
+                src,
+                5,
+                1,
+                effort,
+                False,
+                law.torque,
+                advance,
+                False,
+                none,
+                none_w,
+                5e-3,
+                5e-4,
+                1e-3,
             )  # fmt: skip
         )
         rows["compiled: stage kernel, one of three"] = _cpu_us(lambda: _tk.stage(a, W, 1, 5e-4))
