@@ -178,20 +178,28 @@ def test_user_references_take_the_compiled_loop_through_calls(monkeypatch, compi
 LAWS = ("smc", "fsmc", "afsmc", "asmc", "pid", "ctc")
 
 
-@pytest.mark.parametrize("scenario", sorted(set(SCENARIOS) - {"realistic"}))
+@pytest.mark.parametrize("realism", ["off", "on"])
+@pytest.mark.parametrize("scenario", sorted(SCENARIOS))
 @pytest.mark.parametrize("name", LAWS)
 @pytest.mark.parametrize("batch", [None, 3])
 def test_every_builtin_scenario_and_law_is_bit_identical(
-    monkeypatch, compiled_runs, arms, scenario, name, batch
+    monkeypatch, compiled_runs, arms, scenario, name, batch, realism
 ):
     """The thesis's own runs (Table 5.2's Disturbance I, PSO's objective, the payload scenario)
     take the compiled loop: waveform disturbances and mass windows are data its kernels
-    evaluate at every RK4 stage time."""
+    evaluate at every RK4 stage time; with realism on (the realistic scenario's effects, sized
+    for the arm: friction, current loop, quantisation, encoder, noise, estimator, delay), the
+    compiled law and sample around realism's actuators and plant tick, against realism's loop."""
     robot = arms["thesis"]
     sc = get_scenario(scenario, robot)
+    effects = get_scenario("realistic", robot).realism if realism == "on" else sc.realism
+    if scenario == "realistic" and realism == "off":
+        effects = None
     q0, v0 = sc.initial_state(robot.n)
     if batch:
         q0 = q0 + np.linspace(-0.05, 0.05, batch)[:, None]
+        if effects is not None:
+            effects = effects.with_(seed=[1, 2, 3])
     # Windows at 2-4 s: run past their start (and the disturbance steps at 0.5 and 1 s).
     duration = 2.1 if scenario in ("disturbance-2", "payload") else 1.1
     fast, ref = _both(
@@ -204,6 +212,7 @@ def test_every_builtin_scenario_and_law_is_bit_identical(
         disturbance=sc.disturbance,
         mass_scale=sc.mass_scale,
         payload=sc.payload,
+        realism=effects,
     )
     assert compiled_runs == [True]
     _assert_identical(fast, ref)
@@ -987,16 +996,35 @@ def test_a_realism_run_that_gives_way_redraws_the_same_noise(monkeypatch, compil
     _assert_identical(fast, ref)
 
 
-def test_realism_with_the_torque_path_keeps_the_realism_loop(compiled_runs, arms):
+@pytest.mark.parametrize("effect", ["friction", "lag", "quantise", "delay", "armature"])
+def test_each_torque_path_effect_is_bit_identical(monkeypatch, compiled_runs, arms, effect):
+    """Each effect of the torque path alone (the compiled law and sample around realism's
+    actuators and plant tick), on a batch with a disturbance and a member that runs away and is
+    frozen, on a saturating arm."""
     from armfuzzy import Actuator, Delay, JointFriction, Realism
 
-    robot = arms["thesis"]
-    sc = get_scenario("high-speed")
-    for realism in (
-        Realism(friction=JointFriction(viscous=0.5)),
-        Realism(actuator=Actuator(time_constant=0.002)),
-        Realism(delay=Delay(ticks=2)),
-    ):
-        af.simulate(robot, make_controller("smc", robot, sc.reference), 0.05, np.zeros(3),
-                    realism=realism)  # fmt: skip
-    assert compiled_runs == []
+    realism = {
+        "friction": Realism(friction=JointFriction(viscous=0.5, coulomb=2.0, static=3.0)),
+        "lag": Realism(actuator=Actuator(time_constant=0.002)),
+        "quantise": Realism(actuator=Actuator(torque_step=0.05)),
+        "delay": Realism(delay=Delay(ticks=2)),
+        "armature": Realism(actuator=Actuator(rotor_inertia=1e-4, gear_ratio=50.0)),
+    }[effect]
+    robot = arms["ur5"]
+    sc = get_scenario("disturbance-1", robot)
+    scale = np.array([1.0, 1e4, 1.0])
+    fast, ref = _both(
+        monkeypatch,
+        lambda: make_controller("fsmc", robot, sc.reference),
+        robot,
+        0.3,
+        np.zeros((3, robot.n)),
+        disturbance=sc.disturbance.per_member(scale, robot.n),
+        realism=realism,
+        substeps=2,
+        velocity_bound=20.0,
+        on_diverge="freeze",
+    )
+    assert compiled_runs == [True]
+    _assert_identical(fast, ref)
+    assert fast.diverged.tolist() == [False, True, False]

@@ -30,7 +30,9 @@ USER, N_USER_ROWS = 38, 12
 #: The measured state of a run with sensors (realism): the law reads it from W[Q], W[V] while
 #: the true state waits here, then the two are swapped back (the kernels' swap_measured).
 QM, VM = USER + N_USER_ROWS, USER + N_USER_ROWS + 1
-N_ROWS = VM + 1
+#: A realism's torque path: the setpoint u (after delay, quantisation, saturation) of the tick.
+TAU_SET = VM + 1
+N_ROWS = TAU_SET + 1
 
 #: How the compiled tick forms the torque from the law's rows (TickLaw.torque): W[TAU_SW] alone
 #: (no model), the RNEA of W[ACC] alone, or the RNEA plus W[TAU_SW].

@@ -217,8 +217,9 @@ def _adapt(W, G, dt):
 
 @njit(cache=True, nogil=True)
 def finish(
-    tau_eq, W, rec, src, k, every, effort, saturating, torque, advance, frozen, D, Dw, t, half_h, h
-):
+    tau_eq, W, rec, src, k, every, effort, saturating, torque, advance, frozen, D, Dw, t, half_h, h,
+    sample=True,
+):  # fmt: skip
     """The tick's torque, sample and next controller state.
 
     The torque from the RNEA output ``tau_eq`` (flat) and the law's W[TAU_SW], as ``torque``
@@ -226,9 +227,11 @@ def finish(
     for frozen arms (with ``frozen``: those whose W[ACTIVE] is 0); saturated to ``effort``
     (``(n,)``) if ``saturating``. The state is kept in W[QP], W[VP] before the integration;
     sample ``k // every`` is recorded into ``rec[:, k // every]`` from the workspace rows
-    ``src`` when ``k % every == 0``; the controller state advances by W[row] = W[next] for each
-    pair of ``advance`` ``(m, 2)`` (zero for frozen arms). A non-finite torque is passed on, as
-    the reference loop does: the integration and its divergence test see it.
+    ``src`` when ``k % every == 0`` and the controller state advances by W[row] = W[next] for
+    each pair of ``advance`` ``(m, 2)`` (zero for frozen arms), both only with ``sample``
+    (else the caller calls :func:`record` and :func:`advance_state` itself). A non-finite
+    torque is passed on, as the reference loop does: the integration and its divergence test
+    see it.
 
     ``D``: the packed disturbance (:meth:`armfuzzy.sim.waveforms.Waveform.packed`; no terms:
     none) with its scratch ``Dw``; with one, W[TAU_D] = d(t) and the first substep's stage
@@ -263,19 +266,35 @@ def finish(
                 W[U1, b, j] = W[TAU, b, j] + W[TAU_D, b, j]
         _disturb(D, Dw, t + half_h, W, U2, True)
         _disturb(D, Dw, t + h, W, U3, True)
+    if sample:
+        record(W, rec, src, k, every)
+        advance_state(W, advance, frozen)
+
+
+@njit(cache=True, nogil=True)
+def advance_state(W, advance, frozen):
+    """The controller state moves on: W[row] = W[next] for each pair of ``advance`` ``(m, 2)``,
+    zero for frozen arms (with ``frozen``: W[ACTIVE] 0). After the sample, which records the
+    state the tick's law used."""
+    for m in range(advance.shape[0]):
+        row, nxt = advance[m, 0], advance[m, 1]
+        for b in range(W.shape[1]):
+            held = frozen and W[ACTIVE, b, 0] == 0.0
+            for j in range(W.shape[2]):
+                W[row, b, j] = 0.0 if held else W[nxt, b, j]
+
+
+@njit(cache=True, nogil=True)
+def record(W, rec, src, k, every):
+    """Sample ``k // every`` into ``rec[:, k // every]`` from the workspace rows ``src`` when
+    ``k % every == 0`` (:func:`finish` does it; a realism's torque path after its actuators)."""
     if k % every == 0:
         kr = k // every
         for m in range(src.size):
             row = src[m]
-            for b in range(B):
-                for j in range(n):
+            for b in range(W.shape[1]):
+                for j in range(W.shape[2]):
                     rec[m, kr, b, j] = W[row, b, j]
-    for m in range(advance.shape[0]):
-        row, nxt = advance[m, 0], advance[m, 1]
-        for b in range(B):
-            held = frozen and W[ACTIVE, b, 0] == 0.0
-            for j in range(n):
-                W[row, b, j] = 0.0 if held else W[nxt, b, j]
 
 
 @njit(cache=True, nogil=True)

@@ -72,6 +72,7 @@ def run(
     schedule: MassSchedule | None = None,
     payload: Payload | None = None,
     sensors: tuple[Any, np.ndarray] | None = None,
+    actuators: tuple[Any, Any] | None = None,
     extra_rows: dict[str, int] | None = None,
     scratch: tuple[str, ...] = (),
 ) -> bool:
@@ -93,8 +94,12 @@ def run(
     state at t = 0 ``(2, B, n)``; every later tick is measured by ``bound.measure`` into
     W[QM], W[VM] after the RK4 combine, and the law and its RNEA see the measured state
     (:func:`~armfuzzy.sim._tick_kernel.swap_measured`) while the plant moves on from the true one.
-    ``extra_rows``: recorded names beyond the law's and their rows; ``scratch``: names recorded
-    into ``recorder.scratch`` only (buffers the caller needs, not in the result)."""
+    ``actuators``: ``(bound, plant_tick)`` for a realism with a torque path (delay, quantisation,
+    current loop, friction): after the law, ``bound.actuate`` forms the setpoint and the applied
+    torque from the command and ``plant_tick`` (realism's RK4 tick) moves the plant, as realism's
+    loop does. ``extra_rows``: recorded names beyond the law's and their rows; ``scratch``:
+    names recorded into ``recorder.scratch`` only (buffers the caller needs, not in the
+    result)."""
     from .engine import Failure
 
     names = recorder.recorded_names()
@@ -234,6 +239,63 @@ def run(
                 for i, (mi, di) in enumerate(arm_models):  # type: ignore[misc]
                     out[i] = aba(mi, di, qs[i], vs[i], us[i])
 
+    if actuators is not None:
+        # A realism's torque path (delay, quantisation, saturation, current loop, friction): its
+        # actuators and its own RK4 tick (realism's _integrate_tick: the same operations as its
+        # loop), around the compiled law and sample.
+        bound_a, plant_tick = actuators
+        act = bound_a.actuate
+        mode = int(bound_a.lag) | 2 * int(bound_a.friction)
+        factors = bound_a.stage_params(h, substeps) if mode else []
+        blocks = tuple(np.empty((3, 3, B, n)))
+        buf = (*blocks, *(row for block in blocks for row in block))
+        block_shape = (2, B, n)
+        aba_fn = target._aba_fn()
+        one_a = target._aba_one() if B == 1 else None
+        one_arm = None if one_a is None else (*one_a, tuple(r[0] for b in blocks for r in b))
+        record, advance_state = _tk.record, _tk.advance_state
+
+        def torque_path(k: int, t: float, tau_eq, frozen: bool) -> bool:
+            """The tick after the law: the command, the actuators, the sample, the plant."""
+            finish(
+                tau_eq, W, rec, src, k, every, effort, False, torque, advance, frozen,
+                _wf.NONE_PACKED, Dw, t, half_h, h, False,
+            )  # fmt: skip
+            W[ws.TAU_CMD] = W[ws.TAU]  # the command (zero for frozen arms)
+            u, applied, dev, first = act(W[ws.TAU_CMD], W[ws.V])
+            W[ws.TAU_SET] = u
+            W[ws.TAU] = applied
+            if disturbed:
+                dist.tick_values.clear()
+                d0 = dist(t)
+                W[ws.TAU_D] = d0
+            else:
+                d0 = dist.zero
+            record(W, rec, src, k, every)
+            advance_state(W, advance, frozen)
+            if k == n_ticks:
+                tau_c = W[ws.TAU_CMD]
+                if not math.isfinite(float(np.sum(tau_c))):
+                    q, v = W[ws.Q].copy(), W[ws.V].copy()
+                    bad = ~np.isfinite(tau_c).all(axis=1)
+                    guard.handle(k * dt, bad, tau_c.copy(), dist, q, v, q, v)
+                return frozen
+            q_new, v_new, failure = plant_tick(
+                aba_fn, mode, dist, W[ws.Q], W[ws.V], u, dev, first, factors, buf, d0, t, h,
+                substeps, qb, vb, block_shape, one_arm,
+            )  # fmt: skip
+            W[ws.Q], W[ws.V] = q_new, v_new
+            if failure is not None:
+                W[ws.TAU] = u  # the guard names the cause from the setpoint, as realism's loop
+                frozen = diverged(k * dt, failure)
+            elif frozen:  # arms frozen before stay where they were (the loop's guard.hold)
+                held = ~guard.active
+                W[ws.Q][held] = W[ws.QP][held]
+                W[ws.V][held] = 0.0
+            if frozen:
+                bound_a.freeze(guard.active)
+            return frozen
+
     ref_block = np.empty((0, 3, n))
     k0 = 0
     pending = False  # the last substep's RK4 combine, done by the next control() call
@@ -274,6 +336,11 @@ def run(
                 rnea_many(rthreads, rpool, qT, vT, accT, tau_eqT)
         if sensors is not None:
             swap(W)  # the true state back: the sample and the integration start from it
+        if actuators is not None:
+            frozen = torque_path(k, t, tau_eq, frozen)
+            if k == n_ticks:
+                break
+            continue
         finish(
             tau_eq, W, rec, src, k, every, effort, saturating, torque, advance, frozen, D, Dw, t,
             half_h, h,

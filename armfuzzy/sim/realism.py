@@ -948,8 +948,7 @@ def simulate_with_realism(
     true_error = sensing and "e" in signals
     info = {**(meta or {}), "realism": realism.describe()}
     if (
-        bound.sensors_only
-        and _compiled_loop.ENABLED
+        _compiled_loop.ENABLED
         and dist.compiled
         and (schedule.fn is None or type(schedule.fn) in (Waveform, PiecewiseConstant))
     ):
@@ -960,17 +959,25 @@ def simulate_with_realism(
             extra_rows = {
                 "q_measured": measured_rows[0],
                 "v_measured": measured_rows[1],
-                "tau_setpoint": ws.TAU,  # no lag, quantisation or delay: u is the applied torque
+                "tau_setpoint": ws.TAU_SET,
                 "e_measured": ws.E,
             }
-            if not saturating:  # the ideal tick writes W[TAU_CMD] only when it saturates
-                extra_rows["tau_command"] = ws.TAU
+            actuators = None
+            if bound.sensors_only:
+                # No delay, quantisation, lag or friction: the ideal tick's torque (saturated
+                # there) is the setpoint and the applied torque.
+                extra_rows["tau_setpoint"] = ws.TAU
+                if not saturating:  # the ideal tick writes W[TAU_CMD] only when it saturates
+                    extra_rows["tau_command"] = ws.TAU
+            else:
+                actuators = (bound, _integrate_tick)
             scratch = ("q_measured",) if true_error and "q_measured" not in recorder.signals else ()
             sensors = (bound, np.stack([qm, vm])) if sensing else None
             sched = schedule if schedule.fn is not None else None
             if _compiled_loop.run(
                 law, run, plant, recorder, state, saturating, limits.effort, guard, dist, sched,
-                payload, sensors=sensors, extra_rows=extra_rows, scratch=scratch,
+                payload, sensors=sensors, actuators=actuators, extra_rows=extra_rows,
+                scratch=scratch,
             ):  # fmt: skip
                 e_rec = recorder.signals.get("e") if true_error else None
                 if e_rec is not None:  # as the loop below: e = e_m + (q_m - q), after the run
@@ -984,7 +991,8 @@ def simulate_with_realism(
                     run, controller, plant, limits, recorder, guard, payload, info, stacklevel=5
                 )
             # It gave way (a NaN fuzzy input, a reference it cannot sample): from t = 0 below,
-            # the sensors' noise drawn again from the same generator states.
+            # the sensors' noise drawn again from the same generator states (begin() restarts
+            # the estimator, the delay line and the lag).
             bound.restore_generators(generators0)
             schedule.apply(0.0)
             if payload is not None:
