@@ -38,6 +38,8 @@ def _figure_path(arg: str | None, default_name: str, option: str) -> Path | None
     format comes from the extension, which must be one matplotlib writes."""
     if arg is None:
         return None
+    if not arg.strip():
+        raise InputError(f"{option} is empty: give a figure file (.png, .pdf, ...) or a folder")
     from matplotlib.backend_bases import FigureCanvasBase
 
     path = Path(arg)
@@ -304,6 +306,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         return 0
     if args.spec is None or args.out is None:
         raise InputError("give a study spec and --out FILE.parquet (or --example-spec)")
+    if args.out.strip() and Path(args.out).resolve() == Path(args.spec).resolve():
+        raise InputError(f"--out {args.out} is the study spec {args.spec}: give another file")
     study = Study.from_toml(args.spec)
     try:
         summary = run_study(

@@ -185,6 +185,21 @@ BAD_ARGS = {
         ["simulate", "--controller", "smc", "--scenario", "payload", "--effects", "delay,delay"],
         ["delay given twice"],
     ),
+    "particles-huge": (
+        ["tune", "--controller", "smc", "--particles", "9" * 20, "--out", "x.json"],
+        ["n_particles"],
+    ),
+    "particles-beyond-the-cap": (
+        ["tune", "--controller", "smc", "--particles", "2000000", "--out", "x.json"],
+        ["n_particles = 2000000 is beyond 1,000,000"],
+    ),
+    "out-empty": (["robustness", "--out", ""], ["--out is empty"]),
+    "verify-out-empty": (["verify", "--out", ""], ["--out is empty"]),
+    "tune-out-empty": (["tune", "--controller", "smc", "--out", ""], ["--out is empty"]),
+    "plot-empty": (
+        ["simulate", "--controller", "smc", "--scenario", "payload", "--plot", ""],
+        ["--plot is empty"],
+    ),
     "robot-is-a-folder": (
         ["simulate", "--controller", "smc", "--scenario", "payload", "--robot", "/tmp"],
         ["robot '/tmp' is a folder", "give its .urdf file"],
@@ -326,6 +341,8 @@ def _bad_paths(tmp_path: Path, create: bool = True) -> dict[str, tuple[list, lis
     sock = tmp_path / "sock"
     link_to_folder = tmp_path / "link-to-folder"
     spec = tmp_path / "study.toml"
+    loop = tmp_path / "loop-a"
+    dangling = tmp_path / "dangling"
     if create:
         a_file.write_text("x")
         folder.mkdir()
@@ -336,6 +353,9 @@ def _bad_paths(tmp_path: Path, create: bool = True) -> dict[str, tuple[list, lis
         server.bind(str(sock))  # the socket file stays after close
         server.close()
         link_to_folder.symlink_to(folder)
+        loop.symlink_to(tmp_path / "loop-b")
+        (tmp_path / "loop-b").symlink_to(loop)
+        dangling.symlink_to(tmp_path / "nowhere")
         spec.write_text('controllers = ["smc"]\nscenario = "payload"\nduration = 0.05\n')
     missing = tmp_path / "missing" / "x"
     sim = ["simulate", "--controller", "smc", "--scenario", "payload"]
@@ -373,6 +393,10 @@ def _bad_paths(tmp_path: Path, create: bool = True) -> dict[str, tuple[list, lis
         "sweep-out-device": (["sweep", spec, "--out", "/dev/null"], ["character device"]),
         "sweep-out-link-to-folder": (["sweep", spec, "--out", link_to_folder], ["link to"]),
         "verify-out-fifo": (["verify", "--out", fifo], ["FIFO", "not a folder"]),
+        "tune-out-link-loop": ([*tune, "--out", loop], ["loop of symbolic links"]),
+        "verify-out-link-loop": (["verify", "--out", loop], ["loop of symbolic links"]),
+        "verify-out-dangling-link": (["verify", "--out", dangling], ["dangling symbolic link"]),
+        "sweep-out-is-the-spec": (["sweep", spec, "--out", spec], ["is the study spec"]),
         "reproduce-out-under-a-file": (["reproduce", "--out", a_file / "out"], ["is a file"]),
     }
 
@@ -566,3 +590,29 @@ def test_a_warning_is_one_line_naming_armfuzzy(capsys):
     lines = err.splitlines()
     assert lines and all(line.startswith("armfuzzy: warning: ") for line in lines), err
     assert "left the robot's limits" in err and ".py:" not in err
+
+
+# Refused by the simulator's own checks, at its start (before any tick: nothing is simulated).
+AT_THE_START = {
+    "dt-subnormal": (
+        ["simulate", "--controller", "smc", "--scenario", "payload", "--dt", "1e-320"],
+        ["control periods", "give a larger dt"],
+    ),
+    "substeps-huge": (
+        ["simulate", "--controller", "smc", "--scenario", "payload", "--substeps", "9" * 20],
+        ["substeps", "2**53"],
+    ),
+    "verify-duration-overflow": (
+        ["verify", "--duration", "1e308", "--out", "v"],
+        ["control periods"],
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(AT_THE_START))
+def test_bad_argument_refused_at_the_simulators_start(case, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv, fragments = AT_THE_START[case]
+    code, out, err = run_cli(argv, capsys)
+    assert_one_line_error(code, err, *fragments)
+    assert out == "" and list(tmp_path.iterdir()) == []

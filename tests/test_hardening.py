@@ -289,7 +289,7 @@ def test_memory_budget_error_states_the_duration_that_fits(robot, capsys):
     simulate(robot, ZERO, fit, np.zeros(3), memory_budget=1e4)  # fits
     with pytest.raises(MemoryBudgetError):
         simulate(robot, ZERO, fit * 1.01 + 2e-3, np.zeros(3), memory_budget=1e4)
-    code = main(["verify", "--duration", "1e9", "--out", "unused-folder"])
+    code = main(["verify", "--duration", "1e6", "--out", "unused-folder"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "--duration" in err
     assert "record_every" not in err and "memory_budget" not in err

@@ -55,11 +55,25 @@ def _kind(mode: int) -> str | None:
     return "not a regular file"
 
 
-def _target(path: str | Path) -> Path:
+def _target(path: str | Path, what: str = "output file") -> Path:
     """``path``, or the file a symbolic link at ``path`` points to (through every link, a
     dangling one included): where the bytes are to go."""
-    p = Path(path)
-    return p.resolve() if p.is_symlink() else p
+    p = _nonempty(path, what)
+    if not p.is_symlink():
+        return p
+    try:
+        return p.resolve(strict=False)
+    except (RuntimeError, OSError):  # Python 3.11: RuntimeError on a loop; 3.13: OSError
+        raise InputError(f"{what} {p} is a loop of symbolic links: point it at a file") from None
+
+
+def _nonempty(path: str | Path, what: str) -> Path:
+    # Path("") is ".": an empty option value would silently mean the current folder.
+    if isinstance(path, str) and not path.strip():
+        raise InputError(f"{what} is empty: give a path")
+    if not isinstance(path, str | os.PathLike):
+        raise InputError(f"{what} must be a path, got {path!r}")
+    return Path(path)
 
 
 def check_output_file(path: str | Path, what: str = "output file") -> Path:
@@ -85,8 +99,8 @@ def check_output_file(path: str | Path, what: str = "output file") -> Path:
         a FIFO, a socket), its folder does not exist or is not a folder, the folder is not
         writable, or the file exists and is read-only.
     """
-    given = Path(path)
-    p = _target(given)
+    given = _nonempty(path, what)
+    p = _target(given, what)
     via = "" if p == given else f" (a link to {p})"
     try:
         mode = p.stat().st_mode
@@ -129,7 +143,18 @@ def check_output_dir(path: str | Path, what: str = "output folder") -> Path:
         If ``path`` or one of its ancestors exists and is not a folder, or the folder (or, when
         it does not exist yet, its nearest existing ancestor) is not writable.
     """
-    p = Path(path)
+    p = _nonempty(path, what)
+    if p.is_symlink() and not p.exists():
+        try:
+            p.resolve(strict=True)
+        except FileNotFoundError:
+            raise InputError(
+                f"{what} {p} is a dangling symbolic link: remove it or point it at a folder"
+            ) from None
+        except (RuntimeError, OSError):
+            raise InputError(
+                f"{what} {p} is a loop of symbolic links: point it at a folder"
+            ) from None
     existing = p
     while not existing.exists() and existing != existing.parent:
         existing = existing.parent

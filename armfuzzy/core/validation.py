@@ -92,11 +92,20 @@ def check_sign(
         raise InputError(f"{label} must be >= 0{tail}, got {shown}")
 
 
+#: The largest count :func:`positive_int` takes (2**53: every integer below is a float too).
+MAX_COUNT = 2**53
+
+
 def positive_int(x: object, name: str) -> int:
-    """An integer >= 1 (an integral float such as 2.0 is accepted; bools are not)."""
+    """An integer in [1, 2**53] (an integral float such as 2.0 is accepted; bools are not)."""
     if isinstance(x, bool) or not isinstance(x, int | float | np.integer | np.floating):
-        raise InputError(f"{name} must be an integer >= 1, got {x!r}")
-    if not np.isfinite(x) or int(x) != x or x < 1:
+        raise InputError(f"{name} must be an integer >= 1, got {short_repr(x)}")
+    if isinstance(x, int | np.integer):
+        if x > MAX_COUNT:
+            raise InputError(f"{name} = {x} is beyond {MAX_COUNT} (2**53), the largest count taken")
+    elif not np.isfinite(x) or x > MAX_COUNT:
+        raise InputError(f"{name} must be an integer >= 1 (at most 2**53), got {x!r}")
+    if int(x) != x or x < 1:
         raise InputError(f"{name} must be an integer >= 1, got {x!r}")
     return int(x)
 

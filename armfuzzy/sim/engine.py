@@ -73,6 +73,10 @@ class Run:
     memory_budget: float
 
 
+#: The most control periods one run may have (10^10 ticks: 116 days at 1 kHz).
+MAX_TICKS = 1e10
+
+
 def validate(
     plant: RobotModel,
     controller: TorqueSource,
@@ -142,6 +146,11 @@ def validate(
             )
 
     ratio = duration_f / dt_f
+    if not ratio <= MAX_TICKS:  # inf too (a subnormal dt)
+        raise InputError(
+            f"duration {duration_f:g} s at dt = {dt_f:g} s is {ratio:.3g} control periods, beyond "
+            f"{MAX_TICKS:.0e}: give a larger dt or a shorter duration"
+        )
     n_ticks = int(round(ratio))
     if n_ticks < 1:
         raise InputError(

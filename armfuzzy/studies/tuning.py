@@ -39,7 +39,7 @@ from ..control.controllers import REGISTRY, default_gains, make_controller
 from ..control.gains import save_gains
 from ..core.errors import InputError
 from ..core.files import check_output_file
-from ..core.validation import choice
+from ..core.validation import choice, positive_int
 from ..robot.model import RobotModel
 from ..sim.metrics import itae
 from ..sim.simulate import simulate
@@ -49,6 +49,8 @@ THESIS_LOWER = (0.0, 0.01, 0.0, 0.0, 0.1, 0.0, 0.0, 0.01, 0.0)
 THESIS_UPPER = (2.0, 1.0, 3.0, 2.0, 1.0, 3.0, 2.0, 1.0, 3.0)
 THESIS_OPTIONS = {"w": 0.9, "c1": 1.8, "c2": 1.8}
 KD_FLOOR = 0.01
+#: The largest swarm :func:`tune` takes (each particle is an arm of one batched simulation).
+MAX_PARTICLES = 1_000_000
 VARIABLES = ("kp", "ki", "kd")
 
 #: Search boxes on the thesis arm. The sliding controllers use the thesis's; the baselines' gains
@@ -460,10 +462,13 @@ def tune(
     ckpt = None if checkpoint is None else check_output_file(checkpoint, "checkpoint file")
     robot = robot if robot is not None else RobotModel()
     sc = get_scenario(scenario, robot) if isinstance(scenario, str) else scenario
-    if isinstance(n_particles, bool) or int(n_particles) != n_particles or n_particles < 1:
-        raise InputError(f"n_particles must be an integer >= 1, got {n_particles!r}")
-    if isinstance(iters, bool) or int(iters) != iters or iters < 1:
-        raise InputError(f"iters must be an integer >= 1, got {iters!r}")
+    n_particles = positive_int(n_particles, "n_particles")
+    iters = positive_int(iters, "iters")
+    if n_particles > MAX_PARTICLES:
+        raise InputError(
+            f"n_particles = {n_particles} is beyond {MAX_PARTICLES:,}: each particle is a batch "
+            "member of every iteration's simulation"
+        )
     seed = _check_seed(seed)
     if not (_is_real(penalty) and np.isfinite(penalty)):
         raise InputError(f"penalty must be a finite cost, got {penalty!r}")
