@@ -210,7 +210,7 @@ BAD_ARGS = {
     ),
     "gains-is-a-device": (
         ["simulate", "--controller", "smc", "--scenario", "payload", "--gains", "/dev/null"],
-        ["gains file /dev/null is not a regular file"],
+        ["gains file /dev/null is a character device, not a regular file"],
     ),
     "scheduler-http": (
         ["tune", "--controller", "smc", "--out", "x.json", "--scheduler", "http://127.0.0.1:1"],

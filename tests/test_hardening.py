@@ -328,3 +328,124 @@ def test_set_mass_scale_names_shape_and_joint(scale, fragment):
     np.testing.assert_array_equal(
         model.mass(np.ones(3)), af.RobotModel().mass(np.ones(3))
     )  # as it was
+
+
+# ---- second adversarial pass (issue 21): inputs that were a traceback or silently wrong -------
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"dt": 1.0, "duration": 0.1}, "0.1 control periods"),
+        ({"duration": 1e308}, "inf control periods"),
+        ({"dt": 1e-320}, "inf control periods"),
+        ({"samples": float("nan"), "random": {"model_error": [0.8, 1.2]}}, "samples: must be"),
+        ({"samples": float("inf"), "random": {"model_error": [0.8, 1.2]}}, "samples: must be"),
+        ({"samples": 2**62, "random": {"model_error": [0.8, 1.2]}}, "split it into studies"),
+        ({"gains": {"smc": {"kp": [[1, 1, 1], [2, 2, 2]]}}}, "values per run go in [gain_grid]"),
+    ],
+)
+def test_a_study_that_no_run_could_finish_is_refused_up_front(kwargs, fragment):
+    """They ran with every row 'failed' (exit 0), or raised numpy's errors, or dropped gains."""
+    from armfuzzy.studies.sweep import Study
+
+    with pytest.raises(InputError) as info:
+        Study(controllers=("smc",), scenario="payload", **kwargs).check()
+    assert fragment in str(info.value), str(info.value)
+
+
+def test_a_numpy_integer_chunk_size_is_an_integer():
+    from armfuzzy.studies.sweep import Study
+
+    assert Study(controllers=("smc",), chunk_size=np.int64(2)).chunk_size == 2
+
+
+@pytest.mark.parametrize(
+    "make, fragment",
+    [
+        (lambda r: None, "got NoneType"),
+        (lambda r: {"t": r.t}, "got dict"),
+        (lambda r: _replace(r, q=r.q[:, :2]), "result.v has shape"),
+        (lambda r: _replace(r, t=r.t[:3]), "T = 3 samples"),
+        (lambda r: _replace(r, t=r.t[::-1].copy()), "must increase"),
+        (lambda r: _replace(r, diverged=np.zeros(2, bool)), "result.diverged has shape (2,)"),
+    ],
+)
+def test_compute_indices_names_a_result_that_is_not_one(robot, make, fragment):
+    """A reversed time axis gave a negative ITAE; the others raised numpy or attribute errors."""
+    from armfuzzy.sim.metrics import compute_indices
+
+    res = simulate(robot, make_controller("smc", robot, high_speed(3)), 0.05, np.zeros(3))
+    with pytest.raises(InputError) as info:
+        compute_indices(make(res))
+    assert fragment in str(info.value), str(info.value)
+
+
+def _replace(result, **changes):
+    import dataclasses
+
+    return dataclasses.replace(result, **changes)
+
+
+@pytest.mark.parametrize("kind", ["fifo", "loop", "dangling", "folder", "empty"])
+def test_input_files_that_are_not_files_are_named(tmp_path, kind):
+    import os
+
+    from armfuzzy.control.gains import load_gains
+    from armfuzzy.studies.sweep import Study
+
+    path = tmp_path / "in"
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "loop":
+        path.symlink_to(tmp_path / "other")
+        (tmp_path / "other").symlink_to(path)
+    elif kind == "dangling":
+        path.symlink_to(tmp_path / "nowhere")
+    elif kind == "folder":
+        path.mkdir()
+    words = {"fifo": "FIFO", "loop": "loop of symbolic links", "dangling": "dangling"}
+    words |= {"folder": "is a folder", "empty": "is empty"}
+    given = "" if kind == "empty" else path
+    for call in (load_gains, Study.from_toml):
+        with pytest.raises(InputError, match=words[kind]):
+            call(given)  # a FIFO used to hang the spec reader
+    if kind != "empty":
+        with pytest.raises(af.URDFError, match=words[kind] if kind != "folder" else "folder"):
+            af.RobotModel(given)
+
+
+def test_a_second_tune_to_the_same_gains_file_is_refused(robot, tmp_path):
+    import subprocess
+    import sys
+
+    from armfuzzy.core.locks import lock_beside
+    from armfuzzy.studies.tuning import tune
+
+    out = tmp_path / "g.json"
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys\n"
+            "from armfuzzy.core.locks import output_lock\n"
+            f"with output_lock({str(lock_beside(out))!r}, 'x'):\n"
+            "    print('held', flush=True); sys.stdin.read()\n",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        sc = af.get_scenario("disturbance-1").with_(duration=0.2)
+        with pytest.raises(InputError, match=f"is being written by pid {holder.pid}"):
+            tune("smc", sc, robot, n_particles=2, iters=1, checkpoint=out)
+    finally:
+        holder.communicate("", timeout=30)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_unknown_campaign_controller_is_named():
+    from armfuzzy.studies.robustness import run_campaign
+
+    with pytest.raises(InputError, match="unknown controller 'bogus'"):
+        run_campaign(budget="tiny", controllers=["bogus"])

@@ -13,7 +13,14 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..core.files import check_output_file, dumps, finite_or_none, loads_strict, write_text_atomic
+from ..core.files import (
+    check_input_file,
+    check_output_file,
+    dumps,
+    finite_or_none,
+    loads_strict,
+    write_text_atomic,
+)
 from .controllers import REGISTRY
 
 #: Gains that are one number for every joint (a list there is refused), from the registry.
@@ -152,13 +159,7 @@ def read_gains(path: str | Path) -> tuple[str, dict[str, object]]:
         Naming the file (and the gain): missing file, invalid or non-strict JSON, wrong layout,
         unknown controller or gain, a value of the wrong type, or a failed tuning's file.
     """
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"gains file {path} is a folder: give the .json file")
-    if path.exists() and not path.is_file():
-        raise InputError(f"gains file {path} is not a regular file")
-    if not path.is_file():
-        raise InputError(f"gains file not found: {path}")
+    path = check_input_file(path, "gains file")
     try:
         doc = loads_strict(path.read_text(encoding="utf-8"))
     except (ValueError, UnicodeDecodeError) as exc:

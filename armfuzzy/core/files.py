@@ -166,6 +166,39 @@ def check_output_dir(path: str | Path, what: str = "output folder") -> Path:
     return p
 
 
+def check_input_file(path: str | Path, what: str, error: type[Exception] = InputError) -> Path:
+    """``path`` if it is a regular file to read, else ``error`` saying what it is instead (empty,
+    a loop or dangling symbolic link, a folder, a FIFO or device, missing).
+
+    Parameters
+    ----------
+    path : str or Path
+    what : str
+        What the file is, for the message (``"gains file"``).
+    error : exception type
+        Raised (:class:`InputError`, or :class:`URDFError` for a URDF).
+    """
+    try:
+        p = _nonempty(path, what)
+    except InputError as exc:
+        raise error(str(exc)) from None
+    if p.is_symlink() and not p.exists():
+        try:
+            p.resolve(strict=True)
+        except FileNotFoundError:
+            raise error(f"{what} {p} is a dangling symbolic link") from None
+        except (RuntimeError, OSError):
+            raise error(f"{what} {p} is a loop of symbolic links") from None
+    if p.is_dir():
+        raise error(f"{what} {p} is a folder: give the file")
+    if p.exists() and not p.is_file():
+        kind = _kind(p.stat().st_mode) or "not a regular file"
+        raise error(f"{what} {p} is {kind}, not a regular file")
+    if not p.is_file():
+        raise error(f"{what} not found: {p}")
+    return p
+
+
 @contextmanager
 def atomic_output(path: str | Path) -> Iterator[Path]:
     """A temporary path beside ``path`` (or beside its link's target) for a writer that takes a

@@ -27,6 +27,13 @@ def _holder_text() -> str:
     return f"pid {os.getpid()} on {socket.gethostname()} since {since} ({command})"
 
 
+def lock_beside(path: str | Path) -> Path:
+    """The lock file of an output file ``path``: ``.NAME.lock`` beside it (one name for every
+    writer of that file: a study's table, a tuning checkpoint)."""
+    p = Path(path)
+    return p.with_name(f".{p.name}.lock")
+
+
 @contextmanager
 def output_lock(lock_file: str | Path, what: str) -> Iterator[Path]:
     """Hold the lock at ``lock_file`` for the ``with`` block, or refuse at once.

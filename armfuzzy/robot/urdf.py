@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import URDFError
+from ..core.files import check_input_file
 
 #: Joint types that Pinocchio maps to one actuated degree of freedom with nq == nv.
 _SUPPORTED_JOINTS = {"revolute", "prismatic"}
@@ -78,8 +79,7 @@ def check_urdf(path: str | Path, continuous: str = "refuse") -> ET.Element:
     path = Path(path)
     if path.is_dir():
         raise URDFError(f"{path} is a folder, not a URDF file: give the .urdf file in it")
-    if not path.is_file():
-        raise URDFError(f"URDF file not found: {path}")
+    path = check_input_file(path, "URDF file", URDFError)
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:

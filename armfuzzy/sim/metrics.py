@@ -39,11 +39,34 @@ THESIS_ITAE_DISTURBANCE_1 = {"smc": 10.02, "fsmc": 8.25, "afsmc": 5.12}
 
 
 def _check(result: SimulationResult) -> None:
-    if result.t.shape[0] < 2:
+    if not isinstance(result, SimulationResult):
         raise InputError(
-            f"indices need at least 2 samples; the result has {result.t.shape[0]} "
+            f"indices are computed from a SimulationResult (of simulate), got "
+            f"{type(result).__name__}"
+        )
+    t, q = np.asarray(result.t), np.asarray(result.q)
+    if t.ndim != 1 or t.shape[0] < 2:
+        raise InputError(
+            f"indices need at least 2 samples; the result has {t.shape[0] if t.ndim else 0} "
             "(a record_every as long as the run?)"
         )
+    if q.ndim not in (2, 3) or q.shape[0] != t.shape[0]:
+        raise InputError(
+            f"result.q has shape {q.shape}; it must be (T, n) or (T, B, n) with T = {t.shape[0]} "
+            "samples of result.t"
+        )
+    for name in ("v", "tau"):
+        if np.shape(getattr(result, name)) != q.shape:
+            raise InputError(
+                f"result.{name} has shape {np.shape(getattr(result, name))}, result.q {q.shape}"
+            )
+    if np.shape(result.diverged) != q.shape[1:-1]:
+        raise InputError(
+            f"result.diverged has shape {np.shape(result.diverged)}; the result's batch is "
+            f"{q.shape[1:-1]}"
+        )
+    if not np.all(np.diff(t) > 0):
+        raise InputError("result.t must increase sample by sample (time runs forward)")
 
 
 def _integrate(y: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -649,6 +649,13 @@ def run_campaign(
     for fam in families:
         if fam not in FAMILIES:
             raise InputError(f"unknown family {fam!r}; valid: {', '.join(FAMILIES)}")
+    from ..control.controllers import REGISTRY
+
+    if isinstance(controllers, str) or not controllers:
+        raise InputError(f"controllers must be a non-empty list of {', '.join(REGISTRY)}")
+    for ctrl in controllers:
+        if ctrl not in REGISTRY:
+            raise InputError(f"unknown controller {ctrl!r}; valid: {', '.join(REGISTRY)}")
     if adaptation and not {"afsmc", "fsmc"} <= set(controllers):
         raise InputError("the adaptation study compares afsmc and fsmc: keep both controllers")
     plans = _plans(str(robot), b, seed, controllers, families)

@@ -88,9 +88,10 @@ import numpy as np
 
 from ..control.trajectories import Reference
 from ..core.errors import ArmfuzzyWarning, InputError
-from ..core.files import atomic_output, check_output_file, write_text_atomic
-from ..core.locks import output_lock
+from ..core.files import atomic_output, check_input_file, check_output_file, write_text_atomic
+from ..core.locks import lock_beside, output_lock
 from ..sim import waveforms as wf
+from ..sim.engine import MAX_TICKS
 from .executors import DASK_HINT, Executor, make_executor
 from .scenarios import Scenario
 
@@ -317,7 +318,9 @@ class Study:
         put("random", checked)
         if isinstance(self.samples, bool) or not _is_number(self.samples):
             raise _fail("samples", f"must be an integer >= 1, got {self.samples!r}")
-        if int(self.samples) != self.samples or self.samples < 1:
+        if not math.isfinite(self.samples) or int(self.samples) != self.samples:
+            raise _fail("samples", f"must be an integer >= 1, got {self.samples!r}")
+        if self.samples < 1:
             raise _fail("samples", f"must be an integer >= 1, got {self.samples!r}")
         if self.samples > 1 and not checked:
             raise _fail(
@@ -378,10 +381,17 @@ class Study:
         if not _is_number(self.dt) or not 0 < self.dt < math.inf:
             raise _fail("dt", f"must be a number of seconds > 0, got {self.dt!r}")
         put("dt", float(self.dt))
-        if isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, int):
+        if isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, int | np.integer):
             raise _fail("chunk_size", f"must be an integer >= 1, got {self.chunk_size!r}")
         if self.chunk_size < 1:
             raise _fail("chunk_size", f"must be an integer >= 1, got {self.chunk_size!r}")
+        put("chunk_size", int(self.chunk_size))
+        if self.n_runs > MAX_RUNS:
+            raise _fail(
+                "samples",
+                f"the study has {self.n_runs:.3g} runs (grid x samples x controllers), beyond "
+                f"{MAX_RUNS:.0e}: split it into studies",
+            )
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -411,7 +421,7 @@ class Study:
                 raise InputError(
                     f"reading a TOML spec on Python 3.10 needs tomli; install it with: {DASK_HINT}"
                 ) from None
-        p = Path(path)
+        p = check_input_file(path, "study spec")
         try:
             text = p.read_text(encoding="utf-8")
         except OSError as exc:
@@ -526,6 +536,22 @@ class Study:
         """
         robot = cached_robot(self.robot)
         sc = cached_scenario(self.robot, self.scenario, self.duration)
+        duration = sc.duration if self.duration is None else self.duration
+        ticks = duration / self.dt
+        if not 1 <= ticks <= MAX_TICKS:
+            raise _fail(
+                "duration" if self.duration is not None else "dt",
+                f"duration {duration:g} s at dt = {self.dt:g} s is {ticks:.3g} control periods: "
+                f"give at least one and at most {MAX_TICKS:.0e}",
+            )
+        for ctrl, table in self.gains.items():
+            for g, value in table.items():
+                if np.ndim(value) > 1:
+                    raise _fail(
+                        f"gains.{ctrl}.{g}",
+                        "a spec's gain is one value or one per joint; values per run go in "
+                        "[gain_grid]",
+                    )
         varies = set(self.grid) | set(self.random)
         if "disturbance_scale" in varies and sc.disturbance is None:
             raise _fail(
@@ -554,6 +580,10 @@ def _plain(value: object) -> object:
     if isinstance(value, tuple):
         return list(value)
     return value
+
+
+#: The most runs one study may have (its run table lives in memory while it is planned).
+MAX_RUNS = 10**8
 
 
 # --------------------------------------------------------------------------------- chunks
@@ -1383,8 +1413,7 @@ def run_study(
     out_path = check_output_file(Path(out), "--out")
     _pyarrow()
     study.check()
-    lock = out_path.with_name(f".{out_path.name}.lock")
-    with output_lock(lock, f"--out {out_path}"):
+    with output_lock(lock_beside(out_path), f"--out {out_path}"):
         return _run_locked(
             study,
             out_path,

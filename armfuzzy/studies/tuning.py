@@ -28,7 +28,7 @@ existing gains file at PATH is not replaced by gains that do not work.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,6 +39,7 @@ from ..control.controllers import REGISTRY, default_gains, make_controller
 from ..control.gains import save_gains
 from ..core.errors import InputError
 from ..core.files import check_output_file
+from ..core.locks import lock_beside, output_lock
 from ..core.validation import choice, positive_int
 from ..robot.model import RobotModel
 from ..sim.metrics import itae
@@ -579,32 +580,40 @@ def tune(
         )
         init_pos[0] = np.clip(start, lo, hi)
 
-    saved = np.random.get_state()  # noqa: NPY002 - pyswarms uses the legacy global generator
-    try:
-        np.random.seed(seed)  # noqa: NPY002
-        with _quiet_pyswarms():
-            optimizer = ps.single.GlobalBestPSO(
-                n_particles=int(n_particles),
-                dimensions=dims,
-                options=opts,
-                bounds=(lo, hi),
-                init_pos=init_pos,
-            )
-        best_cost, best_pos = optimizer.optimize(objective, iters=int(iters), verbose=False)
-    except KeyboardInterrupt:
-        if not iteration_costs:
-            raise
-        partial = best_so_far(interrupted=True)
-        raise TuningInterrupted(partial, _keep(partial, ckpt)) from None
-    finally:
-        np.random.set_state(saved)  # noqa: NPY002
-        if bar is not None:
-            bar.close()
+    # One writer per gains file: a second tune (or a sweep) to the same file is refused.
+    with ExitStack() as lock:
+        if ckpt is not None:
+            lock.enter_context(output_lock(lock_beside(ckpt), f"checkpoint file {ckpt}"))
+        saved = np.random.get_state()  # noqa: NPY002 - pyswarms uses the legacy global generator
+        try:
+            np.random.seed(seed)  # noqa: NPY002
+            with _quiet_pyswarms():
+                optimizer = ps.single.GlobalBestPSO(
+                    n_particles=int(n_particles),
+                    dimensions=dims,
+                    options=opts,
+                    bounds=(lo, hi),
+                    init_pos=init_pos,
+                )
+            best_cost, best_pos = optimizer.optimize(objective, iters=int(iters), verbose=False)
+        except KeyboardInterrupt:
+            if not iteration_costs:
+                raise
+            partial = best_so_far(interrupted=True)
+            raise TuningInterrupted(partial, _keep(partial, ckpt)) from None
+        finally:
+            np.random.set_state(saved)  # noqa: NPY002
+            if bar is not None:
+                bar.close()
 
-    final = result(
-        best_cost, best_pos, optimizer.cost_history, interrupted=False, done=len(iteration_costs)
-    )
-    _keep(final, ckpt)
+        final = result(
+            best_cost,
+            best_pos,
+            optimizer.cost_history,
+            interrupted=False,
+            done=len(iteration_costs),
+        )
+        _keep(final, ckpt)
     return final
 
 
