@@ -200,6 +200,10 @@ BAD_ARGS = {
         ["simulate", "--controller", "smc", "--scenario", "payload", "--plot", ""],
         ["--plot is empty"],
     ),
+    "robot-empty": (
+        ["simulate", "--controller", "smc", "--scenario", "payload", "--robot", ""],
+        ["the robot name is empty"],
+    ),
     "robot-is-a-folder": (
         ["simulate", "--controller", "smc", "--scenario", "payload", "--robot", "/tmp"],
         ["robot '/tmp' is a folder", "give its .urdf file"],

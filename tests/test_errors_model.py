@@ -411,14 +411,20 @@ def test_an_inverted_position_range_names_its_joint(tmp_path, nth, joint):
         RobotModel(path)
 
 
+@pytest.mark.parametrize("mass", ["1e30", "1e308"])
 @pytest.mark.parametrize("nth, link", [(0, "link1"), (1, "link2"), (2, "link3")])
-def test_an_absurd_mass_is_named_with_its_cause_not_the_neighbour(tmp_path, nth, link):
-    """1e30 kg on a link was reported as another joint having no effective inertia."""
-    path = _nth_variant(tmp_path, '<mass value="10"/>', '<mass value="1e30"/>', nth)
-    with pytest.raises(URDFError) as info:
-        RobotModel(path)
+def test_an_absurd_mass_is_named_with_its_cause_not_the_neighbour(tmp_path, nth, link, mass):
+    """1e30 kg on a link was reported as another joint having no effective inertia; 1e308
+    printed numpy's overflow warnings first."""
+    import warnings
+
+    path = _nth_variant(tmp_path, '<mass value="10"/>', f'<mass value="{mass}"/>', nth)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow warning before the error
+        with pytest.raises(URDFError) as info:
+            RobotModel(path)
     text = str(info.value)
-    assert f"link '{link}' mass 1e+30 kg" in text and "double precision" in text, text
+    assert f"link '{link}' mass {float(mass):g} kg" in text and "double precision" in text, text
 
 
 def _model_with(change) -> object:
@@ -466,3 +472,53 @@ def test_impossible_physics_is_refused_on_the_pinocchio_model_path(change, fragm
 def test_a_folder_given_as_a_urdf_says_so(tmp_path):
     with pytest.raises(URDFError, match=f"{tmp_path} is a folder, not a URDF file"):
         RobotModel(tmp_path)
+
+
+_J2_LIMIT = (
+    '<limit lower="-6.283185307179586" upper="6.283185307179586" effort="10000" velocity="100"/>'
+)
+
+
+@pytest.mark.parametrize(
+    "old, new, fragment",
+    [
+        (
+            '<axis xyz="0 0 1"/>',
+            '<axis xyz="nan 0 1"/>',
+            "joint 'joint2' <axis xyz> must be finite",
+        ),
+        ('<axis xyz="0 0 1"/>', '<axis xyz="0 1"/>', "needs 3 numbers"),
+        ('<origin xyz="1 0 0" rpy="0 0 0"/>', '<origin xyz="1 0 0" rpy="a b c"/>', "not a number"),
+        (_J2_LIMIT, "", "revolute joint 'joint2' has no <limit>"),
+        (
+            _J2_LIMIT,
+            _J2_LIMIT.replace('lower="-6.283185307179586"', 'lower="nan"'),
+            "joint 'joint2' limit lower must be finite",
+        ),
+        (
+            _J2_LIMIT,
+            _J2_LIMIT.replace('velocity="100"', 'velocity="nan"'),
+            "joint 'joint2' limit velocity must be finite",
+        ),
+        ('<child link="link2"/>', '<child link="link9"/>', "child link 'link9' is not defined"),
+        ('<parent link="link1"/>', '<parent link="link3"/>', "cycle"),
+        ('<joint name="joint2"', '<joint name="joint1"', "joint 'joint1' is defined twice"),
+    ],
+)
+def test_urdfs_urdfdom_refuses_are_named_by_joint(tmp_path, capfd, old, new, fragment):
+    """urdfdom printed lines of its own on stderr and Pinocchio's message named no joint."""
+    text = default_urdf_path().read_text()
+    joint2 = re.search(r'<joint name="joint2".*?</joint>', text, re.S)
+    assert joint2 is not None
+    block = joint2.group(0)
+    if old in block:  # change joint2 (the first occurrence otherwise)
+        text = text.replace(block, block.replace(old, new, 1))
+    else:
+        assert old in text
+        text = text.replace(old, new, 1)
+    path = tmp_path / "bad.urdf"
+    path.write_text(text)
+    with pytest.raises(URDFError) as info:
+        RobotModel(path)
+    assert fragment in str(info.value), str(info.value)
+    assert capfd.readouterr().err == ""  # nothing from urdfdom on stderr

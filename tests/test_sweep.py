@@ -912,3 +912,26 @@ def _wave(t):
     import math
 
     return math.sin(t), math.cos(t), -math.sin(t)
+
+
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"out": 5}, "--out must be a path, got 5"),
+        ({"out": None}, "--out must be a path, got None"),
+        ({"out": "r.parquet", "timeout": float("nan")}, "timeout must be a finite number"),
+        ({"out": "r.parquet", "executor": object()}, "executor must be one of"),
+    ],
+)
+def test_run_study_arguments_are_named(kwargs, fragment, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sweep, "evaluate_chunk", _must_not_run)
+    with pytest.raises(InputError, match=re.escape(fragment)):
+        run_study(SMALL, **kwargs)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_mass_scale_beyond_double_precision_is_refused():
+    """payload_scale = 1e308 overflowed (three numpy warnings) and every row failed."""
+    with pytest.raises(InputError, match=r"grid.payload_scale: 1e\+308 x the plant's masses"):
+        Study(controllers=("smc",), grid={"payload_scale": [1e308]})

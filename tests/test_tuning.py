@@ -427,6 +427,7 @@ def test_a_swarm_that_only_diverges_is_a_failed_tuning_not_a_result(robot, tmp_p
         ({"upper": [1.0] * 8 + ["x"]}, "upper bounds must be a list of numbers"),
         ({"lower": [np.nan] + [0.0] * 8}, "lower bounds must be finite numbers: kp1 = nan"),
         ({"upper": [1e3] * 8 + [np.inf]}, "upper bounds must be finite numbers: kd3 = inf"),
+        ({"lower": [5.0] * 9, "upper": [5.0] + [10.0] * 8}, "lower bound == upper bound for kp1"),
     ],
 )
 def test_bad_pso_options_and_bounds_are_named_before_any_run(kwargs, fragment, monkeypatch):

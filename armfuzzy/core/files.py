@@ -67,7 +67,7 @@ def _target(path: str | Path, what: str = "output file") -> Path:
         raise InputError(f"{what} {p} is a loop of symbolic links: point it at a file") from None
 
 
-def _nonempty(path: str | Path, what: str) -> Path:
+def _nonempty(path: str | os.PathLike, what: str) -> Path:
     # Path("") is ".": an empty option value would silently mean the current folder.
     if isinstance(path, str) and not path.strip():
         raise InputError(f"{what} is empty: give a path")
@@ -166,7 +166,9 @@ def check_output_dir(path: str | Path, what: str = "output folder") -> Path:
     return p
 
 
-def check_input_file(path: str | Path, what: str, error: type[Exception] = InputError) -> Path:
+def check_input_file(
+    path: str | os.PathLike, what: str, error: type[Exception] = InputError
+) -> Path:
     """``path`` if it is a regular file to read, else ``error`` saying what it is instead (empty,
     a loop or dangling symbolic link, a folder, a FIFO or device, missing).
 

@@ -356,7 +356,8 @@ class RobotModel:
             where = str(path)
             full = self._build_from_urdf(path, continuous, package_dirs, check_visual_meshes)
         _check_joint_types(full, where)
-        _check_limits_and_masses(full, where)
+        with np.errstate(all="ignore"):  # an absurd mass overflows: named below, not warned
+            _check_limits_and_masses(full, where)
         self._where = where
         self._full_model = full
         model, locked, self._locked_ids, self._q_ref = self._reduce(
@@ -369,11 +370,13 @@ class RobotModel:
             )
         if model.nv == 0:
             raise URDFError(f"{where}: the model has zero joints")
-        _check_inertias(model, where)
+        with np.errstate(all="ignore"):
+            _check_inertias(model, where)
         self._init_from_model(model, tool_frame)
 
     def _build_from_urdf(self, path, continuous, package_dirs, check_visual_meshes) -> pin.Model:
-        root = check_urdf(path, continuous=continuous)
+        with np.errstate(all="ignore"):
+            root = check_urdf(path, continuous=continuous)
         dirs = [Path(d) for d in package_dirs] if package_dirs is not None else []
         self.package_dirs = dirs + [d for d in default_package_dirs(path) if d not in dirs]
         if check_visual_meshes:

@@ -137,6 +137,10 @@ def names() -> list[str]:
 def spec(name: str) -> RobotSpec:
     """The preset of a named robot (URDF, tool frame, locked joints)."""
     if name not in _SPECS:
+        if not str(name).strip():
+            raise InputError(
+                f"the robot name is empty; robots: {names()} or a path ending in .urdf"
+            )
         if Path(name).is_dir():
             urdfs = sorted(p.name for p in Path(name).glob("*.urdf"))[:3]
             hint = f" (it holds {', '.join(urdfs)})" if urdfs else ""

@@ -132,13 +132,68 @@ def check_urdf(path: str | Path, continuous: str = "refuse") -> ET.Element:
                 f"(principal moments {eig.round(6).tolist()} kg m^2): no rigid body has it"
             )
 
+    link_names = [el.get("name") for el in root.findall("link")]
+    if None in link_names:
+        raise URDFError(f"{path}: a <link> has no name")
+    for lname in link_names:
+        if link_names.count(lname) > 1:
+            raise URDFError(f"{path}: link {lname!r} is defined twice")
+    joint_names = [el.get("name") for el in root.findall("joint")]
+    for jn in joint_names:
+        if jn is None:
+            raise URDFError(f"{path}: a <joint> has no name")
+        if joint_names.count(jn) > 1:
+            raise URDFError(f"{path}: joint {jn!r} is defined twice")
+
     n_actuated = 0
     parent_of: dict[str, str] = {}
+    child_of: dict[str, str] = {}
     for joint in root.findall("joint"):
         jtype = joint.get("type", "")
         jname = joint.get("name", "?")
         if jtype not in _ALL_JOINTS:
             raise URDFError(f"{path}: joint {jname!r} has unknown type {jtype!r}")
+        # What urdfdom refuses with lines of its own on stderr and a message naming no joint.
+        ends: dict[str, str] = {}
+        for tag in ("parent", "child"):
+            end = joint.find(tag)
+            ref = end.get("link") if end is not None else None
+            if ref is None:
+                raise URDFError(f"{path}: joint {jname!r} has no <{tag} link=...>")
+            if ref not in link_names:
+                raise URDFError(f"{path}: joint {jname!r} {tag} link {ref!r} is not defined")
+            ends[tag] = ref
+        child_of[ends["child"]] = ends["parent"]
+        for tag, keys in (("origin", ("xyz", "rpy")), ("axis", ("xyz",))):
+            node = joint.find(tag)
+            for key in keys:
+                text = node.get(key) if node is not None else None
+                if text is None:
+                    continue
+                parts = text.split()
+                if len(parts) != 3:
+                    raise URDFError(
+                        f"{path}: joint {jname!r} <{tag} {key}={text!r}> needs 3 numbers"
+                    )
+                for x in parts:
+                    _float(x, f"joint {jname!r} <{tag} {key}>", path)
+        if jtype in _SUPPORTED_JOINTS:
+            limit = joint.find("limit")
+            if limit is None:
+                raise URDFError(
+                    f"{path}: {jtype} joint {jname!r} has no <limit> (the URDF format requires "
+                    "effort and velocity, and lower and upper for a revolute or prismatic joint)"
+                )
+            for key in ("lower", "upper", "effort", "velocity"):
+                text = limit.get(key)
+                if text is not None:
+                    _float(text, f"joint {jname!r} limit {key}", path)
+        dynamics = joint.find("dynamics")
+        if dynamics is not None:
+            for key in ("damping", "friction"):
+                text = dynamics.get(key)
+                if text is not None:
+                    _float(text, f"joint {jname!r} dynamics {key}", path)
         if jtype in ("floating", "planar"):
             raise URDFError(
                 f"{path}: joint {jname!r} is {jtype!r}: a floating (mobile) base is not "
@@ -162,6 +217,16 @@ def check_urdf(path: str | Path, continuous: str = "refuse") -> ET.Element:
             parent_of[child_link] = jname
         if jtype in _SUPPORTED_JOINTS or jtype == "continuous":
             n_actuated += 1
+    for start in child_of:
+        seen = {start}
+        here = start
+        while here in child_of:
+            here = child_of[here]
+            if here in seen:
+                raise URDFError(
+                    f"{path}: the joints form a cycle through link {here!r}: a URDF is a tree"
+                )
+            seen.add(here)
     if n_actuated == 0:
         raise URDFError(f"{path}: the URDF has no revolute or prismatic joint (zero joints)")
     return root

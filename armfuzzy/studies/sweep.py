@@ -90,6 +90,7 @@ from ..control.trajectories import Reference
 from ..core.errors import ArmfuzzyWarning, InputError
 from ..core.files import atomic_output, check_input_file, check_output_file, write_text_atomic
 from ..core.locks import lock_beside, output_lock
+from ..core.validation import positive_float
 from ..sim import waveforms as wf
 from ..sim.engine import MAX_TICKS
 from .executors import DASK_HINT, Executor, make_executor
@@ -181,8 +182,19 @@ def _values(x: object, where: str, *, positive: bool) -> tuple[float, ...]:
             raise _fail(where, f"must be finite numbers, got {v!r}")
         if (positive and v <= 0) or v < 0:
             raise _fail(where, f"values must be {'> 0' if positive else '>= 0'}, got {v!r}")
+        if where.split(".")[-1] in _MASS_PARAMETERS and v > MAX_MASS_SCALE:
+            raise _fail(
+                where,
+                f"{v:g} x the plant's masses is beyond {MAX_MASS_SCALE:g} (the mass range M(q) "
+                "holds in double precision)",
+            )
         out.append(float(v))
     return tuple(out)
+
+
+#: Parameters that scale the plant's masses, and the largest scale they take.
+_MASS_PARAMETERS = ("payload_scale", "model_error")
+MAX_MASS_SCALE = 1e12
 
 
 def _positive(name: str) -> bool:
@@ -1410,7 +1422,13 @@ def run_study(
     """
     if not isinstance(study, Study):
         raise InputError(f"run_study needs a Study, got {type(study).__name__}")
-    out_path = check_output_file(Path(out), "--out")
+    if executor is not None and not callable(getattr(executor, "map_unordered", None)):
+        raise InputError(
+            f"executor must be one of armfuzzy.studies.executors (map_unordered), got "
+            f"{type(executor).__name__}"
+        )
+    timeout = positive_float(timeout, "timeout", "s")
+    out_path = check_output_file(out, "--out")  # type: ignore[arg-type]  # checked there
     _pyarrow()
     study.check()
     with output_lock(lock_beside(out_path), f"--out {out_path}"):

@@ -321,6 +321,13 @@ def _check_bounds(
                 f"{which} bounds must be finite numbers: "
                 + ", ".join(f"{names[i]} = {values[i]}" for i in bad)
             )
+    same = np.flatnonzero(lo == hi)
+    if same.size:
+        raise InputError(
+            "lower bound == upper bound for "
+            + ", ".join(f"{names[i]} ({lo[i]})" for i in same)
+            + ": PSO searches a range; fix a gain with base_gains instead"
+        )
     bad = np.flatnonzero(lo > hi)
     if bad.size:
         raise InputError(
