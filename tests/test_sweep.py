@@ -935,3 +935,35 @@ def test_a_mass_scale_beyond_double_precision_is_refused():
     """payload_scale = 1e308 overflowed (three numpy warnings) and every row failed."""
     with pytest.raises(InputError, match=r"grid.payload_scale: 1e\+308 x the plant's masses"):
         Study(controllers=("smc",), grid={"payload_scale": [1e308]})
+
+
+@pytest.mark.slow
+def test_ctrl_c_on_workers_is_one_line_and_keeps_the_parts(tmp_path):
+    """SIGINT to a sweep on a 2-worker LocalCluster: exit 130, one line (every worker printed a
+    KeyboardInterrupt traceback before: 67 lines), the finished parts kept for --resume."""
+    import signal
+    import subprocess
+    import sys
+
+    spec = tmp_path / "s.toml"
+    scales = ", ".join(f"{0.1 * i:.1f}" for i in range(1, 40))
+    spec.write_text(
+        'controllers = ["smc", "fsmc"]\nscenario = "disturbance-1"\nduration = 6.0\n'
+        f"chunk_size = 2\n[grid]\ndisturbance_scale = [{scales}]\n"
+    )
+    out = tmp_path / "r.parquet"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "import sys; from armfuzzy.cli import main; sys.exit(main())",
+         "sweep", str(spec), "--out", str(out), "--workers", "2", "--quiet"],
+        stderr=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
+    parts = sweep.parts_dir(out)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list(parts.glob("chunk-*.parquet")):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 130, err
+    assert err.splitlines() == [err.strip()] and "rerun with --resume" in err, err
+    assert list(parts.glob("chunk-*.parquet"))

@@ -18,6 +18,8 @@ import itertools
 import logging
 import os
 import re
+import signal
+import threading
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
@@ -43,6 +45,11 @@ _OTHER_SCHEMES = {
     "ucx": "needs ucx-py",
     "inproc": "is within one process only",
 }
+
+
+def _main_thread() -> bool:
+    # signal.signal works in the main thread only (a caller may run studies in a thread).
+    return threading.current_thread() is threading.main_thread()
 
 
 def max_workers() -> int:
@@ -247,13 +254,21 @@ def make_executor(
             )
         dd = require_dask("--workers")
         # Worker processes print their own startup lines; keep the terminal for the progress bar.
-        cluster = dd.LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",  # a free port: never "8787 is already in use"
-            silence_logs=logging.ERROR,
-        )
+        # The worker processes start with SIGINT ignored (inherited): Ctrl-C interrupts this
+        # process, which saves its work and closes the cluster, instead of every worker printing
+        # a KeyboardInterrupt traceback of its own.
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
+        try:
+            cluster = dd.LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",  # a free port: never "8787 is already in use"
+                silence_logs=logging.ERROR,
+            )
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
         return DaskExecutor(dd.Client(cluster, set_as_default=False), cluster)
     assert scheduler is not None
     check_scheduler_address(scheduler)
