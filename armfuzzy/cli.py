@@ -324,6 +324,20 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"armfuzzy: {exc}", file=sys.stderr)
         return 130
     print(summary.line())
+    if summary.n_failed:
+        import pyarrow.parquet as pq
+
+        errors = pq.read_table(summary.out, columns=["status", "error"]).to_pydict()
+        first = next(e for st, e in zip(errors["status"], errors["error"]) if st == "failed")
+        n = summary.n_failed
+        what = "every run" if n == summary.n_runs else f"{n} run{'s' if n != 1 else ''}"
+        print(
+            f"armfuzzy: {'error' if what == 'every run' else 'warning'}: {what} of the study "
+            f"failed (the table's error column; the first: {_one_line(first)})",
+            file=sys.stderr,
+        )
+        if what == "every run":
+            return 2
     return 0
 
 

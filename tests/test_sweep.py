@@ -967,3 +967,29 @@ def test_ctrl_c_on_workers_is_one_line_and_keeps_the_parts(tmp_path):
     assert proc.returncode == 130, err
     assert err.splitlines() == [err.strip()] and "rerun with --resume" in err, err
     assert list(parts.glob("chunk-*.parquet"))
+
+
+@pytest.mark.parametrize("failing", ["all", "one"])
+def test_the_cli_says_when_runs_failed(tmp_path, monkeypatch, capsys, failing):
+    """Every run failed used to exit 0 with no word; now exit 2 (some: a warning), the first
+    error quoted."""
+    real = sweep._simulate_chunk
+
+    def flaky(chunk):
+        if failing == "all" or chunk.index == 1:
+            raise RuntimeError(f"boom in chunk {chunk.index}")
+        return real(chunk)
+
+    monkeypatch.setattr(sweep, "_simulate_chunk", flaky)
+    spec = tmp_path / "s.toml"
+    spec.write_text('controllers = ["smc"]\nduration = 0.1\nchunk_size = 1\n'
+                    "[grid]\ndisturbance_scale = [1.0, 2.0]\n")  # fmt: skip
+    code = main(["sweep", str(spec), "--out", str(tmp_path / "r.parquet"), "--quiet"])
+    out, err = capsys.readouterr()
+    assert "2 runs" in out and err.count("\n") == 1, err
+    if failing == "all":
+        assert code == 2 and err.startswith("armfuzzy: error: every run of the study failed")
+        assert "boom in chunk 0" in err
+    else:
+        assert code == 0 and err.startswith("armfuzzy: warning: 1 run of the study failed")
+        assert "boom in chunk 1" in err
