@@ -30,9 +30,12 @@ USER, N_USER_ROWS = 38, 12
 #: The measured state of a run with sensors (realism): the law reads it from W[Q], W[V] while
 #: the true state waits here, then the two are swapped back (the kernels' swap_measured).
 QM, VM = USER + N_USER_ROWS, USER + N_USER_ROWS + 1
-#: A realism's torque path: the setpoint u (after delay, quantisation, saturation) of the tick.
-TAU_SET = VM + 1
-N_ROWS = TAU_SET + 1
+#: A realism's torque path (realism's _actuate writes the four in this order): the setpoint u
+#: (after delay, quantisation, saturation), the current loop's offset tau_a - u, the plant's torque
+#: at the first RK4 stage, and tau_a now; then the plant torque at each of the four RK4 stages.
+TAU_SET, DEV, FIRST, TAU_NOW = VM + 1, VM + 2, VM + 3, VM + 4
+WS1, WS2, WS3, WS4 = VM + 5, VM + 6, VM + 7, VM + 8
+N_ROWS = WS4 + 1
 
 #: How the compiled tick forms the torque from the law's rows (TickLaw.torque): W[TAU_SW] alone
 #: (no model), the RNEA of W[ACC] alone, or the RNEA plus W[TAU_SW].

@@ -38,7 +38,9 @@ from ..control.workspace import (  # the laws' contract: rows of W, law codes, g
     C_KI,
     C_KP,
     CTC,
+    DEV,
     EDOT,
+    FIRST,
     INT_NEXT,
     KHAT_NEXT,
     OUT,
@@ -67,6 +69,8 @@ from ..control.workspace import (  # the laws' contract: rows of W, law codes, g
     VD,
     VM,
     VP,
+    WS1,
+    WS2,
     E,
     Q,
     S,
@@ -295,6 +299,62 @@ def record(W, rec, src, k, every):
             for b in range(W.shape[1]):
                 for j in range(W.shape[2]):
                     rec[m, kr, b, j] = W[row, b, j]
+
+
+@njit(cache=True, nogil=True)
+def torque_first(W, sp, mode, first, disturbed):
+    """A realism's plant torque at a substep's first RK4 stage, into W[WS1]: at the tick's first
+    substep (``first``) the torque path's W[FIRST] (+ the disturbance W[TAU_D]); later ones
+    :func:`torque_stage`'s torque from W[U1] at the state W[V] (realism's ``_stage_input``)."""
+    lag, friction = mode & 1, mode & 2
+    for b in range(W.shape[1]):
+        for j in range(W.shape[2]):
+            if first:
+                x = W[FIRST, b, j]
+                if disturbed:
+                    x = x + W[TAU_D, b, j]
+            else:
+                x = W[U1, b, j]
+                if lag:
+                    x = x + W[DEV, b, j] * sp[5, j]
+                if friction:
+                    s = W[V, b, j]
+                    r = s / sp[4, j]
+                    level = sp[1, j] + (sp[2, j] - sp[1, j]) * math.exp(-r * r)
+                    x = x - (sp[0, j] * s + level * math.tanh(s / sp[3, j]))
+            W[WS1, b, j] = x
+
+
+@njit(cache=True, nogil=True)
+def torque_stage(a, W, which, c, sp, mode):
+    """:func:`stage` for a realism with a torque path (realism's ``_stage_with_input``, the same
+    operations in its order): the next stage's state, ``a`` kept in W[A1|A2|A3], and that stage's
+    plant torque into W[WS2|WS3|WS4]: W[U2] (W[U3] for the last stage) + the current loop's
+    offset W[DEV] x exp(-s / T) (``sp[5]``), less the friction at the stage's velocity
+    (``sp[0:5]``); ``mode``: 1 lag, 2 friction, 3 both."""
+    B = W.shape[1]
+    n = W.shape[2]
+    vk = V if which == 0 else (V2 if which == 1 else V3)
+    qo = Q2 + 2 * which
+    ar = A1 + which
+    u_row = U3 if which == 2 else U2
+    w_row = WS2 + which
+    lag, friction = mode & 1, mode & 2
+    for b in range(B):
+        for j in range(n):
+            ak = a[b * n + j]
+            W[qo, b, j] = W[Q, b, j] + c * W[vk, b, j]
+            s = W[V, b, j] + c * ak
+            W[qo + 1, b, j] = s
+            W[ar, b, j] = ak
+            x = W[u_row, b, j]
+            if lag:
+                x = x + W[DEV, b, j] * sp[5, j]
+            if friction:
+                r = s / sp[4, j]
+                level = sp[1, j] + (sp[2, j] - sp[1, j]) * math.exp(-r * r)
+                x = x - (sp[0, j] * s + level * math.tanh(s / sp[3, j]))
+            W[w_row, b, j] = x
 
 
 @njit(cache=True, nogil=True)

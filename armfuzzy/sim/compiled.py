@@ -72,7 +72,7 @@ def run(
     schedule: MassSchedule | None = None,
     payload: Payload | None = None,
     sensors: tuple[Any, np.ndarray] | None = None,
-    actuators: tuple[Any, Any] | None = None,
+    actuators: Any = None,
     extra_rows: dict[str, int] | None = None,
     scratch: tuple[str, ...] = (),
 ) -> bool:
@@ -94,10 +94,11 @@ def run(
     state at t = 0 ``(2, B, n)``; every later tick is measured by ``bound.measure`` into
     W[QM], W[VM] after the RK4 combine, and the law and its RNEA see the measured state
     (:func:`~armfuzzy.sim._tick_kernel.swap_measured`) while the plant moves on from the true one.
-    ``actuators``: ``(bound, plant_tick)`` for a realism with a torque path (delay, quantisation,
-    current loop, friction): after the law, ``bound.actuate`` forms the setpoint and the applied
-    torque from the command and ``plant_tick`` (realism's RK4 tick) moves the plant, as realism's
-    loop does. ``extra_rows``: recorded names beyond the law's and their rows; ``scratch``:
+    ``actuators``: the fitted realism (``bound``) of a run with a torque path (delay,
+    quantisation, current loop, friction): after the law, ``bound.actuate`` forms the setpoint
+    and the applied torque from the command into the workspace, and the kernels
+    ``torque_first``/``torque_stage`` give each RK4 stage its plant torque, as realism's loop
+    does. ``extra_rows``: recorded names beyond the law's and their rows; ``scratch``:
     names recorded into ``recorder.scratch`` only (buffers the caller needs, not in the
     result)."""
     from .engine import Failure
@@ -240,37 +241,41 @@ def run(
                     out[i] = aba(mi, di, qs[i], vs[i], us[i])
 
     if actuators is not None:
-        # A realism's torque path (delay, quantisation, saturation, current loop, friction): its
-        # actuators and its own RK4 tick (realism's _integrate_tick: the same operations as its
-        # loop), around the compiled law and sample.
-        bound_a, plant_tick = actuators
+        # A realism's torque path (delay, quantisation, saturation, current loop, friction):
+        # realism's actuators into the workspace, then its RK4 tick as kernels (torque_first,
+        # torque_stage: the operations of realism's _integrate_tick in its order) around the
+        # four ABA, after the compiled law and sample.
+        bound_a = actuators
         act = bound_a.actuate
         mode = int(bound_a.lag) | 2 * int(bound_a.friction)
         factors = bound_a.stage_params(h, substeps) if mode else []
-        blocks = tuple(np.empty((3, 3, B, n)))
-        buf = (*blocks, *(row for block in blocks for row in block))
-        block_shape = (2, B, n)
-        aba_fn = target._aba_fn()
-        one_a = target._aba_one() if B == 1 else None
-        one_arm = None if one_a is None else (*one_a, tuple(r[0] for b in blocks for r in b))
+        actuated = W[ws.TAU_SET : ws.TAU_NOW + 1]
         record, advance_state = _tk.record, _tk.advance_state
+        torque_first, torque_stage = _tk.torque_first, _tk.torque_stage
+        if one:
+            row1 = [W[r, 0] for r in range(ws.N_ROWS)]
+
+            def plant_aba(qr: int, vr: int, ur: int, ar: int):
+                return aba(m, d, row1[qr], row1[vr], row1[ur])
+        elif arms is not None:
+
+            def plant_aba(qr: int, vr: int, ur: int, ar: int):
+                aba_arms((qr, vr, ur, ar))
+                return flat[ar]
+        else:
+
+            def plant_aba(qr: int, vr: int, ur: int, ar: int):
+                aba_many(threads, pool, cols[qr], cols[vr], cols[ur], cols[ar])
+                return flat[ar]
 
         def torque_path(k: int, t: float, tau_eq, frozen: bool) -> bool:
             """The tick after the law: the command, the actuators, the sample, the plant."""
             finish(
-                tau_eq, W, rec, src, k, every, effort, False, torque, advance, frozen,
-                _wf.NONE_PACKED, Dw, t, half_h, h, False,
+                tau_eq, W, rec, src, k, every, effort, False, torque, advance, frozen, D, Dw, t,
+                half_h, h, False,
             )  # fmt: skip
             W[ws.TAU_CMD] = W[ws.TAU]  # the command (zero for frozen arms)
-            u, applied, dev, first = act(W[ws.TAU_CMD], W[ws.V])
-            W[ws.TAU_SET] = u
-            W[ws.TAU] = applied
-            if disturbed:
-                dist.tick_values.clear()
-                d0 = dist(t)
-                W[ws.TAU_D] = d0
-            else:
-                d0 = dist.zero
+            W[ws.TAU] = act(W[ws.TAU_CMD], W[ws.V], actuated)[1]  # applied, recorded as tau
             record(W, rec, src, k, every)
             advance_state(W, advance, frozen)
             if k == n_ticks:
@@ -280,18 +285,33 @@ def run(
                     bad = ~np.isfinite(tau_c).all(axis=1)
                     guard.handle(k * dt, bad, tau_c.copy(), dist, q, v, q, v)
                 return frozen
-            q_new, v_new, failure = plant_tick(
-                aba_fn, mode, dist, W[ws.Q], W[ws.V], u, dev, first, factors, buf, d0, t, h,
-                substeps, qb, vb, block_shape, one_arm,
-            )  # fmt: skip
-            W[ws.Q], W[ws.V] = q_new, v_new
+            # The setpoint u: the stage torques' base, and the torque the guard is shown.
+            W[ws.TAU] = W[ws.TAU_SET]
+            if not disturbed:
+                W[ws.U1 : ws.U3 + 1] = W[ws.TAU]
+            failure = None
+            for j in range(substeps):
+                if disturbed:
+                    inputs(D, Dw, t + j * h, half_h, h, W)  # U1|U2|U3 = u + d at the stages
+                if mode:
+                    sp1, sp2, sp3 = factors[2 * j], factors[2 * j + 1], factors[2 * j + 2]
+                    torque_first(W, sp1, mode, j == 0, disturbed)
+                    a = plant_aba(ws.Q, ws.V, ws.WS1, ws.A1)
+                    torque_stage(a, W, 0, half_h, sp2, mode)
+                    a = plant_aba(ws.Q2, ws.V2, ws.WS2, ws.A2)
+                    torque_stage(a, W, 1, half_h, sp2, mode)
+                    a = plant_aba(ws.Q3, ws.V3, ws.WS3, ws.A3)
+                    torque_stage(a, W, 2, h, sp3, mode)
+                    a = plant_aba(ws.Q4, ws.V4, ws.WS4, ws.A4)
+                else:  # delay or quantisation alone: the ideal stages on u + d
+                    stage(plant_aba(ws.Q, ws.V, ws.U1, ws.A1), W, 0, half_h)
+                    stage(plant_aba(ws.Q2, ws.V2, ws.U2, ws.A2), W, 1, half_h)
+                    stage(plant_aba(ws.Q3, ws.V3, ws.U2, ws.A3), W, 2, h)
+                    a = plant_aba(ws.Q4, ws.V4, ws.U3, ws.A4)
+                if not combine(a, W, h, qb, vb, frozen):
+                    failure = Failure.note(failure, W[ws.Q], W[ws.V], qb, vb)
             if failure is not None:
-                W[ws.TAU] = u  # the guard names the cause from the setpoint, as realism's loop
                 frozen = diverged(k * dt, failure)
-            elif frozen:  # arms frozen before stay where they were (the loop's guard.hold)
-                held = ~guard.active
-                W[ws.Q][held] = W[ws.QP][held]
-                W[ws.V][held] = 0.0
             if frozen:
                 bound_a.freeze(guard.active)
             return frozen

@@ -736,19 +736,23 @@ class _Bound:
         self._u, self._dev, self._first, self._now = self._out
         _actuate(tau0, self._line, 0, self._act_par, self._applied, tau0, first, self._out)
 
-    def actuate(self, tau_c: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+    def actuate(
+        self, tau_c: np.ndarray, v: np.ndarray, out: np.ndarray | None = None
+    ) -> tuple[np.ndarray, ...]:
         """``(u, tau_a, tau_a - u, first)``: this tick's setpoint (after delay, quantisation
         and saturation), the torque the actuator applies at the tick's start, the lag's offset
         and the plant's torque at the first RK4 stage (``tau_a`` less the friction at the true
         velocity ``v``); the lag state moves on to the next tick. The arrays are this object's
-        buffers, valid until the next call."""
+        buffers, valid until the next call, or the rows of ``out`` ``(4, B, n)`` when given (the
+        compiled loop's workspace: u, tau_a - u, first, tau_a)."""
         if not self.torque_path:
             return tau_c, tau_c, tau_c, tau_c
+        buf = self._out if out is None else out
         _actuate(tau_c, self._line, self._slot, self._act_par, self._applied, v,
-                 self._flags_act, self._out)  # fmt: skip
+                 self._flags_act, buf)  # fmt: skip
         if self.delay:
             self._slot = (self._slot + 1) % self.delay
-        return self._u, (self._now if self.lag else self._u), self._dev, self._first
+        return buf[0], (buf[3] if self.lag else buf[0]), buf[1], buf[2]
 
     def stage_params(self, h: float, substeps: int) -> list[np.ndarray]:
         """Per stage offset ``s = m h / 2`` (m = 0 .. 2 substeps), the ``(6, n)`` rows of
@@ -970,7 +974,7 @@ def simulate_with_realism(
                 if not saturating:  # the ideal tick writes W[TAU_CMD] only when it saturates
                     extra_rows["tau_command"] = ws.TAU
             else:
-                actuators = (bound, _integrate_tick)
+                actuators = bound
             scratch = ("q_measured",) if true_error and "q_measured" not in recorder.signals else ()
             sensors = (bound, np.stack([qm, vm])) if sensing else None
             sched = schedule if schedule.fn is not None else None
