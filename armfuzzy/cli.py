@@ -20,6 +20,7 @@ import numpy as np
 
 from .core.errors import ArmfuzzyError, InputError, MemoryBudgetError, OutputError
 from .core.files import check_output_dir, check_output_file, dumps
+from .core.locks import FOLDER_LOCK, output_lock
 from .report.figures import indices_table
 from .sim.realism import EFFECTS as _EFFECTS
 
@@ -178,6 +179,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _same_file(a: str, b: str) -> bool:
+    """Whether paths ``a`` and ``b`` name one file (False when either cannot be resolved: the
+    output check then names what is wrong with it)."""
+    try:
+        return bool(a.strip()) and Path(a).resolve() == Path(b).resolve()
+    except (OSError, RuntimeError):  # a loop of symbolic links
+        return False
+
+
 def _try_write(write: Callable[[], object]) -> OutputError | None:
     """Run ``write``; the OutputError it raised (a full disk), or None."""
     try:
@@ -191,7 +201,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .control.controllers import CONTROLLERS
 
     default = f"compare_{args.scenario}.png"
-    plot = _figure_path(args.plot or default, default, "--plot")
+    plot = _figure_path(default if args.plot is None else args.plot, default, "--plot")
     assert plot is not None  # a name was given
     gains = _gains_per_controller(args.gains, CONTROLLERS)
 
@@ -228,7 +238,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from .studies.executors import make_executor
     from .studies.tuning import TuningInterrupted, tune
 
-    executor = make_executor(args.workers, args.scheduler, timeout=args.timeout)
+    executor = make_executor(args.workers, args.scheduler, timeout=_timeout(args))
     try:
         result = tune(
             args.controller,
@@ -306,9 +316,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         return 0
     if args.spec is None or args.out is None:
         raise InputError("give a study spec and --out FILE.parquet (or --example-spec)")
-    if args.out.strip() and Path(args.out).resolve() == Path(args.spec).resolve():
+    study = Study.from_toml(args.spec)  # the spec checked first (a folder, a FIFO, a loop)
+    if _same_file(args.out, args.spec):
         raise InputError(f"--out {args.out} is the study spec {args.spec}: give another file")
-    study = Study.from_toml(args.spec)
     try:
         summary = run_study(
             study,
@@ -318,7 +328,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             resume=args.resume,
             keep_series=args.keep_series,
             progress=not args.quiet,
-            timeout=args.timeout,
+            timeout=_timeout(args),
         )
     except SweepInterrupted as exc:
         print(f"armfuzzy: {exc}", file=sys.stderr)
@@ -427,9 +437,19 @@ def _executor_options(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument(
         "--timeout",
         type=_positive_float,
-        default=10.0,
-        help="seconds to try to reach --scheduler (default %(default)s)",
+        help="seconds to try to reach --scheduler (default 10)",
     )
+
+
+def _timeout(args: argparse.Namespace) -> float:
+    """``--timeout``, which only a ``--scheduler`` takes (default: executors.CONNECT_TIMEOUT)."""
+    from .studies.executors import CONNECT_TIMEOUT
+
+    if args.timeout is None:
+        return CONNECT_TIMEOUT
+    if args.scheduler is None:
+        raise InputError("--timeout is how long to try to reach --scheduler: give --scheduler too")
+    return args.timeout
 
 
 def _sweep_parser(sub) -> None:
@@ -517,13 +537,20 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     from .report.plotting import plot_open_loop
     from .studies.verification import run_open_loop_verification
 
-    runs = run_open_loop_verification(duration=args.duration)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    figure = plot_open_loop(
-        {k: r.result for k, r in runs.items()}, out / "open_loop_verification.png"
-    )
-    summary = {k: r.summary() for k, r in runs.items()}
-    write_text_atomic(out / "open_loop_verification.json", dumps(summary) + "\n")
+    try:
+        with output_lock(out / FOLDER_LOCK, f"--out {out}"):  # before the work: names a holder
+            runs = run_open_loop_verification(duration=args.duration)
+            figure = plot_open_loop(
+                {k: r.result for k, r in runs.items()}, out / "open_loop_verification.png"
+            )
+            summary = {k: r.summary() for k, r in runs.items()}
+            write_text_atomic(out / "open_loop_verification.json", dumps(summary) + "\n")
+    except BaseException:
+        if created and not any(out.iterdir()):
+            out.rmdir()  # a refused run leaves no folder behind
+        raise
     for name, s in summary.items():
         energy = s["energy_drift_J"]
         what = (
@@ -540,11 +567,13 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    check_output_dir(args.out, "--out")
+    out = check_output_dir(args.out, "--out")
 
     from .report.reproduce import reproduce
 
-    reproduce(args.out, quick=args.quick, quiet=args.quiet)
+    out.mkdir(parents=True, exist_ok=True)
+    with output_lock(out / FOLDER_LOCK, f"--out {out}"):
+        reproduce(out, quick=args.quick, quiet=args.quiet)
     return 0
 
 
@@ -828,12 +857,16 @@ def _warning_line(message, category, filename, lineno, file=None, line=None) -> 
 def _run(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args))
+    except BrokenPipeError:
+        # The reader went away (``| head``): nothing to tell it; stdout must not be flushed again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except MemoryBudgetError as exc:
         # The library's advice names its own options; the command line has --duration.
         print(
             f"armfuzzy: error: the run would record {exc.nbytes / 1e9:.3g} GB, above the "
-            f"{exc.budget / 1e9:.3g} GB memory budget: give a duration of at most "
-            f"{exc.duration_fit:.6g} s (--duration, or duration in a study spec)",
+            f"{exc.budget / 1e9:.3g} GB memory budget: at this dt the run may last at most "
+            f"{exc.duration_fit:.6g} s (shorten it, or give a larger --dt)",
             file=sys.stderr,
         )
         return 2

@@ -200,6 +200,10 @@ BAD_ARGS = {
         ["simulate", "--controller", "smc", "--scenario", "payload", "--plot", ""],
         ["--plot is empty"],
     ),
+    "timeout-without-scheduler": (
+        ["tune", "--controller", "smc", "--out", "x.json", "--timeout", "1"],
+        ["--timeout", "give --scheduler too"],
+    ),
     "robot-empty": (
         ["simulate", "--controller", "smc", "--scenario", "payload", "--robot", ""],
         ["the robot name is empty"],
@@ -401,6 +405,9 @@ def _bad_paths(tmp_path: Path, create: bool = True) -> dict[str, tuple[list, lis
         "verify-out-link-loop": (["verify", "--out", loop], ["loop of symbolic links"]),
         "verify-out-dangling-link": (["verify", "--out", dangling], ["dangling symbolic link"]),
         "sweep-out-is-the-spec": (["sweep", spec, "--out", spec], ["is the study spec"]),
+        "sweep-out-link-loop": (["sweep", spec, "--out", loop], ["loop of symbolic links"]),
+        "sweep-spec-link-loop": (["sweep", loop, "--out", tmp_path / "r.parquet"], ["loop"]),
+        "compare-plot-empty": (["compare", "--scenario", "payload", "--plot", ""], ["is empty"]),
         "reproduce-out-under-a-file": (["reproduce", "--out", a_file / "out"], ["is a file"]),
     }
 
@@ -620,3 +627,45 @@ def test_bad_argument_refused_at_the_simulators_start(case, tmp_path, capsys, mo
     code, out, err = run_cli(argv, capsys)
     assert_one_line_error(code, err, *fragments)
     assert out == "" and list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_a_campaign_writes_is_not_written_by_verify(tmp_path, capsys):
+    """verify and reproduce wrote into a folder whose campaign was running."""
+    import subprocess
+
+    from armfuzzy.core.locks import FOLDER_LOCK
+
+    out = tmp_path / "d"
+    out.mkdir()
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys\n"
+            "from armfuzzy.core.locks import output_lock\n"
+            f"with output_lock({str(out / FOLDER_LOCK)!r}, 'x'):\n"
+            "    print('held', flush=True); sys.stdin.read()\n",
+        ],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        code, out_text, err = run_cli(["verify", "--duration", "0.05", "--out", out], capsys)
+        assert_one_line_error(code, err, "is being written by pid")
+    finally:
+        holder.communicate("", timeout=30)
+    assert list(out.iterdir()) == []
+
+
+def test_a_closed_pipe_ends_quietly():
+    """simulate --json | head -1 printed '[Errno 32] Broken pipe' (exit 2)."""
+    argv = ["simulate", "--controller", "smc", "--scenario", "payload", "--json"]
+    code = "import sys; from armfuzzy.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.run(
+        f"{sys.executable} -c '{code}' {' '.join(argv)} | head -c 1",
+        shell=True, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.stderr == "", proc.stderr
+    assert proc.stdout == "{"

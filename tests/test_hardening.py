@@ -291,7 +291,7 @@ def test_memory_budget_error_states_the_duration_that_fits(robot, capsys):
         simulate(robot, ZERO, fit * 1.01 + 2e-3, np.zeros(3), memory_budget=1e4)
     code = main(["verify", "--duration", "1e6", "--out", "unused-folder"])
     err = capsys.readouterr().err
-    assert code == 2 and err.count("\n") == 1 and "--duration" in err
+    assert code == 2 and err.count("\n") == 1 and "may last at most" in err
     assert "record_every" not in err and "memory_budget" not in err
 
 
@@ -449,3 +449,62 @@ def test_an_unknown_campaign_controller_is_named():
 
     with pytest.raises(InputError, match="unknown controller 'bogus'"):
         run_campaign(budget="tiny", controllers=["bogus"])
+
+
+# ---- third adversarial pass (issue 21) ---------------------------------------------------
+def test_library_inputs_of_the_third_pass_are_named(robot, tmp_path):
+    from armfuzzy.report.animation import export_html
+    from armfuzzy.report.plotting import plot_comparison
+    from armfuzzy.sim.metrics import compute_indices
+    from armfuzzy.studies.tuning import tune
+
+    res = simulate(robot, make_controller("smc", robot, high_speed(3)), 0.05, np.zeros(3))
+    cases = [
+        (lambda: simulate(robot, ZERO, 0.01, np.zeros(3), meta=[1]), "meta must be a mapping"),
+        (lambda: compute_indices(_replace(res, signals={})), "records no tracking error 'e'"),
+        (lambda: compute_indices(_replace(res, t=res.t[:, None])), "result.t must be 1-D"),
+        (
+            lambda: compute_indices(
+                _replace(res, signals={**res.signals, "e": np.full_like(res.signals["e"], np.nan)})
+            ),
+            "non-finite values for a member not flagged diverged",
+        ),
+        (lambda: tune("smc", executor=object()), "executor must be one of"),
+        (lambda: export_html([res], tmp_path / "x.html"), "got list"),
+        (lambda: export_html({}, tmp_path / "x.html"), "nothing to animate"),
+        (
+            lambda: export_html(
+                {"nan": _replace(res, q=np.full_like(res.q, np.nan))}, tmp_path / "x.html"
+            ),
+            "non-finite positions",
+        ),  # fmt: skip
+        (lambda: plot_comparison({}, tmp_path / "p.png", "t"), "non-empty mapping"),
+        (lambda: plot_comparison({"smc": res}, tmp_path / "p.xyz", "t"), ".xyz is not a figure"),
+        (lambda: af.compare("disturbance-1", ("smc",), duration=1e9), "come from the scenario"),
+    ]
+    for call, fragment in cases:
+        with pytest.raises(InputError) as info:
+            call()
+        assert fragment in str(info.value), (fragment, str(info.value))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_urdf_numbers_in_links_are_checked(tmp_path):
+    """An inertial origin of NaN was dropped by urdfdom (the link lost its inertia, exit 0)."""
+    text = af.default_urdf_path().read_text()
+    import re
+
+    m = re.search(r'(<inertial>\s*<origin xyz=")([^"]*)(")', text)
+    assert m is not None
+    bad = text[: m.start(2)] + "nan 0 0" + text[m.end(2) :]
+    path = tmp_path / "bad.urdf"
+    path.write_text(bad)
+    with pytest.raises(af.URDFError, match=r"link 'link1' <origin xyz> must be finite"):
+        af.RobotModel(path)
+    m = re.search(r'(<box size=")([^"]*)(")', text) or re.search(
+        r'(<cylinder radius=")([^"]*)(")', text
+    )
+    if m is not None:
+        path.write_text(text[: m.start(2)] + "1 2" + text[m.end(2) :])
+        with pytest.raises(af.URDFError, match="needs"):
+            af.RobotModel(path)

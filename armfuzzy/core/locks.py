@@ -27,6 +27,10 @@ def _holder_text() -> str:
     return f"pid {os.getpid()} on {socket.gethostname()} since {since} ({command})"
 
 
+#: The lock file of an output folder (a campaign's, a reproduction's, a verification's).
+FOLDER_LOCK = ".armfuzzy.lock"
+
+
 def lock_beside(path: str | Path) -> Path:
     """The lock file of an output file ``path``: ``.NAME.lock`` beside it (one name for every
     writer of that file: a study's table, a tuning checkpoint)."""

@@ -563,6 +563,22 @@ def _reach(robot: RobotModel) -> float:
     return float(sum(lengths) + tool) or 1.0
 
 
+def _check_runs(runs: object, what: str) -> None:
+    """A non-empty mapping of names to results whose positions are finite numbers."""
+    if not isinstance(runs, Mapping):
+        raise InputError(
+            f"{what} takes a SimulationResult or a mapping of names to results, got "
+            f"{type(runs).__name__}"
+        )
+    if not runs:
+        raise InputError(f"{what}: nothing to animate (no runs given)")
+    for name, res in runs.items():
+        if not isinstance(res, SimulationResult):
+            raise InputError(f"{what}: run {name!r} is a {type(res).__name__}, not a result")
+        if not np.all(np.isfinite(res.q)):
+            raise InputError(f"{what}: run {name!r} has non-finite positions: nothing to draw")
+
+
 def export_html(
     runs: SimulationResult | Mapping[str, SimulationResult],
     path: str | Path,
@@ -603,6 +619,7 @@ def export_html(
     path = check_output_file(path, "HTML file")
     if isinstance(runs, SimulationResult):
         runs = {str(runs.meta.get("controller", "run")): runs}
+    _check_runs(runs, "export_html")
     window, built = build_scene(runs, robot, fps=fps, spacing=spacing)
     page = page_html(window, built)
     return write_text_atomic(path, page)

@@ -13,6 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..core.errors import InputError  # noqa: E402
 from ..core.files import atomic_output  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
 
@@ -25,6 +26,13 @@ JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
 
 def _save(fig, path: str | Path) -> Path:
     path = Path(path)
+    formats = fig.canvas.get_supported_filetypes()
+    if path.suffix.lower().lstrip(".") not in formats:
+        plt.close(fig)
+        raise InputError(
+            f"figure {path}: the extension {path.suffix or '(none)'} is not a figure format; "
+            f"use one of {', '.join('.' + f for f in sorted(formats))}"
+        )
     try:
         with atomic_output(path) as tmp:
             fig.savefig(tmp, dpi=110, bbox_inches="tight")
@@ -167,6 +175,11 @@ def plot_comparison(results: Mapping[str, SimulationResult], path: str | Path, t
     Path
         ``path``.
     """
+    if not isinstance(results, Mapping) or not results:
+        raise InputError(
+            f"plot_comparison takes a non-empty mapping of controller names to results, got "
+            f"{type(results).__name__} {results!r}"[:200]
+        )
     first = next(iter(results.values()))
     n = first.n_joints
     k = len(results)

@@ -132,6 +132,8 @@ def check_urdf(path: str | Path, continuous: str = "refuse") -> ET.Element:
                 f"(principal moments {eig.round(6).tolist()} kg m^2): no rigid body has it"
             )
 
+    for link in root.findall("link"):
+        _check_numbers(link, f"link {link.get('name', '?')!r}", path)
     link_names = [el.get("name") for el in root.findall("link")]
     if None in link_names:
         raise URDFError(f"{path}: a <link> has no name")
@@ -230,6 +232,28 @@ def check_urdf(path: str | Path, continuous: str = "refuse") -> ET.Element:
     if n_actuated == 0:
         raise URDFError(f"{path}: the URDF has no revolute or prismatic joint (zero joints)")
     return root
+
+
+#: Numeric attributes of a link's elements and how many numbers each holds (urdfdom refuses any
+#: other, printing its own lines, or drops the element: an inertial origin of NaN was dropped).
+_NUMBERS = {"xyz": 3, "rpy": 3, "size": 3, "scale": 3, "rgba": 4, "radius": 1, "length": 1}
+
+
+def _check_numbers(element: ET.Element, where: str, path: Path) -> None:
+    """Every numeric attribute below ``element``: the right count of finite numbers."""
+    for el in element.iter():
+        for key, count in _NUMBERS.items():
+            text = el.get(key)
+            if text is None:
+                continue
+            parts = text.split()
+            if len(parts) != count:
+                raise URDFError(
+                    f"{path}: {where} <{el.tag} {key}={text!r}> needs {count} number"
+                    f"{'s' if count > 1 else ''}"
+                )
+            for x in parts:
+                _float(x, f"{where} <{el.tag} {key}>", path)
 
 
 def default_package_dirs(path: str | Path) -> list[Path]:

@@ -45,7 +45,9 @@ def _check(result: SimulationResult) -> None:
             f"{type(result).__name__}"
         )
     t, q = np.asarray(result.t), np.asarray(result.q)
-    if t.ndim != 1 or t.shape[0] < 2:
+    if t.ndim != 1:
+        raise InputError(f"result.t must be 1-D (the sample times), got shape {t.shape}")
+    if t.shape[0] < 2:
         raise InputError(
             f"indices need at least 2 samples; the result has {t.shape[0] if t.ndim else 0} "
             "(a record_every as long as the run?)"
@@ -67,6 +69,19 @@ def _check(result: SimulationResult) -> None:
         )
     if not np.all(np.diff(t) > 0):
         raise InputError("result.t must increase sample by sample (time runs forward)")
+    if "e" not in result.signals:
+        raise InputError(
+            "the result records no tracking error 'e' (indices score it): run with record "
+            "including 'e'"
+        )
+    e = np.asarray(result.signals["e"])
+    healthy = ~np.broadcast_to(np.asarray(result.diverged, bool), q.shape[1:-1])
+    finite = np.isfinite(e).reshape(e.shape[0], *q.shape[1:-1], -1).all(axis=(0, -1))
+    if np.any(healthy & ~finite):
+        raise InputError(
+            "result.e has non-finite values for a member not flagged diverged: not a result "
+            "of simulate (which freezes or raises on a non-finite state)"
+        )
 
 
 def _integrate(y: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -34,7 +34,7 @@ acceleration from the dynamics, a state beyond the divergence bound) is a
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -160,6 +160,8 @@ def simulate(
         arm, whose URDF limits are placeholders
         (:class:`~armfuzzy.core.errors.ArmfuzzyWarning`), see ``metrics.limit_report``.
     """
+    if meta is not None and not isinstance(meta, Mapping):
+        raise InputError(f"meta must be a mapping (provenance for result.meta), got {meta!r}")
     run = validate(
         plant,
         controller,

@@ -32,6 +32,16 @@ def run_scenario(
     only; a ``realism=`` keyword replaces the scenario's, None for the ideal plant).
     ``gains`` update the controller's defaults. Extra keyword arguments go to :func:`simulate`.
     """
+    owned = sorted(
+        {"duration", "q0", "v0", "disturbance", "mass_scale", "payload", "meta"}
+        & set(simulate_kwargs)
+    )
+    if owned:
+        raise InputError(
+            f"{', '.join(owned)} come from the scenario: change it with "
+            f"scenario.with_({owned[0]}=...) (duration, disturbance, mass_scale, payload) or "
+            "call simulate() yourself"
+        )
     robot = robot if robot is not None else RobotModel()
     sc = get_scenario(scenario, robot) if isinstance(scenario, str) else scenario
     ctrl = make_controller(controller, robot, sc.reference, gains, dt=dt)

@@ -74,7 +74,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 from ..core.errors import InputError
 from ..core.files import atomic_output, check_output_dir, dumps, loads_strict, write_text_atomic
-from ..core.locks import output_lock
+from ..core.locks import FOLDER_LOCK, output_lock
 from ..sim import waveforms as wf
 from .adaptation import THESIS_GAIN_RANGE
 from .campaign_table import (
@@ -688,7 +688,7 @@ def run_campaign(
                 ex.close()
     folder = check_output_dir(out, "--out")
     folder.mkdir(parents=True, exist_ok=True)
-    with output_lock(folder / ".armfuzzy.lock", f"--out {folder}"):
+    with output_lock(folder / FOLDER_LOCK, f"--out {folder}"):
         return run.persistent(folder, resume, executor, workers)
 
 

@@ -473,7 +473,10 @@ class Study:
             raise InputError(f'{source}: controllers is missing (e.g. controllers = ["afsmc"])')
         robot = doc.get("robot", "thesis")
         if base is not None and isinstance(robot, str) and robot.lower().endswith(".urdf"):
-            doc["robot"] = str((base / robot).resolve())
+            try:
+                doc["robot"] = str((base / robot).resolve())
+            except (OSError, RuntimeError):  # a loop of symbolic links: named by the URDF check
+                doc["robot"] = str(base / robot)
         try:
             return cls(**doc)
         except InputError as exc:

@@ -467,6 +467,11 @@ def tune(
         import pyswarms as ps  # builds a Reporter at import
 
     choice(controller, tuple(REGISTRY), "controller")
+    if executor is not None and not callable(getattr(executor, "map_unordered", None)):
+        raise InputError(
+            f"executor must be one of armfuzzy.studies.executors (map_unordered), got "
+            f"{type(executor).__name__}"
+        )
     ckpt = None if checkpoint is None else check_output_file(checkpoint, "checkpoint file")
     robot = robot if robot is not None else RobotModel()
     sc = get_scenario(scenario, robot) if isinstance(scenario, str) else scenario
