@@ -340,6 +340,7 @@ def test_set_mass_scale_names_shape_and_joint(scale, fragment):
         ({"samples": float("nan"), "random": {"model_error": [0.8, 1.2]}}, "samples: must be"),
         ({"samples": float("inf"), "random": {"model_error": [0.8, 1.2]}}, "samples: must be"),
         ({"samples": 2**62, "random": {"model_error": [0.8, 1.2]}}, "split it into studies"),
+        ({"duration": 1e6}, "lower chunk_size or duration, or raise dt"),
         ({"gains": {"smc": {"kp": [[1, 1, 1], [2, 2, 2]]}}}, "values per run go in [gain_grid]"),
     ],
 )

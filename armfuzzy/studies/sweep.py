@@ -92,7 +92,7 @@ from ..core.files import atomic_output, check_input_file, check_output_file, wri
 from ..core.locks import lock_beside, output_lock
 from ..core.validation import positive_float
 from ..sim import waveforms as wf
-from ..sim.engine import MAX_TICKS
+from ..sim.engine import MAX_TICKS, MEMORY_BUDGET
 from .executors import DASK_HINT, Executor, make_executor
 from .scenarios import Scenario
 
@@ -558,6 +558,17 @@ class Study:
                 "duration" if self.duration is not None else "dt",
                 f"duration {duration:g} s at dt = {self.dt:g} s is {ticks:.3g} control periods: "
                 f"give at least one and at most {MAX_TICKS:.0e}",
+            )
+        # A chunk records at least q, v, tau and e (the indices' inputs): refuse a study whose
+        # chunks surely cannot fit the simulator's memory budget, before any run.
+        chunk = min(self.chunk_size, self.n_runs)
+        nbytes = 8 * 4 * (int(ticks) + 1) * chunk * robot.n
+        if nbytes > MEMORY_BUDGET:
+            raise _fail(
+                "duration",
+                f"a chunk of {chunk} runs of {duration:g} s at dt = {self.dt:g} s records at least "
+                f"{nbytes / 1e9:.3g} GB, above the {MEMORY_BUDGET / 1e9:.3g} GB a simulation may "
+                "take: lower chunk_size or duration, or raise dt",
             )
         for ctrl, table in self.gains.items():
             for g, value in table.items():
