@@ -611,7 +611,8 @@ def _integer(low: int, high: int | None = None, range_text: str = "") -> Callabl
     return parse
 
 
-_positive_int = _integer(1)
+_positive_int = _integer(1, 2**53 + 1, "[1, 2**53]")
+_swarm_size = _integer(1, 1_000_001, "[1, 1000000] (each particle is an arm of the batch)")
 _seed = _integer(0, 2**32, "[0, 2**32)")
 
 
@@ -740,7 +741,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME",
         help=f"objective scenario (default %(default)s), one of: {', '.join(SCENARIOS)}",
     )
-    p.add_argument("--particles", type=_positive_int, default=10, help="swarm size (default 10)")
+    p.add_argument("--particles", type=_swarm_size, default=10, help="swarm size (default 10)")
     p.add_argument("--iters", type=_positive_int, default=10, help="iterations (default 10)")
     p.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     p.add_argument(

@@ -187,11 +187,11 @@ BAD_ARGS = {
     ),
     "particles-huge": (
         ["tune", "--controller", "smc", "--particles", "9" * 20, "--out", "x.json"],
-        ["n_particles"],
+        ["--particles", "[1, 1000000]"],
     ),
     "particles-beyond-the-cap": (
         ["tune", "--controller", "smc", "--particles", "2000000", "--out", "x.json"],
-        ["n_particles = 2000000 is beyond 1,000,000"],
+        ["--particles", "2000000", "[1, 1000000]"],
     ),
     "out-empty": (["robustness", "--out", ""], ["--out is empty"]),
     "verify-out-empty": (["verify", "--out", ""], ["--out is empty"]),
