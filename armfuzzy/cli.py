@@ -602,9 +602,10 @@ def _integer(low: int, high: int | None = None, range_text: str = "") -> Callabl
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if high is None and value < low:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
-        if high is not None and not low <= value < high:
+        if value < low:
+            what = f"in {range_text}" if range_text and low != 1 else f">= {low}"
+            raise argparse.ArgumentTypeError(f"must be an integer {what}, got {text!r}")
+        if high is not None and value >= high:
             raise argparse.ArgumentTypeError(f"must be an integer in {range_text}, got {text!r}")
         return value
 
