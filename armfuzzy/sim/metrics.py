@@ -69,6 +69,11 @@ def _check(result: SimulationResult) -> None:
         )
     if not np.all(np.diff(t) > 0):
         raise InputError("result.t must increase sample by sample (time runs forward)")
+
+
+def _check_error(result: SimulationResult) -> None:
+    """The tracking error the indices score: recorded, and finite for every member not frozen."""
+    q = np.asarray(result.q)
     if "e" not in result.signals:
         raise InputError(
             "the result records no tracking error 'e' (indices score it): run with record "
@@ -201,6 +206,7 @@ def compute_indices(result: SimulationResult) -> dict[str, object]:
     never comes is ``inf``. JSON writers turn both into ``null``.
     """
     _check(result)
+    _check_error(result)
     frozen = np.asarray(result.diverged, dtype=bool)
     lead = result.q.shape[1:-1]
     if frozen.shape != lead:
