@@ -523,25 +523,32 @@ def test_killing_a_worker_mid_study_still_gives_the_same_table(external, tmp_pat
 
     ex = make_executor(scheduler=address, timeout=10)
     pids = ex.client.run(os.getpid)  # worker address -> pid
-    victim = workers[0]
-    assert victim.pid in pids.values()
-    killed_at = []
+    assert {w.pid for w in workers} <= set(pids.values())
+    killed_at, busy, victims = [], [], []
 
-    victim_address = next(a for a, pid in pids.items() if pid == victim.pid)
-    busy = []
-
-    def kill_first(index, done, total):
-        if not killed_at:
-            busy.extend(ex.client.processing([victim_address])[victim_address])
-            os.kill(victim.pid, signal.SIGKILL)
-            killed_at.append(done)
+    def kill_a_busy_worker(index, done, total):
+        # The first worker seen with a task in hand (on a loaded machine a given worker may be
+        # between tasks at a given callback: then wait for the next one).
+        if killed_at:
+            return
+        for addr, tasks in ex.client.processing().items():
+            if tasks and len(pids) > 1:
+                victim = next(w for w in workers if w.pid == pids[addr])
+                busy.extend(tasks)
+                os.kill(victim.pid, signal.SIGKILL)
+                killed_at.append(done)
+                victims.append(victim)
+                return
 
     try:
         ex.client.wait_for_workers(2, timeout=60)
-        summary = run_study(study, tmp_path / "there.parquet", executor=ex, callback=kill_first)
+        summary = run_study(
+            study, tmp_path / "there.parquet", executor=ex, callback=kill_a_busy_worker
+        )
     finally:
         ex.close()
-    assert victim.wait(timeout=10) == -signal.SIGKILL
+    assert victims, "no worker had a task at any callback: nothing was killed"
+    assert victims[0].wait(timeout=10) == -signal.SIGKILL
     assert killed_at[0] < study.n_runs  # the kill came with chunks still to run
     assert busy, "the killed worker had no task at the time: nothing was retried"
     assert summary.n_failed == 0
