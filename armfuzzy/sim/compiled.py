@@ -59,6 +59,18 @@ _BASE_ROWS = {
 }
 
 
+def offered_law(controller, dist: Disturbance, schedule: MassSchedule) -> TickLaw | None:
+    """The compiled law to try for a run, or None when the run is not this backend's: the loop
+    is disabled, the disturbance or the mass schedule is not data (a waveform, a
+    piecewise-constant schedule), or the controller declares no :class:`TickLaw`."""
+    if not ENABLED or not dist.compiled:
+        return None
+    if schedule.fn is not None and type(schedule.fn) not in (_wf.Waveform, _wf.PiecewiseConstant):
+        return None  # exact types: a subclass may change the call
+    tick_law = getattr(controller, "tick_law", None)
+    return tick_law() if callable(tick_law) else None
+
+
 def run(
     law: TickLaw,
     checked: Run,

@@ -71,7 +71,7 @@ from ..core.jit import njit
 from ..core.validation import as_float_array, check_sign, nonnegative_float, short_repr
 from . import _rk4_kernel as _rk4
 from . import compiled as _compiled_loop
-from .waveforms import PiecewiseConstant, Waveform
+from .engine import Failure, integrate_tick
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..robot.model import RobotModel
@@ -789,22 +789,31 @@ def _integrate_tick(
     aba, mode, dist, q, v, u, dev, first, factors, buf, d0, t, h, substeps, q_bound, v_bound,
     block_shape=None, one_arm=None,
 ):  # fmt: skip
-    """One control period of RK4 substeps (as :func:`armfuzzy.sim.simulate._integrate_tick`, the
+    """One control period of RK4 substeps (as :func:`armfuzzy.sim.engine.integrate_tick`, the
     same operations in the same order) with, at each stage, the actuator torque
     ``u + dev exp(-s/T)`` (when the current loop lags) less the friction at the stage's
     velocity (when there is friction; ``first`` is the first stage's, from :func:`_actuate`).
-    ``mode``: 1 lag, 2 friction, 3 both, 0 neither: then exactly the ideal tick. ``buf``: the
+    ``mode``: 1 lag, 2 friction, 3 both, 0 neither: then the ideal tick itself. ``buf``: the
     three ``(3, B, n)`` stage blocks (state q, v and torque) then their nine ``(B, n)`` rows,
     views made once per run (consumed within the substep). ``block_shape``: ``(2, B, n)``.
     ``one_arm``: for B = 1, ``(model, data, rows)`` with ``rows`` the nine ``(n,)`` rows of the
     stage blocks: Pinocchio's ``aba`` is then called on 1-D rows directly, as in the ideal tick
     (the same call on the same numbers, so the same bits)."""
+    s2, s3, s4, q2, v2, w2, q3, v3, w3, q4, v4, w4 = buf
+    if not mode:  # no lag, no friction: the ideal tick on the setpoint u
+        ideal_rows = None
+        if one_arm is not None:
+            model, data, (q2r, v2r, _, q3r, v3r, _, q4r, v4r, _) = one_arm
+            ideal_rows = (model, data, (q2r, v2r, q3r, v3r, q4r, v4r))
+        return integrate_tick(
+            aba, dist, q, v, u, d0, t, h, substeps, q_bound, v_bound,
+            (q2, v2, q3, v3, q4, v4), block_shape, ideal_rows,
+        )  # fmt: skip
     half_h = 0.5 * h
     failure = None
     zero = dist.is_zero
     # Looked up on the module, not imported by name: numba compiles them at the first call.
-    rk4_stage, rk4_combine = _rk4.stage_into, _rk4.combine_into
-    s2, s3, s4, q2, v2, w2, q3, v3, w3, q4, v4, w4 = buf
+    rk4_combine = _rk4.combine_into
     if block_shape is None:
         block_shape = (2, *q.shape)
     if one_arm is not None:
@@ -813,61 +822,52 @@ def _integrate_tick(
     for j in range(substeps):
         ts = t + j * h
         if zero:
-            u1 = u2 = u3 = u
+            u2 = u3 = u
         else:
-            # The first stage's torque of the first substep is ``first`` (+ d0) when mode != 0.
-            u1 = u if (mode and j == 0) else u + (d0 if j == 0 else dist(ts))
             u2 = u + dist(ts + half_h)
             u3 = u + dist(ts + h)
-        if mode:
-            sp1, sp2, sp3 = factors[2 * j], factors[2 * j + 1], factors[2 * j + 2]
-            if j == 0:
-                w1 = first if zero else first + d0
-            else:
-                w1 = _stage_input(u1, dev, sp1, v, mode)
-            if one_arm is None:
-                a1 = aba(q, v, w1)
-                _stage_with_input(q, v, v, a1, half_h, u2, dev, sp2, mode, s2)
-                a2 = aba(q2, v2, w2)
-                _stage_with_input(q, v, v2, a2, half_h, u2, dev, sp2, mode, s3)
-                a3 = aba(q3, v3, w3)
-                _stage_with_input(q, v, v3, a3, h, u3, dev, sp3, mode, s4)
-                a4 = aba(q4, v4, w4)
-            else:
-                a1 = pin_aba(model, data, q[0], v[0], w1[0])[None]
-                _stage_with_input(q, v, v, a1, half_h, u2, dev, sp2, mode, s2)
-                a2 = pin_aba(model, data, q2r, v2r, w2r)[None]
-                _stage_with_input(q, v, v2, a2, half_h, u2, dev, sp2, mode, s3)
-                a3 = pin_aba(model, data, q3r, v3r, w3r)[None]
-                _stage_with_input(q, v, v3, a3, h, u3, dev, sp3, mode, s4)
-                a4 = pin_aba(model, data, q4r, v4r, w4r)[None]
-        elif one_arm is None:
-            a1 = aba(q, v, u1)
-            rk4_stage(q, v, v, a1, half_h, q2, v2)
-            a2 = aba(q2, v2, u2)
-            rk4_stage(q, v, v2, a2, half_h, q3, v3)
-            a3 = aba(q3, v3, u2)
-            rk4_stage(q, v, v3, a3, h, q4, v4)
-            a4 = aba(q4, v4, u3)
+        sp1, sp2, sp3 = factors[2 * j], factors[2 * j + 1], factors[2 * j + 2]
+        if j == 0:
+            # The first stage's torque of the first substep is ``first`` (+ d0).
+            w1 = first if zero else first + d0
         else:
-            u1r = u1[0]
-            u2r = u1r if u2 is u1 else u2[0]
-            u3r = u1r if u3 is u1 else u3[0]
-            a1 = pin_aba(model, data, q[0], v[0], u1r)[None]
-            rk4_stage(q, v, v, a1, half_h, q2, v2)
-            a2 = pin_aba(model, data, q2r, v2r, u2r)[None]
-            rk4_stage(q, v, v2, a2, half_h, q3, v3)
-            a3 = pin_aba(model, data, q3r, v3r, u2r)[None]
-            rk4_stage(q, v, v3, a3, h, q4, v4)
-            a4 = pin_aba(model, data, q4r, v4r, u3r)[None]
+            w1 = _stage_input(u if zero else u + dist(ts), dev, sp1, v, mode)
+        if one_arm is None:
+            a1 = aba(q, v, w1)
+            _stage_with_input(q, v, v, a1, half_h, u2, dev, sp2, mode, s2)
+            a2 = aba(q2, v2, w2)
+            _stage_with_input(q, v, v2, a2, half_h, u2, dev, sp2, mode, s3)
+            a3 = aba(q3, v3, w3)
+            _stage_with_input(q, v, v3, a3, h, u3, dev, sp3, mode, s4)
+            a4 = aba(q4, v4, w4)
+        else:
+            a1 = pin_aba(model, data, q[0], v[0], w1[0])[None]
+            _stage_with_input(q, v, v, a1, half_h, u2, dev, sp2, mode, s2)
+            a2 = pin_aba(model, data, q2r, v2r, w2r)[None]
+            _stage_with_input(q, v, v2, a2, half_h, u2, dev, sp2, mode, s3)
+            a3 = pin_aba(model, data, q3r, v3r, w3r)[None]
+            _stage_with_input(q, v, v3, a3, h, u3, dev, sp3, mode, s4)
+            a4 = pin_aba(model, data, q4r, v4r, w4r)[None]
         new = np.empty(block_shape)  # fresh: the caller keeps the previous state
         ok = rk4_combine(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound, v_bound, new)
         q, v = new[0], new[1]  # indexing: unpacking an ndarray iterates it (~0.35 us more)
         if not ok:  # as the ideal tick: every substep runs for every member
-            from .engine import Failure  # the rare path: imported here, as the loop does
-
             failure = Failure.note(failure, q, v, q_bound, v_bound)
     return q, v, failure
+
+
+def _true_error(recorder, em_rec: np.ndarray | None, qm_rec: np.ndarray | None) -> None:
+    """After the run, in one pass: the recorded "e" (the controller's q_d - q_m so far) becomes
+    the true error e_m + (q_m - q), sample by sample, and "e_measured" keeps e_m. Nothing when
+    "e" is not kept ("e_measured" alone was then filled sample by sample)."""
+    e_rec = recorder.signals.get("e")
+    if e_rec is None:
+        return
+    if em_rec is not None:
+        em_rec[...] = e_rec
+    assert qm_rec is not None
+    e_rec += qm_rec
+    e_rec -= recorder.q
 
 
 def simulate_with_realism(
@@ -951,58 +951,47 @@ def simulate_with_realism(
     # recorded "e" is the true q_d - q = e_m + (q_m - q) and the controller's is "e_measured".
     true_error = sensing and "e" in signals
     info = {**(meta or {}), "realism": realism.describe()}
-    if (
-        _compiled_loop.ENABLED
-        and dist.compiled
-        and (schedule.fn is None or type(schedule.fn) in (Waveform, PiecewiseConstant))
-    ):
-        tick_law = getattr(controller, "tick_law", None)
-        law = tick_law() if callable(tick_law) else None
-        if law is not None:
-            measured_rows = (ws.QM, ws.VM) if sensing else (ws.Q, ws.V)
-            extra_rows = {
-                "q_measured": measured_rows[0],
-                "v_measured": measured_rows[1],
-                "tau_setpoint": ws.TAU_SET,
-                "e_measured": ws.E,
-            }
-            actuators = None
-            if bound.sensors_only:
-                # No delay, quantisation, lag or friction: the ideal tick's torque (saturated
-                # there) is the setpoint and the applied torque.
-                extra_rows["tau_setpoint"] = ws.TAU
-                if not saturating:  # the ideal tick writes W[TAU_CMD] only when it saturates
-                    extra_rows["tau_command"] = ws.TAU
-            else:
-                actuators = bound
-            scratch = ("q_measured",) if true_error and "q_measured" not in recorder.signals else ()
-            sensors = (bound, np.stack([qm, vm])) if sensing else None
-            sched = schedule if schedule.fn is not None else None
-            if _compiled_loop.run(
-                law, run, plant, recorder, state, saturating, limits.effort, guard, dist, sched,
-                payload, sensors=sensors, actuators=actuators, extra_rows=extra_rows,
-                scratch=scratch,
-            ):  # fmt: skip
-                e_rec = recorder.signals.get("e") if true_error else None
-                if e_rec is not None:  # as the loop below: e = e_m + (q_m - q), after the run
-                    em_rec = recorder.signals.get("e_measured")
-                    if em_rec is not None:
-                        em_rec[...] = e_rec
-                    qm_rec = recorder.signals.get("q_measured", recorder.scratch.get("q_measured"))
-                    e_rec += qm_rec
-                    e_rec -= recorder.q
-                return make_result(
-                    run, controller, plant, limits, recorder, guard, payload, info, stacklevel=5
-                )
-            # It gave way (a NaN fuzzy input, a reference it cannot sample): from t = 0 below,
-            # the sensors' noise drawn again from the same generator states (begin() restarts
-            # the estimator, the delay line and the lag).
-            bound.restore_generators(generators0)
-            schedule.apply(0.0)
-            if payload is not None:
-                target.set_payload_active(payload.active(0.0))
-            guard = DivergenceGuard(run)
-            qm, vm, state, tau_c, next_state, signals, recorder = begin()
+    law = _compiled_loop.offered_law(controller, dist, schedule)
+    if law is not None:
+        measured_rows = (ws.QM, ws.VM) if sensing else (ws.Q, ws.V)
+        extra_rows = {
+            "q_measured": measured_rows[0],
+            "v_measured": measured_rows[1],
+            "tau_setpoint": ws.TAU_SET,
+            "e_measured": ws.E,
+        }
+        actuators = None
+        if bound.sensors_only:
+            # No delay, quantisation, lag or friction: the ideal tick's torque (saturated
+            # there) is the setpoint and the applied torque.
+            extra_rows["tau_setpoint"] = ws.TAU
+            if not saturating:  # the ideal tick writes W[TAU_CMD] only when it saturates
+                extra_rows["tau_command"] = ws.TAU
+        else:
+            actuators = bound
+        scratch = ("q_measured",) if true_error and "q_measured" not in recorder.signals else ()
+        sensors = (bound, np.stack([qm, vm])) if sensing else None
+        sched = schedule if schedule.fn is not None else None
+        if _compiled_loop.run(
+            law, run, plant, recorder, state, saturating, limits.effort, guard, dist, sched,
+            payload, sensors=sensors, actuators=actuators, extra_rows=extra_rows,
+            scratch=scratch,
+        ):  # fmt: skip
+            if true_error:
+                qm_rec = recorder.signals.get("q_measured", recorder.scratch.get("q_measured"))
+                _true_error(recorder, recorder.signals.get("e_measured"), qm_rec)
+            return make_result(
+                run, controller, plant, limits, recorder, guard, payload, info, stacklevel=5
+            )
+        # It gave way (a NaN fuzzy input, a reference it cannot sample): from t = 0 below,
+        # the sensors' noise drawn again from the same generator states (begin() restarts
+        # the estimator, the delay line and the lag).
+        bound.restore_generators(generators0)
+        schedule.apply(0.0)
+        if payload is not None:
+            target.set_payload_active(payload.active(0.0))
+        guard = DivergenceGuard(run)
+        qm, vm, state, tau_c, next_state, signals, recorder = begin()
     # The added signals are written here, not merged into the controller's dict every sample.
     qm_rec, vm_rec, u_rec = recorder.take_over(("q_measured", "v_measured", "tau_setpoint"))
     (em_rec,) = recorder.take_over(("e_measured",)) if true_error else (None,)
@@ -1068,12 +1057,7 @@ def simulate_with_realism(
             bound.freeze(guard.active)
         q, v, state = q_new, v_new, next_state
 
+    if true_error:
+        _true_error(recorder, em_rec, qm_rec)
     # stacklevel 5: warnings name the caller of simulate() (this loop is one frame deeper).
-    if em_rec is not None and e_rec is not None:
-        em_rec[...] = e_rec
-    if e_rec is not None:
-        assert qm_rec is not None
-        # After the run, in one pass: e = e_m + (q_m - q), sample by sample.
-        e_rec += qm_rec
-        e_rec -= recorder.q
     return make_result(run, controller, plant, limits, recorder, guard, payload, info, stacklevel=5)

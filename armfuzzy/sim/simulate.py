@@ -59,7 +59,6 @@ from .engine import (
     validate,
 )
 from .result import JointLimits, SimulationResult
-from .waveforms import PiecewiseConstant, Waveform
 
 if TYPE_CHECKING:  # pragma: no cover
     from .realism import Realism
@@ -244,29 +243,21 @@ def simulate(
     block = (2, B, n)
     one = target._aba_one() if B == 1 else None
     one_arm = None if one is None else (*one, tuple(w[0] for w in work))
-    # Time functions that are data (waveforms) and one plant for the batch: the compiled loop.
-    if (
-        _compiled_loop.ENABLED
-        and dist.compiled
-        and (schedule.fn is None or type(schedule.fn) in (Waveform, PiecewiseConstant))
-    ):
-        tick_law = getattr(controller, "tick_law", None)
-        law = tick_law() if callable(tick_law) else None
-        if law is not None:
-            sched = schedule if schedule.fn is not None else None
-            if _compiled_loop.run(
-                law, run, plant, recorder, state, saturating, effort, guard, dist, sched, payload
-            ):
-                return make_result(
-                    run, controller, plant, limits, recorder, guard, payload, meta or {}
-                )
-            # A NaN fuzzy input, or a reference the compiled tick cannot sample: the reference
-            # loop below runs from t = 0 (the plant as at t = 0) and names what happened.
-            schedule.apply(0.0)
-            if payload is not None:
-                target.set_payload_active(payload.active(0.0))
-            recorder = Recorder(run, n, not dist.is_zero, signals, state, keep, command=saturating)
-            guard = DivergenceGuard(run)
+    # A built-in or compiled law with its time functions as data: the compiled loop first.
+    law = _compiled_loop.offered_law(controller, dist, schedule)
+    if law is not None:
+        sched = schedule if schedule.fn is not None else None
+        if _compiled_loop.run(
+            law, run, plant, recorder, state, saturating, effort, guard, dist, sched, payload
+        ):
+            return make_result(run, controller, plant, limits, recorder, guard, payload, meta or {})
+        # A NaN fuzzy input, or a reference the compiled tick cannot sample: the reference
+        # loop below runs from t = 0 (the plant as at t = 0) and names what happened.
+        schedule.apply(0.0)
+        if payload is not None:
+            target.set_payload_active(payload.active(0.0))
+        recorder = Recorder(run, n, not dist.is_zero, signals, state, keep, command=saturating)
+        guard = DivergenceGuard(run)
 
     # Loop invariants as locals: each attribute lookup costs ~30 ns, a tick makes dozens.
     dt, n_ticks, substeps = run.dt, run.n_ticks, run.substeps
