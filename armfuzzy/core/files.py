@@ -67,6 +67,20 @@ def _target(path: str | Path, what: str = "output file") -> Path:
         raise InputError(f"{what} {p} is a loop of symbolic links: point it at a file") from None
 
 
+def _broken_link(p: Path) -> str | None:
+    """What is wrong with a symbolic link at ``p`` that leads nowhere ("a dangling symbolic
+    link", "a loop of symbolic links"), or None."""
+    if not p.is_symlink() or p.exists():
+        return None
+    try:
+        p.resolve(strict=True)
+    except FileNotFoundError:
+        return "a dangling symbolic link"
+    except (RuntimeError, OSError):  # Python 3.11: RuntimeError on a loop; 3.13: OSError
+        return "a loop of symbolic links"
+    return None
+
+
 def _nonempty(path: str | os.PathLike, what: str) -> Path:
     # Path("") is ".": an empty option value would silently mean the current folder.
     if isinstance(path, str) and not path.strip():
@@ -144,17 +158,9 @@ def check_output_dir(path: str | Path, what: str = "output folder") -> Path:
         it does not exist yet, its nearest existing ancestor) is not writable.
     """
     p = _nonempty(path, what)
-    if p.is_symlink() and not p.exists():
-        try:
-            p.resolve(strict=True)
-        except FileNotFoundError:
-            raise InputError(
-                f"{what} {p} is a dangling symbolic link: remove it or point it at a folder"
-            ) from None
-        except (RuntimeError, OSError):
-            raise InputError(
-                f"{what} {p} is a loop of symbolic links: point it at a folder"
-            ) from None
+    broken = _broken_link(p)
+    if broken is not None:
+        raise InputError(f"{what} {p} is {broken}: remove it or point it at a folder")
     existing = p
     while not existing.exists() and existing != existing.parent:
         existing = existing.parent
@@ -184,13 +190,9 @@ def check_input_file(
         p = _nonempty(path, what)
     except InputError as exc:
         raise error(str(exc)) from None
-    if p.is_symlink() and not p.exists():
-        try:
-            p.resolve(strict=True)
-        except FileNotFoundError:
-            raise error(f"{what} {p} is a dangling symbolic link") from None
-        except (RuntimeError, OSError):
-            raise error(f"{what} {p} is a loop of symbolic links") from None
+    broken = _broken_link(p)
+    if broken is not None:
+        raise error(f"{what} {p} is {broken}")
     if p.is_dir():
         raise error(f"{what} {p} is a folder: give the file")
     if p.exists() and not p.is_file():
