@@ -660,12 +660,16 @@ def test_a_folder_a_campaign_writes_is_not_written_by_verify(tmp_path, capsys):
 
 
 def test_a_closed_pipe_ends_quietly():
-    """simulate --json | head -1 printed '[Errno 32] Broken pipe' (exit 2)."""
-    argv = ["simulate", "--controller", "smc", "--scenario", "payload", "--json"]
-    code = "import sys; from armfuzzy.cli import main; sys.exit(main(sys.argv[1:]))"
-    proc = subprocess.run(
-        f"{sys.executable} -c '{code}' {' '.join(argv)} | head -c 1",
-        shell=True, capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
-    assert proc.stderr == "", proc.stderr
-    assert proc.stdout == "{"
+    """simulate --json | head -1 printed '[Errno 32] Broken pipe' (exit 2). The reader is gone
+    before the first line is written (a pipe whose read end is closed), so the write fails
+    inside main()."""
+    code = (
+        "import os, sys\n"
+        "r, w = os.pipe(); os.close(r)\n"
+        "sys.stdout = os.fdopen(w, 'w', buffering=1)\n"
+        "from armfuzzy.cli import main\n"
+        "rc = main(['simulate', '--controller', 'smc', '--scenario', 'payload', '--json'])\n"
+        "sys.stderr.write(f'rc={rc}\\n')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.stderr == "rc=141\n", proc.stderr
