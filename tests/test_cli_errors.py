@@ -629,33 +629,16 @@ def test_bad_argument_refused_at_the_simulators_start(case, tmp_path, capsys, mo
     assert out == "" and list(tmp_path.iterdir()) == []
 
 
-def test_a_folder_a_campaign_writes_is_not_written_by_verify(tmp_path, capsys):
+def test_a_folder_a_campaign_writes_is_not_written_by_verify(tmp_path, capsys, lock_holder):
     """verify and reproduce wrote into a folder whose campaign was running."""
-    import subprocess
 
     from armfuzzy.core.locks import FOLDER_LOCK
 
     out = tmp_path / "d"
     out.mkdir()
-    holder = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            "import sys\n"
-            "from armfuzzy.core.locks import output_lock\n"
-            f"with output_lock({str(out / FOLDER_LOCK)!r}, 'x'):\n"
-            "    print('held', flush=True); sys.stdin.read()\n",
-        ],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert holder.stdout.readline().strip() == "held"
+    with lock_holder(out / FOLDER_LOCK) as pid:
         code, out_text, err = run_cli(["verify", "--duration", "0.05", "--out", out], capsys)
-        assert_one_line_error(code, err, "is being written by pid")
-    finally:
-        holder.communicate("", timeout=30)
+        assert_one_line_error(code, err, f"is being written by pid {pid}")
     assert list(out.iterdir()) == []
 
 

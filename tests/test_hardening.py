@@ -414,34 +414,16 @@ def test_input_files_that_are_not_files_are_named(tmp_path, kind):
             af.RobotModel(given)
 
 
-def test_a_second_tune_to_the_same_gains_file_is_refused(robot, tmp_path):
-    import subprocess
-    import sys
+def test_a_second_tune_to_the_same_gains_file_is_refused(robot, tmp_path, lock_holder):
 
     from armfuzzy.core.locks import lock_beside
     from armfuzzy.studies.tuning import tune
 
     out = tmp_path / "g.json"
-    holder = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            "import sys\n"
-            "from armfuzzy.core.locks import output_lock\n"
-            f"with output_lock({str(lock_beside(out))!r}, 'x'):\n"
-            "    print('held', flush=True); sys.stdin.read()\n",
-        ],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert holder.stdout.readline().strip() == "held"
+    with lock_holder(lock_beside(out)) as pid:
         sc = af.get_scenario("disturbance-1").with_(duration=0.2)
-        with pytest.raises(InputError, match=f"is being written by pid {holder.pid}"):
+        with pytest.raises(InputError, match=f"is being written by pid {pid}"):
             tune("smc", sc, robot, n_particles=2, iters=1, checkpoint=out)
-    finally:
-        holder.communicate("", timeout=30)
     assert list(tmp_path.iterdir()) == []
 
 

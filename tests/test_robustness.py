@@ -644,31 +644,13 @@ def test_real_sigint_leaves_the_finished_studies(tmp_path):
     assert kept[:2] == ["study-000.parquet", "study-001.parquet"]
 
 
-def test_a_second_campaign_writer_is_refused_naming_the_holder(tmp_path, monkeypatch):
-    import subprocess
-    import sys
+def test_a_second_campaign_writer_is_refused_naming_the_holder(tmp_path, monkeypatch, lock_holder):
 
     out = tmp_path / "camp"
     out.mkdir()
     lock = out / ".armfuzzy.lock"
-    holder = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            "import sys\n"
-            "from armfuzzy.core.locks import output_lock\n"
-            f"with output_lock({str(lock)!r}, 'x'):\n"
-            "    print('held', flush=True); sys.stdin.read()\n",
-        ],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert holder.stdout.readline().strip() == "held"
+    with lock_holder(lock) as pid:
         monkeypatch.setattr(armfuzzy.studies.sweep, "run_study", None)
-        with pytest.raises(InputError, match=f"--out {out} is being written by pid {holder.pid}"):
+        with pytest.raises(InputError, match=f"--out {out} is being written by pid {pid}"):
             run_campaign(budget="tiny", out=out, resume=True)
-    finally:
-        holder.communicate("", timeout=30)
     assert list(out.iterdir()) == []

@@ -286,33 +286,16 @@ def test_resume_of_a_finished_study_returns_at_once(reference, tmp_path, monkeyp
     assert not again.finished_before and again.chunks_run == sweep._n_chunks(other)
 
 
-def test_a_second_writer_of_the_same_output_is_refused_naming_the_holder(tmp_path, monkeypatch):
-    import subprocess
-    import sys
+def test_a_second_writer_of_the_same_output_is_refused_naming_the_holder(
+    tmp_path, monkeypatch, lock_holder
+):
 
     out = tmp_path / "r.parquet"
     lock = tmp_path / ".r.parquet.lock"
-    holder = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            "import sys, time\n"
-            "from armfuzzy.core.locks import output_lock\n"
-            f"with output_lock({str(lock)!r}, 'x'):\n"
-            "    print('held', flush=True); sys.stdin.read()\n",
-        ],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert holder.stdout.readline().strip() == "held"
+    with lock_holder(lock) as pid:
         monkeypatch.setattr(sweep, "evaluate_chunk", _must_not_run)
-        with pytest.raises(InputError, match=f"is being written by pid {holder.pid} on "):
+        with pytest.raises(InputError, match=f"is being written by pid {pid} on "):
             run_study(SMALL, out, resume=True)
-    finally:
-        holder.communicate("", timeout=30)
-    assert holder.returncode == 0
     assert list(tmp_path.iterdir()) == []  # the holder's lock went with it; nothing of ours
 
 
