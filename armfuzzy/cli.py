@@ -10,6 +10,7 @@ checked before any simulation starts.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import warnings
@@ -85,17 +86,65 @@ def _single_gains(files: list[str] | None, controller: str) -> dict | None:
 
 
 def _robot(args: argparse.Namespace):
-    """The robot of ``--robot NAME|PATH.urdf`` (default: the thesis arm)."""
+    """The robot of ``--robot NAME|PATH`` (default: the thesis arm) with the loading options
+    ``--tool-frame``, ``--lock-joints``, ``--package-dir``, ``--strict``, ``--joint-friction``."""
     from .robot.robots import load
 
-    return load(args.robot)
+    options: dict = {}
+    if getattr(args, "tool_frame", None) is not None:
+        options["tool_frame"] = args.tool_frame
+    if getattr(args, "lock_joints", None) is not None:
+        joints = [j.strip() for j in args.lock_joints.split(",")]
+        if "" in joints:
+            raise InputError(f"--lock-joints {args.lock_joints!r}: an empty joint name")
+        options["locked_joints"] = joints
+    if getattr(args, "package_dir", None):
+        options["package_dirs"] = list(args.package_dir)
+    if getattr(args, "strict", False):
+        options["strict"] = True
+    if getattr(args, "joint_friction", None) is not None:
+        options["joint_friction"] = args.joint_friction
+    return load(args.robot, **options)
+
+
+def _payload(text: str):
+    """``--payload KG[@FRAME]``: mass [kg] and frame (None: the robot's tool frame)."""
+    mass, _, frame = text.partition("@")
+    try:
+        kg = float(mass)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give KG or KG@FRAME, e.g. 2.5 or 2.5@tool0"
+        ) from None
+    if not (math.isfinite(kg) and kg >= 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: the mass must be finite and >= 0 kg")
+    if "@" in text and not frame:
+        raise argparse.ArgumentTypeError(f"{text!r}: no frame after @")
+    return kg, frame or None
+
+
+def _with_payload(args: argparse.Namespace, sc, robot):
+    """The scenario with ``--payload`` attached for the whole run (plant only)."""
+    if getattr(args, "payload", None) is None:
+        return sc
+    from .robot.payload import Payload
+    from .studies.scenarios import get_scenario
+
+    if isinstance(sc, str):
+        sc = get_scenario(sc, robot)
+    kg, frame = args.payload
+    frame = robot.tool_frame if frame is None else frame
+    if not robot.model.existFrame(frame):
+        frames = [str(f.name) for f in robot.model.frames]
+        raise InputError(f"--payload frame {frame!r} is not a frame of the robot; frames: {frames}")
+    return sc.with_(payload=Payload(frame, kg))
 
 
 def _scenario_with_effects(args: argparse.Namespace, robot):
     """The scenario of ``--scenario`` with the realism of ``--effects`` and ``--seed``."""
     from .studies.scenarios import get_scenario, realistic_effects
 
-    sc = get_scenario(args.scenario, robot)
+    sc = _with_payload(args, get_scenario(args.scenario, robot), robot)
     if args.effects is not None:
         names = [e.strip() for e in args.effects.split(",")]
         alone = {"all", "none"} & set(names)
@@ -127,7 +176,24 @@ def _scenario_with_effects(args: argparse.Namespace, robot):
                 "use --scenario realistic or --effects with at least one effect"
             )
         sc = sc.with_(realism=sc.realism.with_(seed=args.seed))
+    _warn_infeasible(sc, robot)
     return sc
+
+
+def _warn_infeasible(sc, robot) -> None:
+    """One warning line when no controller can track the scenario within the arm's limits."""
+    if robot.is_thesis_arm:  # its limits are placeholders (see RobotModel.is_thesis_arm)
+        return
+    from .core.errors import ArmfuzzyWarning
+
+    report = sc.feasibility(robot)
+    if not report.feasible:
+        warnings.warn(
+            f"{sc.name} is infeasible on this arm: {'; '.join(report.problems())} "
+            "(the reference's inverse dynamics with its payload and disturbance)",
+            ArmfuzzyWarning,
+            stacklevel=2,
+        )
 
 
 def _print_effects(sc) -> None:
@@ -239,11 +305,12 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from .studies.tuning import TuningInterrupted, tune
 
     executor = make_executor(args.workers, args.scheduler, timeout=_timeout(args))
+    robot = _robot(args)
     try:
         result = tune(
             args.controller,
-            args.scenario,
-            _robot(args),
+            _with_payload(args, args.scenario, robot),
+            robot,
             n_particles=args.particles,
             iters=args.iters,
             seed=args.seed,
@@ -522,7 +589,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     from .studies.experiment import compare
 
     robot = _robot(args)
-    runs = compare(args.scenario, names, robot, gains=gains)
+    runs = compare(_with_payload(args, args.scenario, robot), names, robot, gains=gains)
     path = export_html(runs, out, robot, fps=args.fps)
     print(
         f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, {', '.join(runs)} on {args.scenario})"
@@ -647,8 +714,46 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--robot",
             default="thesis",
-            metavar="NAME|PATH.urdf",
-            help=f"the arm (default: thesis); one of {', '.join(names())}, or a URDF file",
+            metavar="NAME|PATH",
+            help=f"the arm (default: thesis); one of {', '.join(names())}, or a URDF or MJCF "
+            "(MuJoCo .xml) file",
+        )
+        p.add_argument(
+            "--tool-frame",
+            metavar="FRAME",
+            help="the tool frame (default: the preset's, else "
+            "a frame named tool, else the last frame, announced)",
+        )
+        p.add_argument(
+            "--lock-joints",
+            metavar="J1,J2",
+            help="joints held at 0 (grippers, fingers), comma-separated; replaces a preset's",
+        )
+        p.add_argument(
+            "--payload",
+            type=_payload,
+            metavar="KG[@FRAME]",
+            help="a point mass on the plant for the whole run, at the tool frame unless @FRAME "
+            "(the controller's model does not know it)",
+        )
+        p.add_argument(
+            "--package-dir",
+            action="append",
+            metavar="DIR",
+            help="a folder searched for package:// meshes (repeatable; before ROS_PACKAGE_PATH "
+            "and the URDF's parent folders)",
+        )
+        p.add_argument(
+            "--strict",
+            action="store_true",
+            help="refuse what otherwise loads with a warning (a massless link with inertia, a "
+            "small triangle-inequality violation, a missing mesh)",
+        )
+        p.add_argument(
+            "--joint-friction",
+            choices=("plant", "ignore"),
+            help="the file's joint damping and friction: the plant's friction (default) or "
+            "left out",
         )
 
     def sim_options(p):

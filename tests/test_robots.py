@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from armfuzzy import InputError, RobotModel, URDFError, default_urdf_path, robots
+from armfuzzy import ArmfuzzyWarning, InputError, RobotModel, URDFError, default_urdf_path, robots
 
 # A two-link arm written out here, so each test controls the joint type and the limits.
 _SMALL = """<?xml version="1.0"?>
@@ -310,9 +310,12 @@ def test_missing_mesh_names_file_and_search_paths(tmp_path):
     )
     path = _small(tmp_path, visual2=visual)
     with pytest.raises(URDFError, match=r"mesh 'package://nopkg/meshes/l2.stl' not found") as e:
-        RobotModel(path, "tip")
+        RobotModel(path, "tip", strict=True)
     msg = str(e.value)
     assert str(path) in msg and str(tmp_path) in msg and "link 'l2'" in msg
+    # Without strict: the same words as a warning, and the arm loads.
+    with pytest.warns(ArmfuzzyWarning, match=r"mesh 'package://nopkg/meshes/l2.stl' not found"):
+        assert RobotModel(path, "tip").n == 2
     # Found once the package folder exists; and dynamics alone can skip the check.
     (tmp_path / "pkgs" / "nopkg" / "meshes").mkdir(parents=True)
     (tmp_path / "pkgs" / "nopkg" / "meshes" / "l2.stl").write_text("solid x\nendsolid x\n")

@@ -20,9 +20,13 @@ design disturbance  d_i = 10 % of τ_i (the robot-sized scenarios' Disturbance I
 switching gain K_i  50 % of τ_i: five times the design disturbance, with room for a payload's
                     model error (SMC's K, FSMC's K_f, the centre of AFSMC's range); so one tick of
                     sign-based SMC changes the joint speed by at most min(0.35 rad/s, 10 % of
-                    its velocity limit): the chattering stays inside the velocity limit
-boundary layer φ_i  K_i dt / (0.25 m_i): the width over which a smooth switching term of slope
-                    K_i/φ_i stays a stable discrete loop at this dt (thesis arm: 0.18 vs its 0.2)
+                    its velocity limit): the chattering stays inside the velocity limit. Plus
+                    the file's declared joint friction F_i = F_c,i + b_i max|q̇_d,i| (Coulomb,
+                    and viscous at the reference's peak speed), which opposes the motion: the
+                    net accelerating torque keeps that bound (xarm7, z1)
+boundary layer φ_i  K⁰_i dt / (0.25 m_i), K⁰_i = K_i − F_i: the width over which a smooth
+                    switching term of slope K⁰_i/φ_i stays a stable discrete loop at this dt
+                    (thesis arm: 0.18 vs its 0.2)
 fuzzy scales        scale_s = 1/φ_i; scale_sdot = 0.045 m_i / K_i (the derivative gain
                     K_f scale_sdot at 4.5 % of the inertia, as on the thesis arm)
 AFSMC range         [0.7, 1.3] K_i (the thesis's [4000, 7500] about 5750)
@@ -102,14 +106,34 @@ def joint_scales(
     return {"m": m, "m_max": m_max, "tau": usable, "rating": tau}
 
 
+def _friction_bound(robot: RobotModel, reference: Callable | None) -> np.ndarray:
+    """Largest friction torque [N m] the plant's declared joint friction puts on the reference:
+    Coulomb plus viscous at the reference's peak speed (0 for an arm that declares none)."""
+    damping = np.asarray(getattr(robot, "joint_damping", np.zeros(robot.n)), dtype=float)
+    coulomb = np.asarray(getattr(robot, "joint_friction", np.zeros(robot.n)), dtype=float)
+    if not (damping.any() or coulomb.any()):
+        return np.zeros(robot.n)
+    speed = np.zeros(robot.n)
+    if reference is not None:
+        speed = np.max(
+            [np.abs(np.broadcast_to(reference(float(t))[1], (robot.n,))) for t in SAMPLE_TIMES],
+            axis=0,
+        )
+    return coulomb + damping * speed
+
+
 def robot_defaults(
     robot: RobotModel, reference: Callable | None = None, dt: float = 1e-3
 ) -> dict[str, dict[str, object]]:
     """The ``robot`` preset: every controller's defaults for this arm, per joint ``(n,)``."""
     sc = joint_scales(robot, reference, dt)
     m, m_max, tau, rating = sc["m"], sc["m_max"], sc["tau"], sc["rating"]
-    k = SWITCHING_FRACTION * tau  # <= the per-tick speed step of usable_acceleration
-    phi = k * dt / (LAYER_FACTOR * m)
+    # The plant's declared friction opposes the motion: the switching gain carries it on top of
+    # the usable torque (so the net accelerating torque per tick is what that bound allows).
+    friction = _friction_bound(robot, reference)
+    k0 = SWITCHING_FRACTION * tau  # <= the per-tick speed step of usable_acceleration
+    k = k0 + friction
+    phi = k0 * dt / (LAYER_FACTOR * m)
     omega = np.clip(
         np.sqrt(DISTURBANCE_FRACTION * rating / (m * ERROR_TOLERANCE)),
         10.0,

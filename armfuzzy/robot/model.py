@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
@@ -26,12 +27,14 @@ import numpy as np
 import pinocchio as pin
 from pinocchio.robot_wrapper import RobotWrapper
 
-from ..core.errors import InputError, UnreachableError, URDFError
+from ..core.errors import ArmfuzzyWarning, InputError, UnreachableError, URDFError
 from ..core.validation import as_vector_batch, choice, positive_int
+from .mjcf import actuator_effort_limits, is_mjcf, parse_mjcf
 from .urdf import (
     check_meshes,
     check_urdf,
     continuous_joints,
+    declared_zero_limits,
     default_package_dirs,
     default_urdf_path,
     has_mimic,
@@ -88,6 +91,12 @@ def _finite_result(
 
 def _is_mimic(joint: pin.JointModel) -> bool:
     return joint.shortname() == "JointModelMimic"
+
+
+def _is_prismatic(joint: pin.JointModel) -> bool:
+    # JointModelPX/PY/PZ and JointModelPrismaticUnaligned (a planar joint is refused earlier).
+    kind = joint.shortname()
+    return kind.startswith("JointModelP") and kind != "JointModelPlanar"
 
 
 def _mimic_leader(model: pin.Model, j: int) -> int:
@@ -227,10 +236,16 @@ def _check_limits_and_masses(model: pin.Model, where: str) -> None:
                 f"{where}: link {_body_name(model, j)!r} (joint {name!r}) has negative mass "
                 f"{inertia.mass:g} kg"
             )
+        eig = np.linalg.eigvalsh(np.asarray(inertia.inertia))
+        if eig.min() < -1e-12 * max(1.0, float(np.abs(eig).max())):
+            raise URDFError(
+                f"{where}: link {_body_name(model, j)!r} (joint {name!r}) inertia is not positive "
+                f"semi-definite (principal moments {[float(f'{x:.6g}') for x in eig]} kg m^2)"
+            )
         joint = model.joints[j]
         if joint.nq != 1:
             continue
-        unit = "m" if "Prismatic" in joint.shortname() else "rad"
+        unit = "m" if _is_prismatic(joint) else "rad"
         lo = float(model.lowerPositionLimit[joint.idx_q])
         hi = float(model.upperPositionLimit[joint.idx_q])
         if lo > hi:
@@ -254,12 +269,15 @@ class RobotModel:
     Parameters
     ----------
     source : path, pinocchio.Model or pinocchio.RobotWrapper, optional
-        A URDF file, a Pinocchio model (copied; never modified) or a ``RobotWrapper`` (its
-        ``model`` and ``visual_model``). Default: the packaged thesis arm
-        (:func:`armfuzzy.robot.urdf.default_urdf_path`).
+        A URDF or MJCF (MuJoCo XML, root ``<mujoco>``) file, a Pinocchio model (copied; never
+        modified) or a ``RobotWrapper`` (its ``model`` and ``visual_model``). Default: the
+        packaged thesis arm (:func:`armfuzzy.robot.urdf.default_urdf_path`). An MJCF arm's
+        effort limits come from ``actuatorfrcrange`` and its actuators (``ctrlrange`` ×
+        ``gear``, ``forcerange``; :mod:`armfuzzy.robot.mjcf`).
     tool_frame : str, optional
         Frame whose pose is the tool pose. Default: a frame named ``"tool"`` if present, else
-        the last frame of the model.
+        the last frame of the model, announced with an
+        :class:`~armfuzzy.core.errors.ArmfuzzyWarning`.
     locked_joints : sequence of str, optional
         Joints fixed at their value in ``q_ref`` (Pinocchio's ``buildReducedModel``), e.g. a
         gripper's fingers. A mimic joint whose leader is locked is locked with it.
@@ -276,7 +294,17 @@ class RobotModel:
         Extra folders to search for ``package://`` meshes of a URDF source, before
         :func:`armfuzzy.robot.urdf.default_package_dirs`.
     check_visual_meshes : bool
-        URDF source: check at load that every visual mesh file exists (default True).
+        URDF source: check at load that every visual mesh file exists (default True); one
+        that is missing is a warning and left out of :attr:`visual_model`.
+    strict : bool
+        Refuse what otherwise loads with a warning (:func:`armfuzzy.robot.urdf.check_urdf`: a
+        massless link with inertia on the base or a fixed joint, a small triangle-inequality
+        violation; a missing visual mesh). Impossible physics is refused either way.
+    joint_friction : {"plant", "ignore"}
+        What the file's joint ``damping`` (URDF ``<dynamics damping>``, MJCF ``damping``) and
+        ``friction`` (``frictionloss``) become: ``"plant"`` (default) the plant's viscous and
+        Coulomb friction in every simulation (:attr:`joint_damping`, :attr:`joint_friction`;
+        the controllers' models do not know it); ``"ignore"`` leaves them out, on purpose.
 
     Attributes
     ----------
@@ -288,7 +316,14 @@ class RobotModel:
         The actuated joints, in the order of q.
     tool_frame : str
     urdf_path : pathlib.Path or None
-        The URDF file, None for a ``pinocchio.Model`` or ``RobotWrapper`` source.
+        The URDF file, None for an MJCF, ``pinocchio.Model`` or ``RobotWrapper`` source.
+    source_path : pathlib.Path or None
+        The URDF or MJCF file, None for a ``pinocchio.Model`` or ``RobotWrapper`` source.
+    joint_damping, joint_friction : (n,) N m s/rad (N s/m), N m (N)
+        Viscous and Coulomb joint friction of the plant (see ``joint_friction=``).
+    joint_units : tuple of str
+        ``"rad"`` or ``"m"`` per joint (revolute or prismatic): positions in it, velocities in
+        it per second, efforts in N m or N.
     package_dirs : list of pathlib.Path
         Folders searched for ``package://`` meshes (empty for a ``pinocchio.Model``).
     locked_joints : tuple of str
@@ -327,9 +362,17 @@ class RobotModel:
         visual_model: pin.GeometryModel | None = None,
         package_dirs: Iterable[str | Path] | None = None,
         check_visual_meshes: bool = True,
+        strict: bool = False,
+        joint_friction: str = "plant",
     ):
         choice(continuous, ("refuse", "revolute"), "continuous")
+        choice(joint_friction, ("plant", "ignore"), "joint_friction")
+        if not isinstance(strict, bool):
+            raise InputError(f"strict must be True or False, got {strict!r}")
         self.urdf_path: Path | None = None
+        self.source_path: Path | None = None
+        self._mjcf = False
+        self._missing_meshes: list[str] = []
         self.package_dirs: list[Path] = []
         self._urdf_xml: str | None = None  # rewritten URDF text, when continuous joints were
         self._visual_cache: pin.GeometryModel | None = None
@@ -354,7 +397,13 @@ class RobotModel:
                 )
             path = Path(source) if source is not None else default_urdf_path()
             where = str(path)
-            full = self._build_from_urdf(path, continuous, package_dirs, check_visual_meshes)
+            if is_mjcf(path):
+                full = self._build_from_mjcf(path)
+            else:
+                full = self._build_from_urdf(
+                    path, continuous, package_dirs, check_visual_meshes, strict
+                )
+            self.source_path = path
         _check_joint_types(full, where)
         with np.errstate(all="ignore"):  # an absurd mass overflows: named below, not warned
             _check_limits_and_masses(full, where)
@@ -373,19 +422,72 @@ class RobotModel:
         with np.errstate(all="ignore"):
             _check_inertias(model, where)
         self._init_from_model(model, tool_frame)
+        self._init_friction(joint_friction)
 
-    def _build_from_urdf(self, path, continuous, package_dirs, check_visual_meshes) -> pin.Model:
+    def _init_friction(self, mode: str) -> None:
+        damping = np.array([self.model.damping[self.model.joints[j].idx_v] for j in self._dofs])
+        friction = np.array([self.model.friction[self.model.joints[j].idx_v] for j in self._dofs])
+        for what, values in (("damping", damping), ("friction", friction)):
+            bad = np.flatnonzero(~(values >= 0))  # NaN too
+            if bad.size:
+                j = int(bad[0])
+                raise URDFError(
+                    f"{self._where}: joint {self.joint_names[j]!r} has {what} {values[j]:g} "
+                    "(must be finite and >= 0)"
+                )
+        if mode == "ignore":
+            damping, friction = np.zeros(self.n), np.zeros(self.n)
+        self.joint_damping = damping
+        self.joint_friction = friction
+
+    def _build_from_mjcf(self, path: Path) -> pin.Model:
+        root = parse_mjcf(path)
+        try:
+            model = pin.buildModelFromMJCF(str(path))
+        except (ValueError, RuntimeError) as exc:
+            raise URDFError(f"{path}: Pinocchio could not build a model: {exc}") from None
+        effort = np.array(model.effortLimit, dtype=float)
+        for joint, limit in actuator_effort_limits(root, path).items():
+            if not model.existJointName(joint):
+                raise URDFError(f"{path}: an actuator drives joint {joint!r}, which is not defined")
+            idx = model.joints[model.getJointId(joint)].idx_v
+            effort[idx] = min(limit, effort[idx]) if effort[idx] > 0 else limit
+        model.effortLimit = effort
+        self._mjcf = True
+        return model
+
+    def _build_from_urdf(
+        self, path, continuous, package_dirs, check_visual_meshes, strict
+    ) -> pin.Model:
         with np.errstate(all="ignore"):
-            root = check_urdf(path, continuous=continuous)
+            root = check_urdf(path, continuous=continuous, strict=strict)
         dirs = [Path(d) for d in package_dirs] if package_dirs is not None else []
         self.package_dirs = dirs + [d for d in default_package_dirs(path) if d not in dirs]
         if check_visual_meshes:
-            check_meshes(path, self.package_dirs, root=root)
+            check_meshes(
+                path, self.package_dirs, root=root, strict=strict, missing=self._missing_meshes
+            )
+        zero = declared_zero_limits(root)
+        for what, joints in zero.items():
+            if joints:
+                warnings.warn(
+                    f"{path}: joint{'s' if len(joints) > 1 else ''} {', '.join(joints)} "
+                    f'declare{"" if len(joints) > 1 else "s"} {what}="0": the URDF format gives '
+                    "0 no meaning of its own and urdfdom writes 0 where the limit is absent, so "
+                    f"armfuzzy reads it as no {what} limit declared"
+                    + (
+                        " (no saturation; the disturbance scenarios size from a stand-in rating)"
+                        if what == "effort"
+                        else ""
+                    ),
+                    ArmfuzzyWarning,
+                    stacklevel=4,
+                )
         rewritten = continuous_joints(root)
         mimic = has_mimic(root)
         try:
-            if rewritten:
-                self._urdf_xml = urdf_xml_for_pinocchio(root, path)
+            if rewritten or self._missing_meshes:
+                self._urdf_xml = urdf_xml_for_pinocchio(root, path, self._missing_meshes)
                 model = pin.buildModelFromXML(self._urdf_xml, mimic=mimic)
             else:
                 model = pin.buildModelFromUrdf(str(path), mimic=mimic)
@@ -457,13 +559,25 @@ class RobotModel:
         )
         self._mimic = any(_is_mimic(model.joints[j]) for j in range(1, model.njoints))
         self.joint_names = [str(model.names[j]) for j in self._dofs]
+        self.joint_units = tuple(
+            "m" if _is_prismatic(model.joints[j]) else "rad" for j in self._dofs
+        )
         # Index into the (n,) mass scale for each joint's body; a follower scales with its leader.
         self._scale_of = [0] + [
             model.joints[_mimic_leader(model, j) if _is_mimic(model.joints[j]) else j].idx_v
             for j in range(1, model.njoints)
         ]
         if tool_frame is None:
-            tool_frame = "tool" if model.existFrame("tool") else str(model.frames[-1].name)
+            if model.existFrame("tool"):
+                tool_frame = "tool"
+            else:
+                tool_frame = str(model.frames[-1].name)
+                warnings.warn(
+                    f"{self._where}: no tool frame given and none named 'tool': the tool is "
+                    f"the last frame, {tool_frame!r} (pass tool_frame= or --tool-frame)",
+                    ArmfuzzyWarning,
+                    stacklevel=3,
+                )
         if not isinstance(tool_frame, str) or not model.existFrame(tool_frame):
             names = [str(f.name) for f in model.frames]
             raise InputError(f"tool frame {tool_frame!r} not in {self._where}; frames: {names}")
@@ -518,6 +632,20 @@ class RobotModel:
         Built from the URDF on first use (meshes resolved through :attr:`package_dirs`); for a
         ``pinocchio.Model`` source, the geometry given to the constructor.
         """
+        if self._visual_cache is None and self._mjcf and self.source_path is not None:
+            try:
+                geom = pin.buildGeomFromMJCF(
+                    self._full_model, str(self.source_path), pin.GeometryType.VISUAL
+                )
+            except (ValueError, RuntimeError) as exc:
+                raise URDFError(
+                    f"{self.source_path}: cannot load the visual geometry: {exc}"
+                ) from None
+            if self.locked_joints:
+                _, geom = pin.buildReducedModel(
+                    self._full_model, geom, self._locked_ids, self._q_ref
+                )
+            self._visual_cache = geom
         if self._visual_cache is None and self.urdf_path is not None:
             full, dirs = self._full_model, [str(d) for d in self.package_dirs]
             kind = pin.GeometryType.VISUAL

@@ -191,7 +191,7 @@ def load(name: str | os.PathLike, **kwargs) -> RobotModel:
     Parameters
     ----------
     name : str or path
-        One of :func:`names`, or a path ending in ``.urdf``.
+        One of :func:`names`, or a path ending in ``.urdf``, or ``.xml`` / ``.mjcf`` (MJCF).
     **kwargs
         Keyword arguments of :class:`~armfuzzy.robot.model.RobotModel`; for a named robot they
         replace the preset's (``tool_frame``, ``locked_joints``, ``continuous``).
@@ -200,7 +200,7 @@ def load(name: str | os.PathLike, **kwargs) -> RobotModel:
     -------
     RobotModel
     """
-    if isinstance(name, os.PathLike) or str(name).lower().endswith(".urdf"):
+    if isinstance(name, os.PathLike) or str(name).lower().endswith((".urdf", ".xml", ".mjcf")):
         return RobotModel(Path(name), **kwargs)
     s = spec(str(name))
     options: dict[str, Any] = {"tool_frame": s.tool_frame, "continuous": s.continuous}

@@ -5,12 +5,23 @@ accepts a negative mass, builds a zero-inertia body from ``mass="nan"`` and read
 ``izz`` as 0. :func:`check_urdf` checks what Pinocchio does not, and names the file, the link
 and the offending value; :func:`check_meshes` names a visual mesh that cannot be found, with the
 folders searched.
+
+Impossible physics is always refused. What common vendor files carry but the dynamics can
+live with loads with one :class:`~armfuzzy.core.errors.ArmfuzzyWarning` per finding (link,
+value, consequence), and is refused with ``strict=True``:
+
+- zero mass with non-zero inertia on the fixed base (it never moves: no effect) or on a link
+  fixed to another (its inertia is added to that link's body);
+- a principal-moment triangle inequality (A + B >= C) broken by at most
+  :data:`TRIANGLE_TOLERANCE` of the largest moment (see there);
+- a visual mesh that cannot be found (the dynamics do not need it; animations draw the rest).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from importlib import resources
@@ -18,13 +29,29 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.errors import URDFError
+from ..core.errors import ArmfuzzyWarning, URDFError
 from ..core.files import check_input_file
 
 #: Joint types that Pinocchio maps to one actuated degree of freedom with nq == nv.
 _SUPPORTED_JOINTS = {"revolute", "prismatic"}
 _ALL_JOINTS = {"revolute", "continuous", "prismatic", "fixed", "floating", "planar"}
 _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+#: Largest triangle-inequality violation, ``(C - A - B) / C`` for principal moments A <= B <= C,
+#: that loads with a warning. Vendor files break it by a few to 20 % (pybullet's xarm6 link3:
+#: 13 %, allegro hand links: 20 %), from inertias exported about another point than the centre
+#: of mass or rounded by hand; the inertia is still positive semi-definite, so M(q) stays
+#: positive definite and the simulation well defined, with a model error of that fraction of the
+#: link's own rotational inertia. Beyond 25 % the numbers are not a body's (a placeholder such as
+#: 0.001 0.001 0.01, or a typo): refused.
+TRIANGLE_TOLERANCE = 0.25
+
+
+def _quirk(strict: bool, message: str) -> None:
+    """A defect the dynamics can live with: a warning, or with ``strict`` the refusal."""
+    if strict:
+        raise URDFError(message + " (refused: strict=True)")
+    warnings.warn(message, ArmfuzzyWarning, stacklevel=4)
 
 
 def default_urdf_path() -> Path:
@@ -44,17 +71,18 @@ def _float(text: str | None, where: str, path: Path) -> float:
     return val
 
 
-def check_urdf(path: str | Path, continuous: str = "refuse") -> ET.Element:
+def check_urdf(path: str | Path, continuous: str = "refuse", strict: bool = False) -> ET.Element:
     """Parse ``path`` and check that it describes a physical, actuated, fixed-base robot.
 
     Checks: the file exists and is well-formed XML with a ``<robot>`` root; every ``<mass>``
-    has a value, finite and > 0 (0 is accepted only for a massless placeholder link whose
-    inertia is zero too, as in many vendor URDFs); every ``<inertia>`` has all six attributes
+    has a value, finite and >= 0 (0 with non-zero inertia only on the fixed base or a fixed
+    link, with a warning); every ``<inertia>`` has all six attributes
     ``ixx ixy ixz iyy iyz izz``, finite, symmetric positive semi-definite and satisfying the
-    triangle inequality (ixx + iyy >= izz and permutations) -- the conditions for a rigid body
-    to exist; joint types are known and neither ``floating`` nor ``planar`` (a floating base is
-    not supported); no link is the child of two joints (a closed loop is not supported); at
-    least one revolute or prismatic joint.
+    triangle inequality (ixx + iyy >= izz and permutations; within
+    :data:`TRIANGLE_TOLERANCE` with a warning) -- the conditions for a rigid body to exist;
+    joint types are known and neither ``floating`` nor ``planar`` (a floating base is not
+    supported); no link is the child of two joints (a closed loop is not supported); at least
+    one revolute or prismatic joint.
 
     Parameters
     ----------
@@ -63,6 +91,8 @@ def check_urdf(path: str | Path, continuous: str = "refuse") -> ET.Element:
     continuous : {"refuse", "revolute"}
         ``"refuse"``: a ``continuous`` joint is an error. ``"revolute"``: it is accepted (the
         caller builds it as an unbounded revolute joint, see :func:`urdf_xml_for_pinocchio`).
+    strict : bool
+        Refuse what otherwise loads with an :class:`~armfuzzy.core.errors.ArmfuzzyWarning`.
 
     Returns
     -------
@@ -87,6 +117,14 @@ def check_urdf(path: str | Path, continuous: str = "refuse") -> ET.Element:
     if root.tag != "robot":
         raise URDFError(f"{path}: root element must be <robot>, got <{root.tag}>")
 
+    # How each link is attached: the joint type above it (none for the base).
+    attached = {}
+    for joint in root.findall("joint"):
+        child = joint.find("child")
+        parent = joint.find("parent")
+        parent_link = parent.get("link", "?") if parent is not None else "?"
+        if child is not None and child.get("link") is not None:
+            attached[str(child.get("link"))] = (joint.get("type", ""), parent_link)
     for link in root.findall("link"):
         name = link.get("name", "?")
         inertial = link.find("inertial")
@@ -114,10 +152,23 @@ def check_urdf(path: str | Path, continuous: str = "refuse") -> ET.Element:
         inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
         if mass == 0 and np.any(inertia != 0):
             # A massless placeholder link (zero mass and zero inertia) is common and harmless;
-            # zero mass with rotational inertia is not a rigid body.
-            raise URDFError(
-                f"{path}: link {name!r} has non-positive mass 0 kg but non-zero inertia"
+            # zero mass with rotational inertia is not a rigid body. On the fixed base it never
+            # moves; fixed to another link, Pinocchio adds its inertia to that link's body.
+            kind, parent_link = attached.get(name, ("", ""))
+            message = (
+                f"{path}: link {name!r} has non-positive mass 0 kg but non-zero inertia "
+                f"(max {float(np.abs(inertia).max()):.3g} kg m^2)"
             )
+            if name not in attached:
+                _quirk(strict, message + ": it is the fixed base, which never moves: no effect")
+            elif kind == "fixed":
+                _quirk(
+                    strict,
+                    message + f": it is fixed to link {parent_link!r}, whose body it is merged "
+                    "into with that inertia and no mass",
+                )
+            else:
+                raise URDFError(message + ": a moving link with no mass is not a rigid body")
         eig = np.linalg.eigvalsh(inertia)
         tol = 1e-12 * max(1.0, float(np.abs(eig).max()))
         if eig.min() < -tol:
@@ -125,11 +176,23 @@ def check_urdf(path: str | Path, continuous: str = "refuse") -> ET.Element:
                 f"{path}: link {name!r} inertia is not positive semi-definite "
                 f"(eigenvalues {eig.round(6).tolist()} kg m^2)"
             )
-        a, b, c = eig
-        if a + b < c - tol or a + c < b - tol or b + c < a - tol:
-            raise URDFError(
-                f"{path}: link {name!r} inertia violates the triangle inequality "
-                f"(principal moments {eig.round(6).tolist()} kg m^2): no rigid body has it"
+        a, b, c = eig  # ascending: only a + b >= c can fail
+        if a + b < c - tol:
+            violation = (c - a - b) / c
+            message = (
+                f"{path}: link {name!r} inertia violates the triangle inequality by "
+                f"{violation:.1%} of its largest moment (principal moments "
+                f"{[float(f'{x:.6g}') for x in eig]} kg m^2): no rigid body has it"
+            )
+            if violation > TRIANGLE_TOLERANCE:
+                raise URDFError(
+                    message + f"; beyond the {TRIANGLE_TOLERANCE:.0%} tolerance "
+                    "(armfuzzy.robot.urdf.TRIANGLE_TOLERANCE) that loads with a warning"
+                )
+            _quirk(
+                strict,
+                message + "; loaded as given (M(q) stays positive definite; the link's "
+                "rotational inertia is off by about that fraction)",
             )
 
     for link in root.findall("link"):
@@ -283,7 +346,11 @@ def _resolve_mesh(filename: str, urdf_dir: Path, package_dirs: list[Path]) -> Pa
 
 
 def check_meshes(
-    path: str | Path, package_dirs: Iterable[str | Path] | None = None, root=None
+    path: str | Path,
+    package_dirs: Iterable[str | Path] | None = None,
+    root=None,
+    strict: bool = True,
+    missing: list[str] | None = None,
 ) -> list[Path]:
     """Check that every visual ``<mesh>`` of the URDF can be found; return their paths.
 
@@ -295,11 +362,16 @@ def check_meshes(
         Folders to search for ``package://`` meshes; default :func:`default_package_dirs`.
     root : xml.etree.ElementTree.Element, optional
         The already parsed ``<robot>`` element (saves a second parse).
+    strict : bool
+        True (default): a missing mesh is an error. False: one
+        :class:`~armfuzzy.core.errors.ArmfuzzyWarning` per missing mesh, which is left out.
+    missing : list, optional
+        Receives the file names of the meshes not found.
 
     Returns
     -------
     list of pathlib.Path
-        Resolved mesh files, in document order.
+        Resolved mesh files, in document order (found ones only).
 
     Raises
     ------
@@ -317,11 +389,21 @@ def check_meshes(
             filename = mesh.get("filename", "")
             resolved = _resolve_mesh(filename, path.parent, dirs)
             if resolved is None:
-                raise URDFError(
+                if missing is not None:
+                    missing.append(filename)
+                message = (
                     f"{path}: link {link.get('name', '?')!r} visual mesh {filename!r} not found; "
                     f"searched {[str(d) for d in dirs]} (pass package_dirs= or set "
                     "ROS_PACKAGE_PATH)"
                 )
+                if strict:
+                    raise URDFError(message)
+                warnings.warn(
+                    message + ": animations draw the link without it",
+                    ArmfuzzyWarning,
+                    stacklevel=3,
+                )
+                continue
             found.append(resolved)
     return found
 
@@ -336,8 +418,26 @@ def has_mimic(root: ET.Element) -> bool:
     return root.find("joint/mimic") is not None
 
 
-def urdf_xml_for_pinocchio(root: ET.Element, path: str | Path) -> str:
-    """The URDF as text with every ``continuous`` joint rewritten as ``revolute``.
+def declared_zero_limits(root: ET.Element) -> dict[str, list[str]]:
+    """Actuated joints whose ``<limit>`` declares ``effort="0"`` or ``velocity="0"``:
+    ``{"effort": [...], "velocity": [...]}``, joint names in document order."""
+    out: dict[str, list[str]] = {"effort": [], "velocity": []}
+    for joint in root.findall("joint"):
+        limit = joint.find("limit")
+        if joint.get("type") not in _SUPPORTED_JOINTS | {"continuous"} or limit is None:
+            continue
+        for key in out:
+            text = limit.get(key)
+            if text is not None and float(text) == 0.0:
+                out[key].append(joint.get("name", "?"))
+    return out
+
+
+def urdf_xml_for_pinocchio(
+    root: ET.Element, path: str | Path, drop_meshes: Iterable[str] = ()
+) -> str:
+    """The URDF as text with every ``continuous`` joint rewritten as ``revolute``, and the
+    ``<visual>`` elements whose mesh file name is in ``drop_meshes`` left out.
 
     Pinocchio builds a continuous joint as an unbounded revolute joint (``RUBZ``, nq = 2,
     nv = 1: q holds cos and sin), which armfuzzy's nq == nv states cannot carry. As a revolute
@@ -348,6 +448,12 @@ def urdf_xml_for_pinocchio(root: ET.Element, path: str | Path) -> str:
     """
     root = ET.fromstring(ET.tostring(root))
     urdf_dir = Path(path).resolve().parent
+    drop = set(drop_meshes)
+    for link in root.findall("link"):
+        for visual in link.findall("visual"):
+            mesh = visual.find("geometry/mesh")
+            if mesh is not None and mesh.get("filename", "") in drop:
+                link.remove(visual)
     for joint in root.findall("joint"):
         if joint.get("type") != "continuous":
             continue

@@ -821,24 +821,27 @@ def warn_limits(
     q, v = rec.q[:, active], rec.v[:, active]
     tau = rec.signals.get("tau_command", rec.tau)[:, active]
     problems = []
+    units = getattr(plant, "joint_units", ("rad",) * len(plant.joint_names))
     for j, name in enumerate(plant.joint_names):
+        unit, effort_unit = units[j], "N" if units[j] == "m" else "N m"
         pos = float(np.mean((q[..., j] < limits.lower[j]) | (q[..., j] > limits.upper[j])))
         vel = float(np.mean(np.abs(v[..., j]) > limits.velocity[j]))
         if pos > 0:
             problems.append(
-                f"{name} position outside [{limits.lower[j]:.4g}, {limits.upper[j]:.4g}] rad "
+                f"{name} position outside [{limits.lower[j]:.4g}, {limits.upper[j]:.4g}] {unit} "
                 f"{100 * pos:.3g} % of the time"
             )
         if vel > 0:
             problems.append(
-                f"{name} |velocity| above {limits.velocity[j]:.4g} rad/s "
+                f"{name} |velocity| above {limits.velocity[j]:.4g} {unit}/s "
                 f"{100 * vel:.3g} % of the time"
             )
         if not limits.saturating:
             eff = float(np.mean(np.abs(tau[..., j]) > limits.effort[j]))
             if eff > 0:
                 problems.append(
-                    f"{name} |torque| above its effort limit {limits.effort[j]:.4g} N m "
+                    f"{name} |{'force' if unit == 'm' else 'torque'}| above its effort limit "
+                    f"{limits.effort[j]:.4g} {effort_unit} "
                     f"{100 * eff:.3g} % of the time (saturation off)"
                 )
     if problems:

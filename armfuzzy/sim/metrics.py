@@ -182,6 +182,43 @@ def limit_report(result: SimulationResult) -> dict[str, np.ndarray]:
     }
 
 
+def limit_verdict(result: SimulationResult) -> str | list[str]:
+    """The run against the plant's limits in words: ``"within limits"``, ``"saturated 3.2 % of
+    the time (joint 2 elbow)"`` (the plant clipped the command; positions and velocities
+    stayed inside) or ``"violated: ..."`` naming each joint and limit left (a list for a
+    batch)."""
+    report = limit_report(result)
+    lim = result.limits
+    assert lim is not None  # limit_report refuses a result without limits
+    names = result.meta.get("joint_names") if isinstance(result.meta, dict) else None
+    n = result.q.shape[-1]
+    names = list(names) if names is not None and len(names) == n else [f"{j + 1}" for j in range(n)]
+
+    def one(sat, pos, vel) -> str:
+        problems = []
+        for j in range(n):
+            if pos[j] > 0:
+                problems.append(f"joint {names[j]} position {100 * pos[j]:.3g} % of the time")
+            if vel[j] > 0:
+                problems.append(f"joint {names[j]} velocity {100 * vel[j]:.3g} % of the time")
+            if sat[j] > 0 and not lim.saturating:
+                problems.append(f"joint {names[j]} effort {100 * sat[j]:.3g} % of the time")
+        if problems:
+            return "violated: " + "; ".join(problems)
+        if lim.saturating and np.any(sat > 0):
+            worst = int(np.argmax(sat))
+            return f"saturated {100 * float(sat.max()):.3g} % of the time (joint {names[worst]})"
+        return "within limits"
+
+    sat, pos, vel = (
+        report[k] for k in ("saturation_fraction", "position_violation", "velocity_violation")
+    )
+    if sat.ndim == 1:
+        return one(sat, pos, vel)
+    rows = (x.reshape(-1, n) for x in (sat, pos, vel))
+    return [one(a, b, c) for a, b, c in zip(*rows)]
+
+
 #: Every index called on a result with its defaults: a float per run, ``(B,)`` for a batch.
 INDICES: dict[str, Callable[[SimulationResult], np.ndarray]] = {
     "itae": itae,
@@ -225,4 +262,5 @@ def compute_indices(result: SimulationResult) -> dict[str, object]:
     if result.limits is not None:
         for key, value in limit_report(result).items():
             out[key] = masked(value)
+        out["limit_verdict"] = limit_verdict(result)
     return out

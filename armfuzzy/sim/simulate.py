@@ -34,13 +34,14 @@ acceleration from the dynamics, a state beyond the divergence bound) is a
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..control.protocol import TorqueSource
-from ..core.errors import InputError
+from ..core.errors import ArmfuzzyWarning, InputError
 from ..robot.model import RobotModel
 from ..robot.payload import Payload
 from . import compiled as _compiled_loop
@@ -65,6 +66,57 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 # ---------------------------------------------------------------------------------- simulate
+#: Largest |h λ| of the viscous friction's decay rate λ = b (M⁻¹)_jj per RK4 step (RK4 is
+#: stable to 2.785 on the negative real axis; the margin covers M(q) varying along the run).
+STABLE_DAMPING_STEP = 2.0
+
+
+def plant_friction(plant: RobotModel, realism: Realism | None, h: float) -> Realism | None:
+    """``realism`` with the friction the robot's file declares, where it sets none itself.
+
+    A URDF's ``<dynamics damping friction>`` (an MJCF's ``damping``, ``frictionloss``) is the
+    plant's viscous [N m s/rad] and Coulomb [N m] joint friction,
+    :class:`~armfuzzy.sim.realism.JointFriction`. Its tanh zero crossing is as wide as the
+    larger of the default 0.01 rad/s and twice the velocity change ``F_c h (M⁻¹)_jj`` the
+    Coulomb force makes in one RK4 step ``h`` at the home configuration, so a step cannot flip
+    the sign of a slow joint's velocity. An arm that declares none, or was loaded with
+    ``joint_friction="ignore"``, is unchanged.
+    """
+    damping = getattr(plant, "joint_damping", None)
+    coulomb = getattr(plant, "joint_friction", None)
+    if damping is None or coulomb is None or not (np.any(damping) or np.any(coulomb)):
+        return realism
+    if realism is not None and getattr(realism, "friction", None) is not None:
+        return realism
+    from ..robot.envelope import home_configuration
+    from .realism import JointFriction
+    from .realism import Realism as _Realism
+
+    compliance = np.diag(np.linalg.inv(plant.mass(home_configuration(plant))))
+    width = np.maximum(1e-2, 2.0 * coulomb * h * compliance)
+    friction = JointFriction(
+        viscous=damping.copy(), coulomb=coulomb.copy(), smoothing_velocity=width
+    )
+    if realism is None:
+        return _Realism(friction=friction)
+    if not isinstance(realism, _Realism):
+        return realism  # refused below, naming the type
+    return realism.with_(friction=friction)
+
+
+def stable_substeps(plant: RobotModel, q0: np.ndarray, dt: float, substeps: int, viscous) -> int:
+    """RK4 steps per control period that integrate viscous friction ``viscous`` (N m s/rad,
+    scalar or (n,)) stably: ``substeps``, or more where ``dt / substeps`` times the fastest
+    decay rate b_j (M⁻¹(q0))_jj over the joints and members ``q0`` (B, n) exceeds
+    :data:`STABLE_DAMPING_STEP`."""
+    b = np.asarray(viscous, dtype=float)
+    if b.shape not in ((), (q0.shape[1],)) or not np.any(b):  # a wrong shape is named later
+        return substeps
+    compliance = np.diagonal(np.linalg.inv(plant.mass(q0)), axis1=-2, axis2=-1)
+    rate = float(np.max(b * compliance))
+    return max(substeps, math.ceil(dt * rate / STABLE_DAMPING_STEP))
+
+
 def simulate(
     plant: RobotModel,
     controller: TorqueSource,
@@ -148,7 +200,9 @@ def simulate(
         controller then sees the measured state and the plant the actuator's torque, and the
         result adds ``signals["q_measured"]``, ``["v_measured"]``, ``["tau_setpoint"]`` and
         ``["tau_command"]`` (``result.tau`` is the applied torque). None (default): the ideal
-        plant, exactly as without this argument.
+        plant, exactly as without this argument. Where the robot's file declares joint damping
+        or friction (``plant.joint_damping``, ``plant.joint_friction``) and ``realism`` sets
+        no friction of its own, they are the plant's friction (:func:`plant_friction`).
 
     Returns
     -------
@@ -201,6 +255,33 @@ def simulate(
     if isinstance(record, str):
         raise InputError(f"record must be a sequence of signal names, not the string {record!r}")
     keep = None if record is None else {str(name) for name in record}
+    given, realism = realism, plant_friction(plant, realism, run.dt / run.substeps)
+    friction = getattr(realism, "friction", None)
+    if friction is not None and getattr(friction, "viscous", None) is not None:
+        stable = stable_substeps(plant, run.q0, run.dt, run.substeps, friction.viscous)
+        if stable > run.substeps:
+            warnings.warn(
+                f"substeps raised from {run.substeps} to {stable}: the plant's viscous friction "
+                f"(max {float(np.max(friction.viscous)):g} N m s/rad) decays the fastest joint's "
+                f"velocity too fast for RK4 steps of {run.dt / run.substeps:g} s",
+                ArmfuzzyWarning,
+                stacklevel=2,
+            )
+            run = validate(
+                plant,
+                controller,
+                duration,
+                q0,
+                v0,
+                dt,
+                stable,
+                record_every,
+                position_bound,
+                velocity_bound,
+                on_diverge,
+                memory_budget,
+            )
+            realism = plant_friction(plant, given, run.dt / run.substeps)
     # ---- realism: its own loop (armfuzzy/realism.py); the ideal loop below is untouched.
     if realism is not None:
         from .realism import Realism as _Realism

@@ -124,6 +124,7 @@ from ..robot.envelope import (  # noqa: F401 - re-exported: the scenarios' sizin
 )
 from ..robot.payload import Payload
 from ..sim import waveforms as wf
+from ..sim.feasibility import Feasibility, check_feasibility
 from ..sim.realism import (
     Actuator,
     Delay,
@@ -229,6 +230,19 @@ class Scenario:
         q0 = np.zeros(n) if self.q0 is None else np.asarray(self.q0, dtype=float)
         v0 = np.zeros(n) if self.v0 is None else np.asarray(self.v0, dtype=float)
         return q0, v0
+
+    def feasibility(self, plant) -> Feasibility:
+        """What tracking this scenario's reference exactly needs of ``plant``'s effort and
+        velocity limits, with its disturbance, mass schedule and payload
+        (:func:`armfuzzy.sim.feasibility.check_feasibility`)."""
+        return check_feasibility(
+            plant,
+            self.reference,
+            self.duration,
+            disturbance=self.disturbance,
+            mass_scale=self.mass_scale,
+            payload=self.payload,
+        )
 
     def with_(self, **changes) -> Scenario:
         """A copy with some fields changed (compose your own scenario); an unknown field or a
@@ -485,6 +499,20 @@ def _sized_scenarios(robot) -> dict[str, Scenario]:
         return Scenario(name, hs, t_hs, hs(0.0)[0], zeros.copy(), description=desc, **kw)
 
     height = DISTURBANCE_FRACTION * effort
+    undeclared = (
+        [
+            name
+            for name, limit in zip(robot.joint_names, np.asarray(robot.effort_limit, dtype=float))
+            if not np.isfinite(limit)
+        ]
+        if hasattr(robot, "joint_names")
+        else []
+    )
+    rating = (
+        f" (for {', '.join(undeclared)}, which declare none, of the stand-in rating)"
+        if undeclared
+        else ""
+    )
     return {
         "high-speed": tracking(
             "high-speed",
@@ -505,12 +533,12 @@ def _sized_scenarios(robot) -> dict[str, Scenario]:
         "disturbance-1": tracking(
             "disturbance-1",
             f"high-speed + Disturbance I scaled to a peak of {DISTURBANCE_FRACTION:.0%} of each "
-            "joint's effort limit",
+            f"joint's effort limit{rating}",
             disturbance=disturbance_1.scaled(height / DISTURBANCE_1_PEAK),
         ),
         "disturbance-2": tracking(
             "disturbance-2",
-            f"high-speed + {DISTURBANCE_FRACTION:.0%} of each joint's effort limit for "
+            f"high-speed + {DISTURBANCE_FRACTION:.0%} of each joint's effort limit{rating} for "
             f"{third[0]:g}-{third[1]:g} s",
             disturbance=wf.waveform(wf.window(height, zeros, *third)),
         ),

@@ -1,0 +1,457 @@
+"""Arms as they come: vendor-file quirks load with a warning (refused when strict), MJCF arms
+through Pinocchio checked against MuJoCo, what the file declares (friction, effort="0", the
+tool frame) used or named, joint units, and the CLI's loading options."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from armfuzzy import (
+    ArmfuzzyWarning,
+    JointFriction,
+    OpenLoop,
+    Realism,
+    RobotModel,
+    URDFError,
+    robots,
+    simulate,
+)
+from armfuzzy.cli import main
+from armfuzzy.robot.urdf import TRIANGLE_TOLERANCE
+
+DATA = Path(__file__).parent / "data"
+MJCF = DATA / "mjcf_arm4.xml"
+
+_ARM = """<?xml version="1.0"?>
+<robot name="quirks">
+  <link name="base">{base_inertial}</link>
+  <joint name="j1" type="revolute">
+    <parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="{effort1}" velocity="5"/>{dynamics1}
+  </joint>
+  <link name="l1">
+    <inertial><origin xyz="0.2 0 0"/><mass value="2"/>
+      <inertia ixx="{ixx}" ixy="0" ixz="0" iyy="0.03" iyz="0" izz="0.03"/></inertial>
+  </link>
+  <joint name="j2" type="revolute">
+    <parent link="l1"/><child link="l2"/>
+    <origin xyz="0.4 0 0" rpy="1.5707963267948966 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" effort="7" velocity="3"/>
+  </joint>
+  <link name="l2">
+    <inertial><origin xyz="0.15 0.02 0"/><mass value="1"/>
+      <inertia ixx="0.004" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+    {visual2}
+  </link>
+  <joint name="tip_joint" type="fixed">
+    <parent link="l2"/><child link="{tip}"/><origin xyz="0.3 0 0"/>
+  </joint>
+  <link name="{tip}">{tip_inertial}</link>
+</robot>
+"""
+_MASSLESS_WITH_INERTIA = (
+    '<inertial><mass value="0"/>'
+    '<inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial>'
+)
+
+
+def _arm(tmp_path: Path, **changes) -> Path:
+    fields = {
+        "base_inertial": "",
+        "effort1": "11",
+        "dynamics1": "",
+        "ixx": "0.01",
+        "visual2": "",
+        "tip": "tool",
+        "tip_inertial": "",
+    }
+    fields.update(changes)
+    path = tmp_path / "arm.urdf"
+    path.write_text(_ARM.format(**fields))
+    return path
+
+
+def _load_warning(path, **kwargs) -> tuple[RobotModel, list[str]]:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        arm = RobotModel(path, **kwargs)
+    return arm, [str(w.message) for w in caught if issubclass(w.category, ArmfuzzyWarning)]
+
+
+# ------------------------------------------------------------------ quirks of vendor files
+@pytest.mark.parametrize(
+    "changes, words",
+    [
+        (
+            {"base_inertial": _MASSLESS_WITH_INERTIA},
+            ["link 'base'", "mass 0 kg", "0.001", "fixed base", "no effect"],
+        ),
+        (
+            {"tip_inertial": _MASSLESS_WITH_INERTIA},
+            ["link 'tool'", "mass 0 kg", "fixed to link 'l2'", "merged"],
+        ),
+        # Principal moments 0.0135, 0.03, 0.03 -> ixx 0.05: 0.03 + 0.03 < 0.05 by 16.7 %.
+        ({"ixx": "0.07"}, ["link 'l1'", "triangle inequality", "14.3%", "loaded as given"]),
+        (
+            {
+                "visual2": '<visual><geometry><mesh filename="package://gone/l2.stl"/></geometry>'
+                "</visual>"
+            },
+            ["link 'l2'", "package://gone/l2.stl", "not found", "animations draw"],
+        ),
+    ],
+    ids=["massless-base", "massless-fixed-link", "triangle", "missing-mesh"],
+)
+def test_a_quirk_loads_with_one_warning_and_strict_refuses_it(tmp_path, changes, words):
+    path = _arm(tmp_path, **changes)
+    arm, messages = _load_warning(path)
+    assert arm.n == 2
+    assert len(messages) == 1, messages
+    for word in words:
+        assert word in messages[0], (word, messages[0])
+    assert str(path) in messages[0]
+    with pytest.raises(URDFError) as info:
+        RobotModel(path, strict=True)
+    assert words[0] in str(info.value)
+
+
+def test_the_quirk_loaded_is_exactly_what_pinocchio_builds(tmp_path):
+    # Loaded as given: the same M(q) as Pinocchio's own model of the file.
+    path = _arm(tmp_path, ixx="0.07", tip_inertial=_MASSLESS_WITH_INERTIA)
+    arm, _ = _load_warning(path)
+    model = pin.buildModelFromUrdf(str(path))
+    q = np.array([0.3, -0.7])
+    np.testing.assert_allclose(arm.mass(q), pin.crba(model, model.createData(), q), rtol=1e-14)
+
+
+def test_missing_mesh_is_left_out_of_the_visual_model_and_the_rest_drawn(tmp_path):
+    (tmp_path / "pkg" / "meshes").mkdir(parents=True)
+    (tmp_path / "pkg" / "meshes" / "l1.stl").write_text("solid x\nendsolid x\n")
+    visual = (
+        '<visual><geometry><mesh filename="package://gone/l2.stl"/></geometry></visual>'
+        '<visual><geometry><box size="0.1 0.1 0.1"/></geometry></visual>'
+    )
+    arm, messages = _load_warning(_arm(tmp_path, visual2=visual))
+    assert len(messages) == 1
+    geometry = arm.visual_model
+    assert geometry is not None and geometry.ngeoms == 1  # the box, not the missing mesh
+
+
+def test_beyond_the_triangle_tolerance_is_refused(tmp_path):
+    # ixx 0.1 against 0.03 + 0.03: 40 % of the largest moment, beyond TRIANGLE_TOLERANCE.
+    assert TRIANGLE_TOLERANCE < 0.4
+    with pytest.raises(URDFError, match=r"link 'l1'.*40\.0%.*beyond the 25% tolerance"):
+        RobotModel(_arm(tmp_path, ixx="0.1"))
+
+
+def test_a_moving_link_with_no_mass_but_inertia_is_refused_either_way(tmp_path):
+    text = _arm(tmp_path).read_text().replace('<mass value="1"/>', '<mass value="0"/>')
+    path = tmp_path / "moving.urdf"
+    path.write_text(text)
+    with pytest.raises(URDFError, match=r"link 'l2'.*moving link with no mass"):
+        RobotModel(path)
+
+
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (lambda m: _set_inertia(m, 2, mass=-1.0), "negative mass"),
+        (lambda m: _set_inertia(m, 1, mass=float("nan")), "non-finite mass"),
+        (lambda m: _set_inertia(m, 2, rotational=np.diag([0.01, -0.02, 0.01])), "not positive"),
+        (lambda m: _set_range(m, 0, 1.0, -1.0), "inverted position range"),
+    ],
+    ids=["negative-mass", "nan-mass", "non-psd-inertia", "inverted-range"],
+)
+def test_impossible_physics_is_refused_on_the_model_and_wrapper_paths(tmp_path, edit, match):
+    model = pin.buildModelFromUrdf(str(_arm(tmp_path)))
+    edit(model)
+    with pytest.raises(URDFError, match=match):
+        RobotModel(model, "tool")
+    wrapper = pin.RobotWrapper(model)
+    with pytest.raises(URDFError, match=match):
+        RobotModel(wrapper, "tool")
+
+
+def _set_inertia(model, j, mass=None, rotational=None):
+    # From dynamic parameters: Pinocchio's Inertia constructor refuses what is tested here.
+    old = model.inertias[j]
+    m = old.mass if mass is None else mass
+    rot = old.inertia if rotational is None else rotational
+    about_origin = rot - m * pin.skew(old.lever) @ pin.skew(old.lever)
+    i = about_origin
+    params = [m, *(m * old.lever), i[0, 0], i[0, 1], i[1, 1], i[0, 2], i[1, 2], i[2, 2]]
+    model.inertias[j] = pin.Inertia.FromDynamicParameters(np.array(params))
+
+
+def _set_range(model, i, lower, upper):
+    lo, hi = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+    lo[i], hi[i] = lower, upper
+    model.lowerPositionLimit, model.upperPositionLimit = lo, hi
+
+
+# ------------------------------------------------------------------ what the file declares
+def test_effort_zero_is_stated_once_and_read_as_no_limit(tmp_path):
+    arm, messages = _load_warning(_arm(tmp_path, effort1="0"))
+    assert len(messages) == 1
+    assert "j1" in messages[0] and 'effort="0"' in messages[0] and "no effort limit" in messages[0]
+    assert arm.effort_limit[0] == np.inf and arm.effort_limit[1] == 7.0
+
+
+def test_a_default_tool_frame_is_announced_and_an_explicit_one_is_not(tmp_path):
+    path = _arm(tmp_path, tip="flange")
+    arm, messages = _load_warning(path)
+    assert arm.tool_frame == "flange"
+    assert len(messages) == 1 and "'flange'" in messages[0] and "tool_frame=" in messages[0]
+    assert _load_warning(path, tool_frame="flange")[1] == []
+    assert _load_warning(_arm(tmp_path))[1] == []  # a frame named "tool" is the convention
+
+
+def test_declared_damping_and_friction_are_the_plants_friction(tmp_path):
+    path = _arm(tmp_path, dynamics1='<dynamics damping="0.8" friction="0.3"/>')
+    arm = RobotModel(path)
+    np.testing.assert_array_equal(arm.joint_damping, [0.8, 0.0])
+    np.testing.assert_array_equal(arm.joint_friction, [0.3, 0.0])
+    q0, zero = np.array([0.2, 0.4]), OpenLoop(lambda t, q, v: np.zeros(2))
+    declared = simulate(arm, zero, 0.3, q0, v0=np.array([2.0, 0.0]))
+    plain = RobotModel(path, joint_friction="ignore")
+    assert not plain.joint_damping.any() and not plain.joint_friction.any()
+    from armfuzzy.sim.simulate import plant_friction
+
+    stated = plant_friction(arm, None, 1e-3).friction
+    np.testing.assert_array_equal(stated.viscous, [0.8, 0.0])
+    np.testing.assert_array_equal(stated.coulomb, [0.3, 0.0])
+    same = simulate(plain, zero, 0.3, q0, v0=np.array([2.0, 0.0]), realism=Realism(friction=stated))
+    np.testing.assert_array_equal(declared.q, same.q)
+    ideal = simulate(plain, zero, 0.3, q0, v0=np.array([2.0, 0.0]))
+    # Friction slows joint 1 (its speed falls faster than on the frictionless arm).
+    assert abs(declared.v[-1, 0]) < abs(ideal.v[-1, 0]) - 0.1
+    # A realism that sets its own friction keeps it.
+    own = Realism(friction=JointFriction(viscous=5.0))
+    assert plant_friction(arm, own, 1e-3) is own
+
+
+def test_stiff_declared_damping_raises_the_substeps_instead_of_diverging(tmp_path):
+    # 200 N m s/rad on joint 2's ~0.03 kg m^2: a decay rate of ~7000 1/s, beyond what RK4
+    # steps of 1 ms integrate stably.
+    path = _arm(tmp_path, dynamics1="")
+    text = path.read_text().replace(
+        '<limit lower="-2" upper="2" effort="7" velocity="3"/>',
+        '<limit lower="-2" upper="2" effort="7" velocity="3"/><dynamics damping="200"/>',
+    )
+    path.write_text(text)
+    arm = RobotModel(path)
+    zero = OpenLoop(lambda t, q, v: np.zeros(2))
+    with pytest.warns(ArmfuzzyWarning, match=r"substeps raised from 1 to \d+"):
+        res = simulate(arm, zero, 0.2, np.array([0.0, 0.3]), v0=np.array([0.0, 1.0]))
+    assert abs(res.v[-1, 1]) < 0.02  # creeping down under gravity: damped, not diverged
+    energy = arm.energy(res.q, res.v)
+    assert np.all(np.diff(energy) <= 1e-9)
+
+
+def test_joint_units_name_prismatic_joints_in_metres():
+    arm = RobotModel(MJCF)
+    assert arm.joint_units == ("rad", "rad", "rad", "m")
+    assert robots.load("ur5").joint_units == ("rad",) * 6
+
+
+# ------------------------------------------------------------------ MJCF
+def test_mjcf_arm_loads_with_the_limits_it_states():
+    arm = RobotModel(MJCF)
+    assert arm.n == 4 and arm.joint_names == ["j1", "j2", "j3", "j4"]
+    assert arm.tool_frame == "tool"  # the <site name="tool">
+    # j1: actuatorfrcrange 80; j2: motor gear 100 x ctrlrange 0.6; j3: 50 x 1; j4: 1 x 40 N.
+    np.testing.assert_allclose(arm.effort_limit, [80.0, 60.0, 50.0, 40.0])
+    assert np.all(np.isinf(arm.velocity_limit))  # MJCF states none
+    np.testing.assert_allclose(arm.position_lower, [-2.9, -2.0, -2.5, 0.0])
+    np.testing.assert_allclose(arm.position_upper, [2.9, 2.0, 2.5, 0.1])
+    np.testing.assert_array_equal(arm.joint_damping, [0.5, 0, 0, 0])
+    np.testing.assert_array_equal(arm.joint_friction, [0.2, 0, 0, 0])
+    assert arm.visual_model is not None and arm.visual_model.ngeoms >= 4
+    assert robots.load(str(MJCF)).n == 4
+
+
+def test_mjcf_actuator_defaults_classes_and_forcerange(tmp_path):
+    text = MJCF.read_text().replace(
+        "<worldbody>",
+        '<default><motor ctrlrange="-2 2"/><default class="strong"><motor gear="300"/>'
+        "</default></default><worldbody>",
+    )
+    text = text.replace(
+        '<motor name="m2" joint="j2" gear="100" ctrlrange="-0.6 0.6"/>',
+        '<motor name="m2" joint="j2" class="strong"/>',
+    ).replace(
+        '<motor name="m3" joint="j3" gear="50" ctrlrange="-1 1"/>',
+        '<motor name="m3" joint="j3" gear="50" forcerange="-0.5 0.5"/>',
+    )
+    path = tmp_path / "arm.xml"
+    path.write_text(text)
+    arm = RobotModel(path)
+    # j2: class gear 300 x main ctrlrange 2; j3: gear 50 x min(ctrl 2, force 0.5).
+    np.testing.assert_allclose(arm.effort_limit[1:3], [600.0, 25.0])
+
+
+def _mujoco_model():
+    import mujoco
+    mj = mujoco.MjModel.from_xml_path(str(MJCF))
+    # Compare the rigid-body dynamics: passive forces and limits off on MuJoCo's side.
+    mj.dof_damping[:] = 0.0
+    mj.dof_frictionloss[:] = 0.0
+    mj.jnt_limited[:] = 0
+    return mujoco, mj
+
+
+def test_mjcf_dynamics_equal_mujocos_at_random_states():
+    mujoco, mj = _mujoco_model()
+    data = mujoco.MjData(mj)
+    arm = RobotModel(MJCF)
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        q = rng.uniform(-1.5, 1.5, 4)
+        q[3] = rng.uniform(0.0, 0.1)
+        v, tau = rng.normal(size=4), rng.normal(size=4) * 5
+        data.qpos[:], data.qvel[:], data.qfrc_applied[:] = q, v, tau
+        data.ctrl[:] = 0.0
+        mujoco.mj_forward(mj, data)
+        full = np.zeros((4, 4))
+        mujoco.mj_fullM(mj, data, full)
+        np.testing.assert_allclose(arm.mass(q), full, atol=1e-10)
+        np.testing.assert_allclose(arm.nle(q, v), data.qfrc_bias, atol=1e-10)
+        np.testing.assert_allclose(arm.forward_dynamics(q, v, tau), data.qacc, atol=1e-10)
+
+
+def test_mjcf_open_loop_run_agrees_with_mujoco():
+    mujoco, mj = _mujoco_model()
+    mj.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    mj.opt.timestep = 1e-3
+    data = mujoco.MjData(mj)
+    arm = RobotModel(MJCF, joint_friction="ignore")
+    q0, tau = np.array([0.3, -0.4, 0.8, 0.05]), np.array([1.0, -2.0, 0.5, 3.0])
+    data.qpos[:], data.qvel[:], data.qfrc_applied[:] = q0, 0.0, tau
+    for _ in range(500):
+        mujoco.mj_step(mj, data)
+    res = simulate(arm, OpenLoop(lambda t, q, v: tau), 0.5, q0, saturate=False)
+    np.testing.assert_allclose(res.q[-1], data.qpos, atol=1e-9)
+    np.testing.assert_allclose(res.v[-1], data.qvel, atol=1e-8)
+
+
+def test_a_file_that_is_not_mjcf_or_urdf_is_named(tmp_path):
+    path = tmp_path / "arm.xml"
+    path.write_text("<robot><broken")
+    with pytest.raises(URDFError, match="malformed URDF XML"):
+        RobotModel(path)
+
+
+# ------------------------------------------------------------------ the CLI
+def test_cli_loads_with_tool_frame_lock_payload_and_strict(tmp_path, capsys):
+    argv = [
+        "simulate", "--robot", "panda", "--scenario", "high-speed", "--controller", "ctc",
+        "--lock-joints", "panda_finger_joint1,panda_finger_joint2", "--tool-frame",
+        "panda_link8", "--payload", "1.5@panda_link8", "--json",
+    ]  # fmt: skip
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["robot"] == "panda"
+    # A bad payload and a frame that is not there are named.
+    assert main([*argv[:-3], "--payload", "1.5@nowhere"]) == 2
+    assert "'nowhere'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main([*argv[:-3], "--payload", "-1"])
+    assert exit_.value.code == 2 and "finite and >= 0 kg" in capsys.readouterr().err
+    # --strict refuses a quirk the default load warns about.
+    path = _arm(tmp_path, base_inertial=_MASSLESS_WITH_INERTIA)
+    args = ["simulate", "--robot", str(path), "--scenario", "high-speed", "--controller", "pid"]
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    assert "armfuzzy: warning:" in err and "link 'base'" in err and "\n  " not in err
+    assert main([*args, "--strict"]) == 2
+    assert "strict=True" in capsys.readouterr().err
+
+
+def test_cli_runs_an_mjcf_arm(capsys):
+    argv = ["simulate", "--robot", str(MJCF), "--scenario", "high-speed", "--controller", "smc"]
+    assert main(argv) == 0
+
+
+# ------------------------------------------------------------------ feasibility
+def _payload_model(path: Path, kg: float) -> pin.Model:
+    """Pinocchio's own model of the file with ``kg`` at the tool frame's origin."""
+    model = pin.buildModelFromUrdf(str(path))
+    frame = model.frames[model.getFrameId("tool")]
+    point = pin.Inertia(kg, frame.placement.translation, np.zeros((3, 3)))
+    model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + point
+    return model
+
+
+def test_a_reference_beyond_an_effort_limit_is_named_with_joint_ratio_and_time(tmp_path):
+    from armfuzzy import Payload
+    from armfuzzy.studies.scenarios import get_scenario
+
+    path = _arm(tmp_path)
+    arm = RobotModel(path)
+    sc = get_scenario("high-speed", arm).with_(payload=Payload("tool", 3.0))
+    report = sc.feasibility(arm)
+    assert not report.feasible
+    # Independently: Pinocchio's RNEA on the file's model with the point mass added.
+    model = _payload_model(path, 3.0)
+    data = model.createData()
+    times = np.linspace(0.0, sc.duration, 400)
+    need = np.array([np.abs(pin.rnea(model, data, *sc.reference(t))) for t in times]).max(0)
+    np.testing.assert_allclose(report.peak_effort, need, rtol=2e-2)
+    ratio = report.effort_ratio[1]
+    assert ratio > 1.0
+    problem = report.problems()[0]
+    assert problem.startswith(f"joint 2 (j2) needs {ratio:.3g}x its effort limit at t = ")
+    assert "infeasible" in str(report)
+    # Without the payload the same reference is within limits.
+    plain = get_scenario("high-speed", arm).feasibility(arm)
+    assert plain.feasible and "within limits" in str(plain)
+
+
+def test_cli_names_an_infeasible_task_before_the_run(tmp_path, capsys):
+    path = _arm(tmp_path)
+    argv = ["simulate", "--robot", str(path), "--scenario", "high-speed", "--controller", "pid"]
+    assert main([*argv, "--payload", "3"]) == 0
+    err = capsys.readouterr().err
+    assert "armfuzzy: warning: high-speed is infeasible on this arm: joint 2 (j2) needs" in err
+    assert main(argv) == 0
+    assert "infeasible" not in capsys.readouterr().err
+
+
+def test_limit_verdict_says_within_saturated_or_violated(tmp_path):
+    from armfuzzy import Payload
+    from armfuzzy.sim import metrics
+    from armfuzzy.studies.experiment import run_scenario
+    from armfuzzy.studies.scenarios import get_scenario
+
+    arm = RobotModel(_arm(tmp_path))
+    sc = get_scenario("high-speed", arm)
+    assert metrics.limit_verdict(run_scenario("ctc", sc, arm)) == "within limits"
+    # 1.5 kg: feasible (87 % of joint 2's limit) but CTC's transients clip; 3 kg: infeasible.
+    loaded = sc.with_(payload=Payload("tool", 1.5))
+    heavy = sc.with_(payload=Payload("tool", 3.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        saturated = metrics.limit_verdict(run_scenario("ctc", loaded, arm))
+        unsaturated = run_scenario("ctc", heavy, arm, saturate=False)
+    assert saturated.startswith("saturated ") and "(joint 2)" in saturated
+    verdict = metrics.limit_verdict(unsaturated)
+    assert verdict.startswith("violated: ") and "joint 2 effort" in verdict
+    assert metrics.compute_indices(unsaturated)["limit_verdict"] == verdict
+
+
+def test_scenario_text_says_where_the_effort_limit_is_a_stand_in(tmp_path):
+    from armfuzzy.studies.scenarios import get_scenario
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        arm = RobotModel(_arm(tmp_path, effort1="0"))
+    text = get_scenario("disturbance-1", arm).description
+    assert "for j1, which declare none, of the stand-in rating" in text
+    assert "stand-in" not in get_scenario("disturbance-1", RobotModel(_arm(tmp_path))).description
