@@ -60,10 +60,25 @@ _LAZY = {
 }
 
 
+#: Submodules reachable as attributes (``af.animation.export_html``), loaded when first used.
+_LAZY_MODULES = {
+    "animation": "armfuzzy.report.animation",
+    "plotting": "armfuzzy.report.plotting",
+    "tuning": "armfuzzy.studies.tuning",
+    "sweep": "armfuzzy.studies.sweep",
+    "robustness": "armfuzzy.studies.robustness",
+    "feasibility": "armfuzzy.sim.feasibility",
+    "mjcf": "armfuzzy.robot.mjcf",
+    "urdf": "armfuzzy.robot.urdf",
+}
+
+
 def __getattr__(name: str):
-    if name in _LAZY:
+    if name in _LAZY or name in _LAZY_MODULES:
         import importlib
 
+        if name in _LAZY_MODULES:
+            return importlib.import_module(_LAZY_MODULES[name])
         module, attr = _LAZY[name]
         return getattr(importlib.import_module(module), attr)
     # CONTROLLERS follows the registry: a controller added by register() is listed at once.

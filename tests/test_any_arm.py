@@ -61,10 +61,13 @@ def test_robot_defaults_are_sized_from_the_robot(arms):
         sc = get_scenario("disturbance-1", arm)
         smc = af.default_gains("smc", arm, sc.reference)
         k = np.asarray(smc["k"])
-        # A fraction of each joint's own effort limit: the 5750 N m thesis value is gone.
-        # Half the rating, plus the declared friction the switching gain carries on top.
-        friction = arm.joint_friction + arm.joint_damping * arm.velocity_limit
-        assert np.all(k <= 0.5 * arm.effort_limit + friction + 1e-12) and np.all(k > 0)
+        # Within each joint's own effort limit: the 5750 N m thesis value is gone.
+        assert np.all(k <= arm.effort_limit + 1e-12) and np.all(k > 0)
+        # The rated payload's model error raises it (Panda: its 3 kg datasheet rating).
+        unrated = arm.copy()
+        unrated.payload_rating = 0.0
+        bare = af.default_gains("smc", unrated, sc.reference)
+        assert np.all(k >= np.asarray(bare["k"]) - 1e-12) and np.any(k > bare["k"])
         afsmc = af.default_gains("afsmc", arm, sc.reference)
         np.testing.assert_allclose(afsmc["kf_min"], 0.7 * k)
         np.testing.assert_allclose(afsmc["kf_max"], 1.3 * k)

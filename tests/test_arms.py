@@ -14,6 +14,7 @@ import pytest
 
 from armfuzzy import (
     ArmfuzzyWarning,
+    InputError,
     JointFriction,
     OpenLoop,
     Realism,
@@ -200,7 +201,7 @@ def _set_range(model, i, lower, upper):
 def test_effort_zero_is_stated_once_and_read_as_no_limit(tmp_path):
     arm, messages = _load_warning(_arm(tmp_path, effort1="0"))
     assert len(messages) == 1
-    assert "j1" in messages[0] and 'effort="0"' in messages[0] and "no effort limit" in messages[0]
+    assert 'effort="0" on j1' in messages[0] and "no limit declared" in messages[0]
     assert arm.effort_limit[0] == np.inf and arm.effort_limit[1] == 7.0
 
 
@@ -299,6 +300,7 @@ def test_mjcf_actuator_defaults_classes_and_forcerange(tmp_path):
 
 def _mujoco_model():
     import mujoco
+
     mj = mujoco.MjModel.from_xml_path(str(MJCF))
     # Compare the rigid-body dynamics: passive forces and limits off on MuJoCo's side.
     mj.dof_damping[:] = 0.0
@@ -455,3 +457,63 @@ def test_scenario_text_says_where_the_effort_limit_is_a_stand_in(tmp_path):
     text = get_scenario("disturbance-1", arm).description
     assert "for j1, which declare none, of the stand-in rating" in text
     assert "stand-in" not in get_scenario("disturbance-1", RobotModel(_arm(tmp_path))).description
+
+
+# ------------------------------------------------------------------ the rated payload
+def test_rated_payload_is_declared_by_presets_and_derived_elsewhere(tmp_path):
+    from armfuzzy.robot.envelope import PAYLOAD_EFFORT_FRACTION, rated_payload
+
+    assert rated_payload(robots.load("panda")) == 3.0  # Franka's datasheet
+    arm = RobotModel(_arm(tmp_path))
+    kg = rated_payload(arm)
+    # Derived: at that mass the tool's gravity torque alone takes 25 % of the tighter joint's
+    # limit at one of the working configurations (checked here with Pinocchio's own RNEA).
+    model = pin.buildModelFromUrdf(str(_arm(tmp_path)))
+    frame = model.frames[model.getFrameId("tool")]
+    model.inertias[frame.parentJoint] += pin.Inertia(
+        kg, frame.placement.translation, np.zeros((3, 3))
+    )
+    from armfuzzy.robot.envelope import home_configuration, swing_room
+
+    home, room = home_configuration(arm), swing_room(arm)
+    worst = max(
+        float(
+            np.max(
+                np.abs(pin.computeGeneralizedGravity(model, model.createData(), q) - arm.gravity(q))
+                / arm.effort_limit
+            )
+        )
+        for q in (home, home + room, home - room)
+    )
+    assert worst == pytest.approx(PAYLOAD_EFFORT_FRACTION, rel=1e-9)
+    with pytest.raises(InputError, match="payload_rating"):
+        RobotModel(_arm(tmp_path), payload_rating=-1.0)
+
+
+@pytest.mark.slow
+def test_defaults_hold_the_rated_payload_on_a_seven_joint_arm():
+    """Panda + 3 kg (its rating) at the tool: the sliding controllers and CTC track each
+    scenario to RMSE < 0.02 rad inside every position and velocity limit (saturation allowed).
+    PID, the model-free baseline, is reported (0.015-0.034 rad measured: its gains are sized
+    on joint 1's effective inertia 0.037 kg m² against the 1.5 kg m² it sees held)."""
+    from armfuzzy import Payload
+    from armfuzzy.sim import metrics
+    from armfuzzy.studies.experiment import run_scenario
+    from armfuzzy.studies.scenarios import get_scenario
+
+    arm = robots.load("panda")
+    failures, pid = [], {}
+    for name in ("disturbance-1", "payload", "rest-to-rest"):
+        sc = get_scenario(name, arm).with_(payload=Payload(arm.tool_frame, arm.payload_rating))
+        assert sc.feasibility(arm).feasible
+        for controller in ("smc", "fsmc", "afsmc", "asmc", "ctc", "pid"):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ArmfuzzyWarning)
+                res = run_scenario(controller, sc, arm)
+            error, verdict = float(metrics.rmse(res)), metrics.limit_verdict(res)
+            if controller == "pid":
+                pid[name] = round(error, 4)
+            elif error >= 0.02 or verdict.startswith("violated"):
+                failures.append((name, controller, round(error, 4), verdict))
+    assert failures == []
+    assert all(np.isfinite(list(pid.values())))

@@ -149,6 +149,7 @@ def test_controllers_any_gain(controller, gain, value):
     res = _outcome(lambda: simulate(ROBOT, ctrl, 0.02, np.zeros(3)))
     if res is not None:
         indices = compute_indices(res)
+        assert isinstance(indices.pop("limit_verdict"), str)  # words, not a number
         for key, val in indices.items():
             if key != "settling_time":
                 assert _finite(val), (key, val)

@@ -402,11 +402,12 @@ def test_cli_tiny_run_on_another_robot(tmp_path, capsys):
     ur5 = af.robots.load("ur5")
     # Disturbance I x1 is a tenth of each joint's usable torque, not the thesis's 98 N m.
     assert (disturbance_peak(ur5) <= 0.1 * ur5.effort_limit + 1e-9).all()
-    # The robot preset's range is [0.7, 1.3] K with K at most half the effort limit (sizing).
+    # The robot preset's range is [0.7, 1.3] K with K at most the effort limit (sizing: half of
+    # it, plus the rated payload's model error).
     a = t[t["controller"] == "afsmc"]  # noisy runs too: K_f is recorded with the series
     assert a["kf_min_seen"].notna().all()
     assert (a["kf_min_seen"] > 0).all()
-    assert (a["kf_max_seen"] <= 1.3 * 0.5 * ur5.effort_limit.max() + 1e-9).all()
+    assert (a["kf_max_seen"] <= 1.3 * ur5.effort_limit.max() + 1e-9).all()
     s = pd.read_parquet(tmp_path / "adaptation.parquet")
     assert s["kf_max_seen"].max() < ur5.effort_limit.max()
     assert "on ur5 joint j ran with the value x" in (tmp_path / "summary.md").read_text()

@@ -225,7 +225,7 @@ def _usable_torque(arm, rating):
     """The documented usable torque: the rating, at most 2 min(0.35, 0.1 v_max) / 1 ms times the
     smallest effective inertia 1/(M^-1)_ii at home and home +- room."""
     home = home_configuration(arm)
-    room = scenarios._room(arm)
+    room = scenarios.swing_room(arm)
     inertia = np.min(
         [1.0 / np.diag(np.linalg.inv(arm.mass(q))) for q in (home, home + room, home - room)], 0
     )

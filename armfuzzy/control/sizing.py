@@ -60,7 +60,12 @@ from typing import Any
 
 import numpy as np
 
-from ..robot.envelope import effective_inertia, home_configuration, usable_acceleration
+from ..robot.envelope import (
+    effective_inertia,
+    home_configuration,
+    rated_payload,
+    usable_acceleration,
+)
 from ..robot.model import RobotModel
 
 DISTURBANCE_FRACTION = 0.1
@@ -73,16 +78,31 @@ SURFACE_POLE = 10.0  # 1/s: the sliding surface's double pole
 SAMPLE_TIMES = np.linspace(0.0, 12.0, 49)
 
 
-def _samples(robot: RobotModel, reference: Callable | None):
+def _samples(robot: RobotModel, reference: Callable | None, velocities: bool = False):
     if reference is None:
         q = home_configuration(robot)[None]
-        return q, np.zeros_like(q)
-    qs, accs = [], []
+        return (q, np.zeros_like(q), np.zeros_like(q)) if velocities else (q, np.zeros_like(q))
+    qs, vs, accs = [], [], []
     for t in SAMPLE_TIMES:
-        qd, _, ad = reference(float(t))
+        qd, vd, ad = reference(float(t))
         qs.append(np.broadcast_to(np.asarray(qd, dtype=float), (robot.n,)))
+        vs.append(np.broadcast_to(np.asarray(vd, dtype=float), (robot.n,)))
         accs.append(np.broadcast_to(np.asarray(ad, dtype=float), (robot.n,)))
+    if velocities:
+        return np.array(qs), np.array(vs), np.array(accs)
     return np.array(qs), np.array(accs)
+
+
+def _payload_bound(robot: RobotModel, reference: Callable | None) -> tuple[np.ndarray, list]:
+    """The rated tool payload's model error along the reference: max_t |tau_i| [N m] of its
+    inverse dynamics (gravity and inertia), and the mass matrices with it attached."""
+    kg = rated_payload(robot)
+    if not kg > 0 or not hasattr(robot, "with_point_mass"):
+        return np.zeros(robot.n), []
+    q, v, a = _samples(robot, reference, velocities=True)
+    carrying = robot.with_point_mass(robot.tool_frame, kg)
+    extra = np.abs(carrying.inverse_dynamics(q, v, a) - robot.inverse_dynamics(q, v, a))
+    return extra.max(axis=0), [carrying.mass(qk) for qk in q]
 
 
 def joint_scales(
@@ -131,11 +151,29 @@ def robot_defaults(
     # The plant's declared friction opposes the motion: the switching gain carries it on top of
     # the usable torque (so the net accelerating torque per tick is what that bound allows).
     friction = _friction_bound(robot, reference)
+    payload, loaded = _payload_bound(robot, reference)
     k0 = SWITCHING_FRACTION * tau  # <= the per-tick speed step of usable_acceleration
-    k = k0 + friction
+    # The rated payload's torque is model error the switching term must cover; it opposes
+    # the motion no more than friction does, so it adds on top, up to the effort limit.
+    k = k0 + friction + payload
+    if loaded:
+        # One tick of the payload's share changes the loaded joint's speed by no more than
+        # the bare arm's budget (usable_acceleration on the loaded effective inertia).
+        m_loaded = effective_inertia(loaded)
+        k = np.minimum(
+            k,
+            np.maximum(
+                k0,
+                friction
+                + usable_acceleration(robot.velocity_limit, dt) * m_loaded * SWITCHING_FRACTION,
+            ),
+        )
+        # PID's integral bound K_i < K_p K_d / M must hold with the payload on.
+        m_max = np.maximum(m_max, np.array([np.diag(mk) for mk in loaded]).max(axis=0))
+    k = np.minimum(k, np.maximum(k0, robot.effort_limit))
     phi = k0 * dt / (LAYER_FACTOR * m)
     omega = np.clip(
-        np.sqrt(DISTURBANCE_FRACTION * rating / (m * ERROR_TOLERANCE)),
+        np.sqrt((DISTURBANCE_FRACTION * rating + payload) / (m * ERROR_TOLERANCE)),
         10.0,
         OMEGA_CAP * 1e-3 / dt,
     )

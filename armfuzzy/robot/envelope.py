@@ -103,3 +103,71 @@ def usable_acceleration(velocity_limit: np.ndarray, dt: float = 1e-3) -> np.ndar
     """
     step = np.minimum(TICK_SPEED, TICK_SPEED_FRACTION * np.asarray(velocity_limit, dtype=float))
     return 2.0 * step / dt
+
+
+#: Share of each joint's effort limit that a tool payload's own gravity torque may take at the
+#: arm's working configurations, in the derived rating (:func:`rated_payload`).
+PAYLOAD_EFFORT_FRACTION = 0.25
+
+
+def rated_payload(robot, configurations=None) -> float:
+    """The tool payload [kg] the arm is rated for: the robot's declared ``payload_rating``, else
+    the largest point mass at the tool frame whose gravity torque alone is at most
+    :data:`PAYLOAD_EFFORT_FRACTION` of every joint's usable torque at ``configurations``
+    (default: the home configuration and home ± the scenarios' swing room), leaving the rest for
+    the arm's own weight and its motion, and at most half the arm's moving mass (a placeholder
+    effort limit, as finger_edu's 1000 N m, would otherwise rate a 0.5 kg finger for 168 kg).
+    The usable torque is the effort limit, at most :func:`usable_acceleration` times the joint's
+    effective inertia. Derived: Panda 2.1 kg (its datasheet: 3), UR5 4.7 (5), UR10 6.7 (10),
+    xarm7 1.8 (3.5) — the presets declare their datasheet values. 0 where no joint declares an
+    effort limit.
+
+    Parameters
+    ----------
+    robot : RobotModel
+    configurations : (k, n) rad, optional
+    """
+    declared = getattr(robot, "payload_rating", None)
+    if declared is not None:
+        return float(declared)
+    effort = np.asarray(robot.effort_limit, dtype=float)
+    if not np.isfinite(effort).any():
+        return 0.0
+    if configurations is None:
+        home = home_configuration(robot)
+        room = swing_room(robot)
+        configurations = [home, home + room, home - room]
+    inertia = effective_inertia([robot.mass(q) for q in configurations])
+    usable = np.minimum(effort, usable_acceleration(robot.velocity_limit) * inertia)
+    carrying = robot.with_point_mass(robot.tool_frame, 1.0)  # per kg: gravity is linear in it
+    per_kg = np.max(
+        [np.abs(carrying.gravity(q) - robot.gravity(q)) for q in configurations], axis=0
+    )
+    bounded = np.isfinite(usable) & (per_kg > 1e-12)
+    if not bounded.any():
+        return 0.0
+    rating = float(np.min(PAYLOAD_EFFORT_FRACTION * usable[bounded] / per_kg[bounded]))
+    return min(rating, 0.5 * float(np.sum(robot.link_masses)))
+
+
+#: Fraction of a joint's range kept clear at each end by the sized scenarios.
+POSITION_MARGIN = 0.10
+
+
+def swing_room(robot) -> np.ndarray:
+    """Per-joint amplitude about home that keeps the margin to every limit [rad]: the swing
+    the sized scenarios give each joint (at most MAX_AMPLITUDE)."""
+    lo = np.asarray(robot.position_lower, dtype=float)
+    hi = np.asarray(robot.position_upper, dtype=float)
+    home = home_configuration(robot)
+    both = np.isfinite(lo) & np.isfinite(hi)
+    with np.errstate(invalid="ignore"):
+        span = hi - lo
+    room = np.full(lo.shape, np.inf)
+    # From home to the nearer limit, less the margin (home is mid-range unless gravity moved it).
+    near = np.minimum(home - lo, hi - home)
+    room[both] = near[both] - POSITION_MARGIN * span[both]
+    one = np.isfinite(lo) ^ np.isfinite(hi)
+    gap = np.where(np.isfinite(lo), home - lo, hi - home)
+    room[one] = gap[one] - HALF_BOUNDED_MARGIN
+    return np.clip(np.minimum(room, MAX_AMPLITUDE), 0.0, None)

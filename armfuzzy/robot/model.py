@@ -300,6 +300,10 @@ class RobotModel:
         Refuse what otherwise loads with a warning (:func:`armfuzzy.robot.urdf.check_urdf`: a
         massless link with inertia on the base or a fixed joint, a small triangle-inequality
         violation; a missing visual mesh). Impossible physics is refused either way.
+    payload_rating : float kg, optional
+        The tool payload the arm is rated for (a datasheet value); default None: derived from
+        the limits (:func:`armfuzzy.robot.envelope.rated_payload`). The controllers' defaults
+        are sized to hold it (:mod:`armfuzzy.control.sizing`).
     joint_friction : {"plant", "ignore"}
         What the file's joint ``damping`` (URDF ``<dynamics damping>``, MJCF ``damping``) and
         ``friction`` (``frictionloss``) become: ``"plant"`` (default) the plant's viscous and
@@ -364,11 +368,20 @@ class RobotModel:
         check_visual_meshes: bool = True,
         strict: bool = False,
         joint_friction: str = "plant",
+        payload_rating: float | None = None,
     ):
         choice(continuous, ("refuse", "revolute"), "continuous")
         choice(joint_friction, ("plant", "ignore"), "joint_friction")
         if not isinstance(strict, bool):
             raise InputError(f"strict must be True or False, got {strict!r}")
+        if payload_rating is not None:
+            rating = float(payload_rating)
+            if not (math.isfinite(rating) and rating >= 0):
+                raise InputError(
+                    f"payload_rating must be finite and >= 0 kg, got {payload_rating!r}"
+                )
+            payload_rating = rating
+        self.payload_rating: float | None = payload_rating
         self.urdf_path: Path | None = None
         self.source_path: Path | None = None
         self._mjcf = False
@@ -467,22 +480,23 @@ class RobotModel:
             check_meshes(
                 path, self.package_dirs, root=root, strict=strict, missing=self._missing_meshes
             )
-        zero = declared_zero_limits(root)
-        for what, joints in zero.items():
-            if joints:
-                warnings.warn(
-                    f"{path}: joint{'s' if len(joints) > 1 else ''} {', '.join(joints)} "
-                    f'declare{"" if len(joints) > 1 else "s"} {what}="0": the URDF format gives '
-                    "0 no meaning of its own and urdfdom writes 0 where the limit is absent, so "
-                    f"armfuzzy reads it as no {what} limit declared"
-                    + (
-                        " (no saturation; the disturbance scenarios size from a stand-in rating)"
-                        if what == "effort"
-                        else ""
-                    ),
-                    ArmfuzzyWarning,
-                    stacklevel=4,
-                )
+        zero = {what: joints for what, joints in declared_zero_limits(root).items() if joints}
+        if zero:
+            listing = "; ".join(
+                f'{what}="0" on {", ".join(joints)}' for what, joints in zero.items()
+            )
+            warnings.warn(
+                f"{path}: {listing}: the URDF format gives 0 no meaning of its own and urdfdom "
+                "writes 0 where the attribute is absent, so armfuzzy reads it as no limit "
+                "declared"
+                + (
+                    " (no saturation; the disturbance scenarios size from a stand-in rating)"
+                    if "effort" in zero
+                    else ""
+                ),
+                ArmfuzzyWarning,
+                stacklevel=4,
+            )
         rewritten = continuous_joints(root)
         mimic = has_mimic(root)
         try:

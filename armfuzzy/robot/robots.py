@@ -43,6 +43,8 @@ class RobotSpec:
     continuous : str
         ``"revolute"`` where the URDF has continuous joints, else ``"refuse"``.
     description : str
+    payload_rating : float kg or None
+        The maker's rated payload, where known; None: derived from the limits.
     """
 
     urdf: str
@@ -50,20 +52,30 @@ class RobotSpec:
     locked_joints: tuple[str, ...] = ()
     continuous: str = "refuse"
     description: str = ""
+    payload_rating: float | None = None
 
 
 _UR = "ur_description/urdf/"
 _SPECS: dict[str, RobotSpec] = {
     "thesis": RobotSpec("", "tool", description="planar 3R arm of the thesis (packaged)"),
-    "ur3": RobotSpec(_UR + "ur3_robot.urdf", "tool0", description="Universal Robots UR3, 6R"),
+    "ur3": RobotSpec(
+        _UR + "ur3_robot.urdf", "tool0", description="Universal Robots UR3, 6R", payload_rating=3.0
+    ),
     "ur3_limited": RobotSpec(
         _UR + "ur3_joint_limited_robot.urdf", "tool0", description="UR3, joint ranges ±π"
     ),
-    "ur5": RobotSpec(_UR + "ur5_robot.urdf", "tool0", description="Universal Robots UR5, 6R"),
+    "ur5": RobotSpec(
+        _UR + "ur5_robot.urdf", "tool0", description="Universal Robots UR5, 6R", payload_rating=5.0
+    ),
     "ur5_limited": RobotSpec(
         _UR + "ur5_joint_limited_robot.urdf", "tool0", description="UR5, joint ranges ±π"
     ),
-    "ur10": RobotSpec(_UR + "ur10_robot.urdf", "tool0", description="Universal Robots UR10, 6R"),
+    "ur10": RobotSpec(
+        _UR + "ur10_robot.urdf",
+        "tool0",
+        description="Universal Robots UR10, 6R",
+        payload_rating=10.0,
+    ),
     "ur10_limited": RobotSpec(
         _UR + "ur10_joint_limited_robot.urdf", "tool0", description="UR10, joint ranges ±π"
     ),
@@ -72,6 +84,7 @@ _SPECS: dict[str, RobotSpec] = {
         "panda_hand_tcp",
         ("panda_finger_joint1", "panda_finger_joint2"),
         description="Franka Emika Panda, 7R, fingers locked",
+        payload_rating=3.0,
     ),
     "kinova": RobotSpec(
         "kinova_description/robots/kinova.urdf",
@@ -86,7 +99,10 @@ _SPECS: dict[str, RobotSpec] = {
         description="Unitree Z1, 6R, gripper locked",
     ),
     "xarm7": RobotSpec(
-        "xarm_description/urdf/xarm7.urdf", "link_eef", description="UFactory xArm7, 7R"
+        "xarm_description/urdf/xarm7.urdf",
+        "link_eef",
+        description="UFactory xArm7, 7R",
+        payload_rating=3.5,
     ),
     # Its jaw stays a joint: its joint and link are both named "gripper", which Pinocchio's
     # buildReducedModel cannot tell apart.
@@ -203,7 +219,11 @@ def load(name: str | os.PathLike, **kwargs) -> RobotModel:
     if isinstance(name, os.PathLike) or str(name).lower().endswith((".urdf", ".xml", ".mjcf")):
         return RobotModel(Path(name), **kwargs)
     s = spec(str(name))
-    options: dict[str, Any] = {"tool_frame": s.tool_frame, "continuous": s.continuous}
+    options: dict[str, Any] = {
+        "tool_frame": s.tool_frame,
+        "continuous": s.continuous,
+        "payload_rating": s.payload_rating,
+    }
     if s.locked_joints:
         options["locked_joints"] = list(s.locked_joints)
     options.update(kwargs)

@@ -116,10 +116,12 @@ from ..robot.envelope import (  # noqa: F401 - re-exported: the scenarios' sizin
     HALF_BOUNDED_MARGIN,
     HOME_GRAVITY_FRACTION,
     MAX_AMPLITUDE,
+    POSITION_MARGIN,
     TICK_SPEED,
     TICK_SPEED_FRACTION,
     effective_inertia,
     home_configuration,
+    swing_room,
     usable_acceleration,
 )
 from ..robot.payload import Payload
@@ -145,7 +147,6 @@ BUILTIN_SCENARIOS = (*THESIS_SCENARIOS, "rest-to-rest", "realistic")
 
 #: Sizing rules for arms other than the thesis arm (see the module docstring).
 VELOCITY_FRACTION = 0.5  # peak reference speed / velocity limit
-POSITION_MARGIN = 0.10  # fraction of a joint's range kept clear at each end
 MIN_AMPLITUDE = 0.25  # rad: below this, time is stretched rather than the swing shrunk
 DISTURBANCE_FRACTION = 0.10  # disturbance peak / effort limit
 REST_TO_REST_MIN_SEGMENT = 1.0  # s
@@ -386,24 +387,6 @@ def _thesis_limits(n: int) -> _Limits:
     )
 
 
-def _room(robot) -> np.ndarray:
-    """Per-joint amplitude about home that keeps the margin to every limit [rad]."""
-    lo = np.asarray(robot.position_lower, dtype=float)
-    hi = np.asarray(robot.position_upper, dtype=float)
-    home = home_configuration(robot)
-    both = np.isfinite(lo) & np.isfinite(hi)
-    with np.errstate(invalid="ignore"):
-        span = hi - lo
-    room = np.full(lo.shape, np.inf)
-    # From home to the nearer limit, less the margin (home is mid-range unless gravity moved it).
-    near = np.minimum(home - lo, hi - home)
-    room[both] = near[both] - POSITION_MARGIN * span[both]
-    one = np.isfinite(lo) ^ np.isfinite(hi)
-    gap = np.where(np.isfinite(lo), home - lo, hi - home)
-    room[one] = gap[one] - HALF_BOUNDED_MARGIN
-    return np.clip(np.minimum(room, MAX_AMPLITUDE), 0.0, None)
-
-
 def _round_up(duration: float) -> float:
     """``duration`` [s] rounded up to a multiple of ``DURATION_STEP`` (whole control periods
     for dt = 1, 2, 5, 10, ... ms)."""
@@ -475,7 +458,7 @@ def _sized_rest_to_rest(limits, home: np.ndarray, room: np.ndarray) -> Scenario:
 def _sized_scenarios(robot) -> dict[str, Scenario]:
     n = robot.n
     home = home_configuration(robot)
-    room = _room(robot)
+    room = swing_room(robot)
     vmax = np.asarray(robot.velocity_limit, dtype=float)
     effort = _effort_rating(robot, home, room)
 
@@ -622,7 +605,7 @@ def realistic_effects(
     if getattr(robot, "is_thesis_arm", False):
         rating = 2.0 * np.max([np.abs(robot.gravity(c)) for c in configs], axis=0)
     else:
-        rating = _effort_rating(robot, home_configuration(robot), _room(robot))
+        rating = _effort_rating(robot, home_configuration(robot), swing_room(robot))
     inertia = effective_inertia([robot.mass(c) for c in configs])
     counts = ENCODER_COUNTS
     return Realism(
@@ -690,7 +673,7 @@ def _scenarios(robot, *, realistic: bool) -> dict[str, Scenario]:
         limits = _thesis_limits(n) if _is_int(robot) else robot
         scenarios = thesis_scenarios(n)
         scenarios["rest-to-rest"] = _sized_rest_to_rest(
-            limits, home_configuration(limits), _room(limits)
+            limits, home_configuration(limits), swing_room(limits)
         )
         if realistic:
             model = robot if not _is_int(robot) else (_thesis_model() if n == 3 else None)
