@@ -238,6 +238,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"scenario {args.scenario}, dt = {args.dt} s, {args.substeps} RK4 substep(s)")
         _print_effects(sc)
         print(indices_table({args.controller: indices}))
+        if "limit_verdict" in indices:
+            print(f"limits: {indices['limit_verdict']}")
         if plot is not None and failure is None:
             print(f"figure: {plot}")
     if failure is not None:

@@ -517,3 +517,99 @@ def test_defaults_hold_the_rated_payload_on_a_seven_joint_arm():
                 failures.append((name, controller, round(error, 4), verdict))
     assert failures == []
     assert all(np.isfinite(list(pid.values())))
+
+
+# ------------------------------------------------------------------ units per joint type
+@pytest.fixture(scope="module")
+def mixed_run():
+    """The MJCF arm (three hinges and a slide) tracking high-speed with FSMC."""
+    from armfuzzy.studies.experiment import run_scenario
+    from armfuzzy.studies.scenarios import get_scenario
+
+    arm = RobotModel(MJCF)
+    return arm, run_scenario("fsmc", get_scenario("high-speed", arm), arm)
+
+
+def test_indices_of_a_mixed_arm_are_reported_per_unit_never_summed(mixed_run):
+    from armfuzzy.sim import metrics
+
+    arm, res = mixed_run
+    assert res.limits.units == ("rad", "rad", "rad", "m")
+    with pytest.raises(InputError, match=r"revolute \(rad\) and prismatic \(m\).*\[4\]"):
+        metrics.itae(res)
+    per_joint = metrics.itae(res, per_joint=True)
+    indices = metrics.compute_indices(res)
+    assert indices["itae"] == pytest.approx(per_joint[:3].sum(), rel=1e-12)
+    assert indices["itae_m"] == pytest.approx(per_joint[3], rel=1e-12)
+    rms = metrics.rmse(res, per_joint=True)
+    assert indices["rmse"] == pytest.approx(np.sqrt(np.mean(rms[:3] ** 2)), rel=1e-12)
+    assert indices["rmse_m"] == pytest.approx(rms[3], rel=1e-12)
+    # Work is joules on either kind of joint: one total.
+    assert "energy_m" not in indices
+    assert indices["energy"] == pytest.approx(metrics.energy(res, per_joint=True).sum())
+    from armfuzzy.report.figures import indices_table
+
+    head = indices_table({"fsmc": indices}).splitlines()[0]
+    assert "itae_m" in head and "rmse_m" in head
+
+
+def test_plots_and_warnings_carry_metres_and_newtons_for_the_slide(mixed_run, tmp_path):
+    import matplotlib
+
+    from armfuzzy.report.plotting import plot_comparison, plot_joint_series
+
+    arm, res = mixed_run
+    with matplotlib.rc_context({"svg.fonttype": "none"}):
+        text = plot_comparison({"fsmc": res}, tmp_path / "c.svg", "mixed").read_text()
+        series = plot_joint_series(res, "q", "q", "q [rad]", tmp_path / "q.svg").read_text()
+    assert "q4 [m]" in text and "e4 [m]" in text and "q1 [rad]" in text
+    assert "τ [N·m; N: 4]" in text
+    assert series.count("q [m]") == 1 and series.count("q [rad]") == 3
+    # A run that pushes the slide out of its range says so in metres.
+    q0 = np.array([0.0, 0.0, 0.0, 0.05])
+    push = OpenLoop(lambda t, q, v: np.array([0.0, 0.0, 0.0, 30.0]))
+    with pytest.warns(ArmfuzzyWarning, match=r"j4 position outside \[0, 0.1\] m"):
+        simulate(arm, push, 0.3, q0)
+
+
+def _binary_stl(path: Path) -> None:
+    """A tetrahedron as a binary STL (MuJoCo reads binary STL only)."""
+    import struct
+
+    pts = np.array([(0, 0, 0), (0.05, 0, 0), (0, 0.05, 0), (0, 0, 0.05)], dtype=float)
+    faces = [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]
+    body = b"".join(
+        struct.pack("<12fH", 0, 0, 0, *pts[a], *pts[b], *pts[c], 0) for a, b, c in faces
+    )
+    path.write_bytes(b"\0" * 80 + struct.pack("<I", len(faces)) + body)
+
+
+def test_mjcf_meshes_reach_the_visual_model_and_the_page(tmp_path):
+    mujoco = pytest.importorskip("mujoco")
+    (tmp_path / "meshes").mkdir()
+    _binary_stl(tmp_path / "meshes" / "tet.stl")
+    text = (
+        MJCF.read_text()
+        .replace(
+            '<compiler angle="radian" autolimits="true"/>',
+            '<compiler angle="radian" autolimits="true" meshdir="meshes"/>'
+            '<asset><mesh name="tet" file="tet.stl"/></asset>',
+        )
+        .replace(
+            '<geom type="box" size="0.03 0.02 0.02" contype="0" conaffinity="0"/>',
+            '<geom type="mesh" mesh="tet" contype="0" conaffinity="0" mass="0"/>',
+        )
+    )
+    path = tmp_path / "arm.xml"
+    path.write_text(text)
+    arm = RobotModel(path)
+    meshes = [g.meshPath for g in arm.visual_model.geometryObjects]
+    assert str(tmp_path / "meshes" / "tet.stl") in meshes
+    assert mujoco.MjModel.from_xml_path(str(path)).nmesh == 1  # the same file, for MuJoCo
+    import armfuzzy as af
+    from armfuzzy.studies.experiment import run_scenario
+    from armfuzzy.studies.scenarios import get_scenario
+
+    res = run_scenario("pid", get_scenario("high-speed", arm).with_(duration=0.2), arm)
+    page = af.animation.export_html({"pid": res}, tmp_path / "arm.html", arm)
+    assert page.stat().st_size > 10_000

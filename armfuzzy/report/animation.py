@@ -364,6 +364,28 @@ def _rgb(rgba: np.ndarray) -> int:
     return (r << 16) + (g << 8) + b
 
 
+def _capsule_mesh(radius: float, half_length: float, segments: int = 16) -> mg.Geometry:
+    """A capsule along z (coal's axis) as triangles: meshcat has no capsule primitive."""
+    rings = []
+    for k in range(segments // 2 + 1):  # upper hemisphere, pole to equator
+        polar = 0.5 * np.pi * k / (segments // 2)
+        rings.append((radius * np.sin(polar), half_length + radius * np.cos(polar)))
+    for k in range(segments // 2 + 1):  # lower hemisphere, equator to pole
+        polar = 0.5 * np.pi * (1 + k / (segments // 2))
+        rings.append((radius * np.sin(polar), -half_length + radius * np.cos(polar)))
+    around = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    vertices = np.array(
+        [(r * np.cos(a), r * np.sin(a), z) for r, z in rings for a in around], dtype=float
+    )
+    faces = []
+    for i in range(len(rings) - 1):
+        for j in range(segments):
+            a, b = i * segments + j, i * segments + (j + 1) % segments
+            c, d = a + segments, b + segments
+            faces += [(a, c, b), (b, c, d)]
+    return mg.TriangularMeshGeometry(vertices, np.array(faces, dtype=np.uint32))
+
+
 def _meshcat_geometry(obj: pin.GeometryObject) -> tuple[mg.Geometry, np.ndarray]:
     """meshcat geometry of a visual object and the fixed transform from its frame."""
     shape = obj.geometry
@@ -377,6 +399,10 @@ def _meshcat_geometry(obj: pin.GeometryObject) -> tuple[mg.Geometry, np.ndarray]
         geom = mg.Cylinder(2.0 * float(shape.halfLength), float(shape.radius))
         # meshcat's cylinders run along y, URDF's along z.
         correction = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], float)
+    elif kind == "Capsule":  # MJCF arms are mostly capsules
+        geom = _capsule_mesh(float(shape.radius), float(shape.halfLength))
+    elif kind == "Ellipsoid":
+        geom = mg.Ellipsoid(list(np.asarray(shape.radii, dtype=float)))
     elif obj.meshPath and Path(obj.meshPath).suffix.lower() in (".stl", ".obj", ".dae"):
         suffix = Path(obj.meshPath).suffix.lower()
         loader = {

@@ -46,10 +46,10 @@ INDEX_COLUMNS = (
 SLIDING = ("smc", "fsmc", "afsmc")
 
 
-def _text_cell(value: object) -> str:
+def _text_cell(value: object, width: int = 15) -> str:
     if isinstance(value, int | float):
-        return f"{value:>15.5g}"
-    return f"{'-' if value is None else str(value):>15}"
+        return f"{value:>{width}.5g}"
+    return f"{'-' if value is None else str(value):>{width}}"
 
 
 def _md_cell(value: object) -> str:
@@ -72,7 +72,8 @@ def indices_table(
         missing
         or ``None`` index prints ``-``, ``inf`` prints ``inf``.
     columns : sequence of str
-        Index names to show, in order (default :data:`INDEX_COLUMNS`).
+        Index names to show, in order (default :data:`INDEX_COLUMNS`, and their ``NAME_m``
+        prismatic totals where the rows have them).
     fmt : {"text", "markdown"}
         Fixed-width text (the CLI's) or a Markdown table.
 
@@ -82,16 +83,21 @@ def indices_table(
         The table, lines joined by newlines, no trailing newline.
     """
     choice(fmt, ("text", "markdown"), "fmt")
+    if columns is INDEX_COLUMNS:  # an arm with prismatic joints: their totals beside (in m)
+        extra = [f"{c}_m" for c in columns if any(f"{c}_m" in idx for idx in rows.values())]
+        columns = [*columns, *extra]
     if fmt == "markdown":
         lines = ["| controller | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
         for name, idx in rows.items():
             cells = " | ".join(_md_cell(idx.get(c)) for c in columns)
             lines.append(f"| {name.upper()} | {cells} |")
         return "\n".join(lines)
-    head = f"{'controller':<10}" + "".join(f"{c:>15}" for c in columns)
+    widths = [max(15, len(c) + 2) for c in columns]
+    head = f"{'controller':<10}" + "".join(f"{c:>{w}}" for c, w in zip(columns, widths))
     lines = [head, "-" * len(head)]
     for name, idx in rows.items():
-        lines.append(f"{name:<10}" + "".join(_text_cell(idx.get(c)) for c in columns))
+        cells = "".join(_text_cell(idx.get(c), w) for c, w in zip(columns, widths))
+        lines.append(f"{name:<10}" + cells)
     return "\n".join(lines)
 
 

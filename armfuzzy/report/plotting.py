@@ -15,6 +15,7 @@ import numpy as np  # noqa: E402
 
 from ..core.errors import InputError  # noqa: E402
 from ..core.files import atomic_output  # noqa: E402
+from ..sim.metrics import joint_units  # noqa: E402
 from ..sim.result import SimulationResult  # noqa: E402
 
 if TYPE_CHECKING:
@@ -41,6 +42,13 @@ def _save(fig, path: str | Path) -> Path:
     return path
 
 
+def _for_joint(label: str, unit: str) -> str:
+    """An axis label in a prismatic joint's units (m for rad, N for N·m)."""
+    if unit != "m":
+        return label
+    return label.replace("N·m", "N").replace("rad", "m")
+
+
 def plot_joint_series(
     result: SimulationResult,
     series: str,
@@ -54,12 +62,13 @@ def plot_joint_series(
         getattr(result, series) if series in ("q", "v", "tau", "tau_d") else result.signal(series)
     )
     n = data.shape[-1]
+    units = joint_units(result)
     fig, axes = plt.subplots(n, 1, figsize=(8, 1.9 * n + 0.6), sharex=True, squeeze=False)
     for j, ax in enumerate(axes[:, 0]):
         ax.plot(result.t, data[:, j], color=JOINT_COLOURS[j % 6], lw=1.2, label=f"joint {j + 1}")
         if reference is not None:
             ax.plot(result.t, result.signal(reference)[:, j], "k--", lw=1.0, label="reference")
-        ax.set_ylabel(ylabel)
+        ax.set_ylabel(_for_joint(ylabel, units[j]))
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("time [s]")
@@ -189,6 +198,7 @@ def plot_comparison(results: Mapping[str, SimulationResult], path: str | Path, t
     error = [fig.add_subplot(grid[j, 1], sharex=track[0]) for j in range(n)]
     torque = [fig.add_subplot(grid[n + i, :], sharex=track[0]) for i in range(k)]
     ref = first.signal("q_d")
+    units = joint_units(first)
     for j in range(n):
         track[j].plot(first.t, ref[:, j], color="k", lw=1.6, alpha=0.35, label="reference q_d")
     for i, (name, res) in enumerate(results.items()):
@@ -199,7 +209,8 @@ def plot_comparison(results: Mapping[str, SimulationResult], path: str | Path, t
         ax = torque[i]
         for j in range(n):
             ax.plot(res.t, res.tau[:, j], lw=0.6, color=JOINT_COLOURS[j % 6], label=f"τ{j + 1}")
-        ax.set_ylabel("τ [N·m]")
+        prismatic = [str(j + 1) for j, u in enumerate(units) if u == "m"]
+        ax.set_ylabel(f"τ [N·m; N: {', '.join(prismatic)}]" if prismatic else "τ [N·m]")
         ax.text(
             1.005,
             0.5,
@@ -210,8 +221,8 @@ def plot_comparison(results: Mapping[str, SimulationResult], path: str | Path, t
             fontweight="bold",
         )
     for j in range(n):
-        track[j].set_ylabel(f"q{j + 1} [rad]")
-        error[j].set_ylabel(f"e{j + 1} [rad]")
+        track[j].set_ylabel(f"q{j + 1} [{units[j]}]")
+        error[j].set_ylabel(f"e{j + 1} [{units[j]}]")
     for ax in (*track, *error, *torque):
         ax.grid(alpha=0.3)
     torque[-1].set_xlabel("time [s]")

@@ -17,6 +17,12 @@ chattering         Σ_i Σ_k |τ_i(t_k+1) − τ_i(t_k)| / T: total variation pe
 energy             Σ_i ∫ |τ_i q̇_i| dt: mechanical work of the actuators          [J]
 =================  ===================================================================
 
+Prismatic joints are in m (errors), N (forces): an arm with both kinds never sums across them.
+On such an arm every index but energy [J] takes ``unit="rad"`` (its revolute joints) or
+``unit="m"`` (its prismatic ones) and refuses to combine both; :func:`compute_indices` gives
+the revolute totals under the plain names and the prismatic ones as ``NAME_m`` (ITAE in m s²,
+control effort in N² s, chattering in N/s).
+
 Actuator and joint limits (:func:`limit_report`, per joint, from ``result.limits``): peak |τ|
 applied and commanded [N m], the effort limit, the fraction of samples in which the command
 exceeded it (the time saturated when the plant saturates), and the fractions of samples outside
@@ -93,69 +99,131 @@ def _integrate(y: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.trapezoid(y, t, axis=0)
 
 
-def _joints(values: np.ndarray, per_joint: bool) -> np.ndarray:
-    return values if per_joint else values.sum(axis=-1)
+#: The two joint units.
+UNITS = ("rad", "m")
+
+
+def joint_units(result: SimulationResult) -> tuple[str, ...]:
+    """``"rad"`` or ``"m"`` per joint of the run's plant (all ``"rad"`` when not recorded)."""
+    n = result.q.shape[-1]
+    units = getattr(result.limits, "units", None) if result.limits is not None else None
+    return tuple(units) if units is not None and len(units) == n else ("rad",) * n
+
+
+def _selection(result: SimulationResult, unit: str | None, index: str) -> np.ndarray | None:
+    """The joints an index combines: None for all of them (one unit on the arm)."""
+    units = joint_units(result)
+    if unit is None:
+        if len(set(units)) > 1:
+            prismatic = [j + 1 for j, u in enumerate(units) if u == "m"]
+            raise InputError(
+                f"{index}: the arm has revolute (rad) and prismatic (m) joints (prismatic: "
+                f"{prismatic}); their values are not summed: pass unit='rad' or unit='m', "
+                "or per_joint=True"
+            )
+        return None
+    if unit not in UNITS:
+        raise InputError(f"{index}: unit must be 'rad' or 'm', got {unit!r}")
+    mask = np.array([u == unit for u in units])
+    if not mask.any():
+        raise InputError(f"{index}: the arm has no joint in {unit}")
+    return mask
+
+
+def _subset(values: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
+    return values if mask is None else values[..., mask]
+
+
+def _joints(
+    values: np.ndarray, per_joint: bool, result: SimulationResult, unit: str | None, index: str
+) -> np.ndarray:
+    if per_joint:
+        return values
+    return _subset(values, _selection(result, unit, index)).sum(axis=-1)
 
 
 def _time_weight(result: SimulationResult) -> np.ndarray:
     return result.t.reshape(-1, *([1] * (result.q.ndim - 1)))
 
 
-def itae(result: SimulationResult, per_joint: bool = False) -> np.ndarray:
-    """Integral of time-weighted absolute error [rad s²]."""
-    return _joints(_integrate(_time_weight(result) * np.abs(result.e), result.t), per_joint)
+def itae(result: SimulationResult, per_joint: bool = False, unit: str | None = None) -> np.ndarray:
+    """Integral of time-weighted absolute error [rad s²] (m s² over prismatic joints)."""
+    values = _integrate(_time_weight(result) * np.abs(result.e), result.t)
+    return _joints(values, per_joint, result, unit, "itae")
 
 
-def iae(result: SimulationResult, per_joint: bool = False) -> np.ndarray:
-    """Integral of absolute error [rad s]."""
-    return _joints(_integrate(np.abs(result.e), result.t), per_joint)
+def iae(result: SimulationResult, per_joint: bool = False, unit: str | None = None) -> np.ndarray:
+    """Integral of absolute error [rad s] (m s)."""
+    return _joints(_integrate(np.abs(result.e), result.t), per_joint, result, unit, "iae")
 
 
-def ise(result: SimulationResult, per_joint: bool = False) -> np.ndarray:
-    """Integral of squared error [rad² s]."""
-    return _joints(_integrate(result.e**2, result.t), per_joint)
+def ise(result: SimulationResult, per_joint: bool = False, unit: str | None = None) -> np.ndarray:
+    """Integral of squared error [rad² s] (m² s)."""
+    return _joints(_integrate(result.e**2, result.t), per_joint, result, unit, "ise")
 
 
-def rmse(result: SimulationResult, per_joint: bool = False) -> np.ndarray:
-    """Root-mean-square error over the samples [rad]."""
+def rmse(result: SimulationResult, per_joint: bool = False, unit: str | None = None) -> np.ndarray:
+    """Root-mean-square error over the samples [rad] (m)."""
     ms = np.mean(result.e**2, axis=0)
-    return np.sqrt(ms) if per_joint else np.sqrt(ms.mean(axis=-1))
+    if per_joint:
+        return np.sqrt(ms)
+    return np.sqrt(_subset(ms, _selection(result, unit, "rmse")).mean(axis=-1))
 
 
-def peak_error(result: SimulationResult, per_joint: bool = False) -> np.ndarray:
-    """Largest |e| [rad]."""
+def peak_error(
+    result: SimulationResult, per_joint: bool = False, unit: str | None = None
+) -> np.ndarray:
+    """Largest |e| [rad] (m)."""
     peak = np.abs(result.e).max(axis=0)
-    return peak if per_joint else peak.max(axis=-1)
+    return peak if per_joint else _subset(peak, _selection(result, unit, "peak_error")).max(-1)
 
 
 def settling_time(
-    result: SimulationResult, band: float = 0.01, per_joint: bool = False
+    result: SimulationResult,
+    band: float = 0.01,
+    per_joint: bool = False,
+    unit: str | None = None,
 ) -> np.ndarray:
-    """Time [s] after which |e| stays within ``band`` [rad] (the last sample outside it; 0 if
-    none is, ``inf`` if the last sample is still outside)."""
+    """Time [s] after which |e| stays within ``band`` [rad or m] (the last sample outside it;
+    0 if none is, ``inf`` if the last sample is still outside)."""
     outside = np.abs(result.e) > band
     idx = outside.shape[0] - 1 - np.argmax(outside[::-1], axis=0)
     times = np.where(outside.any(axis=0), result.t[np.minimum(idx + 1, outside.shape[0] - 1)], 0.0)
     times = np.where(outside[-1], np.inf, times)
-    return times if per_joint else times.max(axis=-1)
+    if per_joint:
+        return times
+    return _subset(times, _selection(result, unit, "settling_time")).max(axis=-1)
 
 
-def control_effort(result: SimulationResult, per_joint: bool = False) -> np.ndarray:
-    """∫ τ² dt [N² m² s] (controller torque, without the disturbance)."""
-    return _joints(_integrate(result.tau**2, result.t), per_joint)
+def control_effort(
+    result: SimulationResult, per_joint: bool = False, unit: str | None = None
+) -> np.ndarray:
+    """∫ τ² dt [N² m² s] (N² s over prismatic joints; the controller's torque, without the
+    disturbance)."""
+    return _joints(_integrate(result.tau**2, result.t), per_joint, result, unit, "control_effort")
 
 
-def chattering(result: SimulationResult, per_joint: bool = False) -> np.ndarray:
-    """Total variation of τ per second [N m/s]: large when the torque switches every tick."""
+def chattering(
+    result: SimulationResult, per_joint: bool = False, unit: str | None = None
+) -> np.ndarray:
+    """Total variation of τ per second [N m/s] (N/s): large when the torque switches every
+    tick."""
     _check(result)
     duration = result.t[-1] - result.t[0]
     tv = np.abs(np.diff(result.tau, axis=0)).sum(axis=0) / duration
-    return _joints(tv, per_joint)
+    return _joints(tv, per_joint, result, unit, "chattering")
 
 
-def energy(result: SimulationResult, per_joint: bool = False) -> np.ndarray:
-    """∫ |τ q̇| dt [J]: work the actuators do, counting braking as spent."""
-    return _joints(_integrate(np.abs(result.tau * result.v), result.t), per_joint)
+def energy(
+    result: SimulationResult, per_joint: bool = False, unit: str | None = None
+) -> np.ndarray:
+    """∫ |τ q̇| dt [J]: work the actuators do, counting braking as spent (joules on every
+    joint: revolute and prismatic work add; ``unit`` restricts it to one kind)."""
+    values = _integrate(np.abs(result.tau * result.v), result.t)
+    if per_joint:
+        return values
+    mask = None if unit is None else _selection(result, unit, "energy")
+    return _subset(values, mask).sum(axis=-1)
 
 
 def limit_report(result: SimulationResult) -> dict[str, np.ndarray]:
@@ -220,7 +288,7 @@ def limit_verdict(result: SimulationResult) -> str | list[str]:
 
 
 #: Every index called on a result with its defaults: a float per run, ``(B,)`` for a batch.
-INDICES: dict[str, Callable[[SimulationResult], np.ndarray]] = {
+INDICES: dict[str, Callable[..., np.ndarray]] = {
     "itae": itae,
     "iae": iae,
     "ise": ise,
@@ -231,6 +299,20 @@ INDICES: dict[str, Callable[[SimulationResult], np.ndarray]] = {
     "chattering": chattering,
     "energy": energy,
 }
+
+
+def index(result: SimulationResult, name: str) -> np.ndarray:
+    """The total :data:`INDICES` ``name`` of a run, ``([B,])``: over every joint of a
+    one-unit arm; on an arm with revolute and prismatic joints over the revolute ones, and
+    ``NAME_m`` over the prismatic ones (energy, in J, over all)."""
+    unit = None
+    if name.endswith("_m") and name[:-2] in INDICES:
+        name, unit = name[:-2], "m"
+    if name not in INDICES:
+        raise InputError(f"unknown index {name!r}; indices: {', '.join(INDICES)}")
+    if unit is None and name != "energy" and len(set(joint_units(result))) > 1:
+        unit = "rad"
+    return INDICES[name](result, unit=unit)
 
 
 def compute_indices(result: SimulationResult) -> dict[str, object]:
@@ -256,8 +338,11 @@ def compute_indices(result: SimulationResult) -> dict[str, object]:
         return value.tolist() if np.ndim(value) else float(value)
 
     out: dict[str, object] = {"diverged": frozen.tolist()}
-    for name, fn in INDICES.items():
-        out[name] = masked(fn(result))
+    mixed = len(set(joint_units(result))) > 1
+    for name in INDICES:
+        out[name] = masked(index(result, name))
+        if mixed and name != "energy":
+            out[f"{name}_m"] = masked(index(result, f"{name}_m"))
     out["itae_per_joint"] = masked(itae(result, per_joint=True))
     if result.limits is not None:
         for key, value in limit_report(result).items():

@@ -23,6 +23,8 @@ class JointLimits:
     placeholder : bool
         The limits are placeholders, not ratings (the thesis arm: the URDF format needs limits,
         the thesis has none), so leaving them is not warned about (still reported).
+    units : tuple of str or None
+        ``"rad"`` or ``"m"`` per joint (revolute or prismatic); None: every joint revolute.
     """
 
     effort: np.ndarray
@@ -31,6 +33,7 @@ class JointLimits:
     upper: np.ndarray
     saturating: bool
     placeholder: bool = False
+    units: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)

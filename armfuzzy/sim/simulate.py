@@ -251,6 +251,7 @@ def simulate(
         upper=plant.position_upper,
         saturating=saturating,
         placeholder=plant.is_thesis_arm,
+        units=tuple(getattr(plant, "joint_units", ("rad",) * plant.n)),
     )
     if isinstance(record, str):
         raise InputError(f"record must be a sequence of signal names, not the string {record!r}")

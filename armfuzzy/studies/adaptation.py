@@ -242,7 +242,7 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
 
     from ..control.controllers import make_controller
     from ..core.errors import ArmfuzzyWarning
-    from ..sim.metrics import itae, peak_error
+    from ..sim.metrics import index
     from ..sim.simulate import simulate
     from .sweep import cached_robot, cached_scenario
 
@@ -301,8 +301,8 @@ def evaluate_config(cfg: dict[str, Any]) -> dict[str, np.ndarray]:
             on_diverge="freeze",
         )
     out = {
-        "itae": np.asarray(itae(res), dtype=float),
-        "peak_error": np.asarray(peak_error(res), dtype=float),
+        "itae": np.asarray(index(res, "itae"), dtype=float),  # revolute joints if mixed
+        "peak_error": np.asarray(index(res, "peak_error"), dtype=float),
         "peak_edot": np.abs(res.signal("edot")).max(axis=(0, 2)),
         "diverged": np.asarray(res.diverged, dtype=bool),
     }

@@ -91,8 +91,8 @@ def _indices(res) -> dict[str, np.ndarray]:
     duration = float(res.t[-1] - res.t[0])
     saturated = metrics.limit_report(res)["saturation_fraction"].max(axis=-1) * duration
     return {
-        "itae": metrics.itae(res),
-        "chattering": metrics.chattering(res),
+        "itae": metrics.index(res, "itae"),
+        "chattering": metrics.index(res, "chattering"),
         "energy": metrics.energy(res),
         "time_saturated": saturated,
     }

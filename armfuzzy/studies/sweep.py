@@ -960,7 +960,7 @@ def _pad(chunk: _Chunk) -> _Chunk:
 
 
 def _index_values(res, names: Sequence[str]) -> dict[str, np.ndarray]:
-    from ..sim.metrics import INDICES, limit_report
+    from ..sim.metrics import index, limit_report
 
     out = {}
     limits = limit_report(res) if set(names) & set(LIMIT_INDICES) else {}
@@ -968,7 +968,7 @@ def _index_values(res, names: Sequence[str]) -> dict[str, np.ndarray]:
         if name in LIMIT_INDICES:
             out[name] = np.asarray(limits[name], dtype=float).max(axis=-1)
         else:
-            out[name] = np.asarray(INDICES[name](res), dtype=float)
+            out[name] = np.asarray(index(res, name), dtype=float)  # revolute joints if mixed
     return out
 
 

@@ -42,7 +42,7 @@ from ..core.files import check_output_file
 from ..core.locks import lock_beside, output_lock
 from ..core.validation import choice, positive_int
 from ..robot.model import RobotModel
-from ..sim.metrics import itae
+from ..sim.metrics import index
 from ..sim.simulate import simulate
 from .scenarios import Scenario, get_scenario
 
@@ -250,7 +250,7 @@ def evaluate_swarm(
         record=("e",),
         on_diverge="freeze",
     )
-    cost = itae(res)
+    cost = index(res, "itae")  # an arm with prismatic joints too: its revolute ones
     diverged = np.asarray(res.diverged, dtype=bool)
     return np.where(diverged | ~np.isfinite(cost), penalty, cost), diverged
 
