@@ -188,7 +188,8 @@ def test_a_registered_controller_is_known_everywhere(registered_gpd, tmp_path, a
 def test_every_shipped_robot_runs_disturbance_1(arm_name):
     """Every robot armfuzzy names completes disturbance-1 with every controller's defaults:
     no divergence, finite results, RMS error below 0.05 rad for the sliding controllers and CTC
-    (PID, the model-free baseline, is reported, not bounded: 0.0006-0.057 rad measured).
+    (PID, the model-free baseline, is reported, not bounded: 0.0002-0.13 rad measured, the
+    worst on the xarm7 with its declared friction).
 
     The plant carries the joint friction the file declares. On the xarm7 (Coulomb 1 N m on a
     wrist of 1.4e-4 kg m² effective inertia) CTC, whose model knows no friction and whose

@@ -492,31 +492,27 @@ def test_rated_payload_is_declared_by_presets_and_derived_elsewhere(tmp_path):
 
 @pytest.mark.slow
 def test_defaults_hold_the_rated_payload_on_a_seven_joint_arm():
-    """Panda + 3 kg (its rating) at the tool: the sliding controllers and CTC track each
-    scenario to RMSE < 0.02 rad inside every position and velocity limit (saturation allowed).
-    PID, the model-free baseline, is reported (0.015-0.034 rad measured: its gains are sized
-    on joint 1's effective inertia 0.037 kg m² against the 1.5 kg m² it sees held)."""
-    from armfuzzy import Payload
+    """Panda + 3 kg (its rating) at the tool: every controller's defaults track each scenario
+    to RMSE < 0.02 rad inside every position and velocity limit (saturation allowed)."""
+    from armfuzzy import CONTROLLERS, Payload
     from armfuzzy.sim import metrics
     from armfuzzy.studies.experiment import run_scenario
     from armfuzzy.studies.scenarios import get_scenario
 
     arm = robots.load("panda")
-    failures, pid = [], {}
+    assert arm.n == 7 and arm.payload_rating == 3.0
+    failures = []
     for name in ("disturbance-1", "payload", "rest-to-rest"):
         sc = get_scenario(name, arm).with_(payload=Payload(arm.tool_frame, arm.payload_rating))
         assert sc.feasibility(arm).feasible
-        for controller in ("smc", "fsmc", "afsmc", "asmc", "ctc", "pid"):
+        for controller in CONTROLLERS:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ArmfuzzyWarning)
                 res = run_scenario(controller, sc, arm)
             error, verdict = float(metrics.rmse(res)), metrics.limit_verdict(res)
-            if controller == "pid":
-                pid[name] = round(error, 4)
-            elif error >= 0.02 or verdict.startswith("violated"):
+            if error >= 0.02 or verdict.startswith("violated"):
                 failures.append((name, controller, round(error, 4), verdict))
     assert failures == []
-    assert all(np.isfinite(list(pid.values())))
 
 
 # ------------------------------------------------------------------ units per joint type
@@ -613,3 +609,13 @@ def test_mjcf_meshes_reach_the_visual_model_and_the_page(tmp_path):
     res = run_scenario("pid", get_scenario("high-speed", arm).with_(duration=0.2), arm)
     page = af.animation.export_html({"pid": res}, tmp_path / "arm.html", arm)
     assert page.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_campaign_summary_on_a_mixed_arm_says_what_its_totals_cover(tmp_path):
+    from armfuzzy.studies.robustness import run_campaign
+
+    campaign = run_campaign(str(MJCF), "tiny", 0, progress=False)
+    text = campaign.summary_markdown()
+    assert "revolute joints (1, 2, 3) only: its prismatic joints (4, in m and N)" in text
+    assert np.isfinite(campaign.table["itae"]).all()

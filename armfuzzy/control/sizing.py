@@ -17,13 +17,17 @@ effort scale τ_i    the URDF's effort limit; where none is declared,
                     (700 rad/s² at 1 ms): the usable torque — a light wrist's rating omits the
                     rotor inertia that makes it usable (``envelope.usable_acceleration``)
 design disturbance  d_i = 10 % of τ_i (the robot-sized scenarios' Disturbance I peak)
+rated payload       m_p = robot.payload_rating, else derived (``envelope.rated_payload``); P_i =
+                    max_t |τ_i| of its inverse dynamics at the tool along the reference
 switching gain K_i  50 % of τ_i: five times the design disturbance, with room for a payload's
                     model error (SMC's K, FSMC's K_f, the centre of AFSMC's range); so one tick of
                     sign-based SMC changes the joint speed by at most min(0.35 rad/s, 10 % of
                     its velocity limit): the chattering stays inside the velocity limit. Plus
                     the file's declared joint friction F_i = F_c,i + b_i max|q̇_d,i| (Coulomb,
                     and viscous at the reference's peak speed), which opposes the motion: the
-                    net accelerating torque keeps that bound (xarm7, z1)
+                    net accelerating torque keeps that bound (xarm7, z1); plus P_i, as far as
+                    the loaded inertia's chattering budget 0.5 a_i m_i,loaded and the effort
+                    limit allow
 boundary layer φ_i  K⁰_i dt / (0.25 m_i), K⁰_i = K_i − F_i: the width over which a smooth
                     switching term of slope K⁰_i/φ_i stays a stable discrete loop at this dt
                     (thesis arm: 0.18 vs its 0.2)
@@ -34,14 +38,17 @@ ASMC                K̂(0) = 0.174 K_i, K_max = 1.304 K_i, γ = 34.8 K_i, φ_i, 
                     leak 0.2 1/s (the thesis arm's ratios)
 surface             K_p = 20 1/s, K_i = 100 1/s² (double pole at −10; the thesis arm's −5 leaves
                     a light joint's boundary-layer error twice as large), K_d = 1
-bandwidth ω_i       sqrt(0.1 · rating_i / (m_i · 0.01 rad)), clipped to [10, 100] rad/s (at
-                    dt = 1 ms; the cap scales with 1/dt): the stiffness that holds a tenth of
-                    the effort rating (not of the usable torque: gravity and payload errors
-                    scale with the rating) to 0.01 rad
+bandwidth ω_i       sqrt((0.1 · rating_i + P_i) / (m_i · 0.01 rad)), clipped to [10, 100] rad/s
+                    (PID: [10, 150]; at dt = 1 ms, the caps scale with 1/dt): the stiffness
+                    that holds a tenth of the effort rating (not of the usable torque: gravity
+                    and payload errors scale with the rating) plus the rated payload's torque
+                    P_i to 0.01 rad
 PID                 K_p = m_i ω_i², K_d = 2 m_i ω_i (critically damped on the effective inertia),
                     K_i = min(K_p ω_i / 10, 0.25 K_p K_d / M_ii,max): a slow integral that stays
                     below the K_i < K_p K_d / M stability bound where the joint sees its largest
-                    inertia M_ii,max (the other joints held)
+                    inertia M_ii,max (the other joints held, the rated payload on). Its higher
+                    cap holds the Panda's rated 3 kg (0.011 rad, 0.034 at 100); the price is
+                    pick-and-place's reaching step at 1.02-1.29x the velocity limits
 CTC                 K_p = ω_i², K_d = 2 ω_i, K_i = ω_i³ / 10
 ==================  ================================================================================
 
@@ -74,6 +81,9 @@ LAYER_FACTOR = 0.25
 SDOT_FACTOR = 0.045
 ERROR_TOLERANCE = 0.01  # rad
 OMEGA_CAP = 100.0  # rad/s at dt = 1 ms (scales with 1/dt)
+#: PID's cap, rad/s at dt = 1 ms: at 100 its gains, sized on the smallest effective inertia (a
+#: Panda's joint 1: 0.037 kg m², 1.5 held), let the rated 3 kg payload pull it 0.034 rad off.
+PID_OMEGA_CAP = 150.0
 SURFACE_POLE = 10.0  # 1/s: the sliding surface's double pole
 SAMPLE_TIMES = np.linspace(0.0, 12.0, 49)
 
@@ -172,11 +182,9 @@ def robot_defaults(
         m_max = np.maximum(m_max, np.array([np.diag(mk) for mk in loaded]).max(axis=0))
     k = np.minimum(k, np.maximum(k0, robot.effort_limit))
     phi = k0 * dt / (LAYER_FACTOR * m)
-    omega = np.clip(
-        np.sqrt((DISTURBANCE_FRACTION * rating + payload) / (m * ERROR_TOLERANCE)),
-        10.0,
-        OMEGA_CAP * 1e-3 / dt,
-    )
+    stiffness = np.sqrt((DISTURBANCE_FRACTION * rating + payload) / (m * ERROR_TOLERANCE))
+    omega = np.clip(stiffness, 10.0, OMEGA_CAP * 1e-3 / dt)
+    w = np.clip(stiffness, 10.0, PID_OMEGA_CAP * 1e-3 / dt)  # PID's
     surface = {"kp": 2.0 * SURFACE_POLE, "ki": SURFACE_POLE**2, "kd": 1.0}
     fuzzy = {"scale_s": 1.0 / phi, "scale_sdot": SDOT_FACTOR * m / k}
     out: dict[str, dict[str, Any]] = {
@@ -194,9 +202,9 @@ def robot_defaults(
             "k_max": 1.304 * k,
         },
         "pid": {
-            "kp": m * omega**2,
-            "ki": np.minimum(m * omega**3 / 10.0, 0.25 * (m * omega**2) * (2 * m * omega) / m_max),
-            "kd": 2.0 * m * omega,
+            "kp": m * w**2,
+            "ki": np.minimum(m * w**3 / 10.0, 0.25 * (m * w**2) * (2 * m * w) / m_max),
+            "kd": 2.0 * m * w,
         },
         "ctc": {"kp": omega**2, "ki": omega**3 / 10.0, "kd": 2.0 * omega},
     }

@@ -482,6 +482,9 @@ def _series_columns(plan: _Plan, table, series: Path, robot) -> dict[str, np.nda
             kf = f["K_f"] if "K_f" in f.files else None
         rows = np.array([row_of[int(r)] for r in ids])
         if window is not None:
+            units = np.array(cached_robot_units(study.robot))
+            if len(set(units)) > 1:  # the revolute joints' errors: no max across units
+                e = e[..., units == "rad"]
             cols["recovery_time"][rows] = recovery_time(t, e, *window)
         if kf is None:
             continue
@@ -1146,6 +1149,27 @@ def _noise_lines(t) -> list[str]:
     return lines + ([""] + lines_after if lines_after else [])
 
 
+def cached_robot_units(robot: str) -> tuple[str, ...]:
+    """``"rad"`` or ``"m"`` per joint of the robot a study names."""
+    from .sweep import cached_robot
+
+    return tuple(cached_robot(str(robot)).joint_units)
+
+
+def _unit_note(robot: str) -> str:
+    """What the totals cover on an arm with prismatic joints (empty for an all-revolute one)."""
+    units = cached_robot_units(robot)
+    if "m" not in units:
+        return ""
+    rad = [str(j + 1) for j, u in enumerate(units) if u == "rad"]
+    metres = [str(j + 1) for j, u in enumerate(units) if u == "m"]
+    return (
+        f" On this arm they cover its revolute joints ({', '.join(rad)}) only: its prismatic "
+        f"joints ({', '.join(metres)}, in m and N) are not added to radians "
+        "(metrics.compute_indices gives their totals as NAME_m)."
+    )
+
+
 def _summary(c: Campaign) -> str:
     t = c.table
     s = controller_summary(t)
@@ -1161,7 +1185,7 @@ def _summary(c: Campaign) -> str:
         "time after a payload leaves until the error is back within max(1 mrad, 2x its level "
         "before the payload came) (inf: never, within the run); saturation is the fraction of "
         "samples with a commanded torque above the URDF effort limit (on the thesis arm a "
-        "10 kN m placeholder the plant does not clip).",
+        "10 kN m placeholder the plant does not clip)." + _unit_note(c.robot),
         "",
         "## Per controller, over every run that did not diverge",
         "",
