@@ -104,7 +104,16 @@ def _robot(args: argparse.Namespace):
         options["strict"] = True
     if getattr(args, "joint_friction", None) is not None:
         options["joint_friction"] = args.joint_friction
+    if getattr(args, "continuous", None) is not None:
+        options["continuous"] = args.continuous
     return load(args.robot, **options)
+
+
+def _robot_options(args: argparse.Namespace) -> dict:
+    """The loading options given on the command line, for the JSON output."""
+    keys = ("tool_frame", "lock_joints", "payload", "package_dir", "strict", "joint_friction")
+    out = {key: getattr(args, key, None) for key in (*keys, "continuous")}
+    return {key: value for key, value in out.items() if value not in (None, False)}
 
 
 def _payload(text: str):
@@ -180,6 +189,12 @@ def _scenario_with_effects(args: argparse.Namespace, robot):
     return sc
 
 
+def _as_scenario(sc, robot):
+    from .studies.scenarios import get_scenario
+
+    return get_scenario(sc, robot) if isinstance(sc, str) else sc
+
+
 def _warn_infeasible(sc, robot) -> None:
     """One warning line when no controller can track the scenario within the arm's limits."""
     if robot.is_thesis_arm:  # its limits are placeholders (see RobotModel.is_thesis_arm)
@@ -228,6 +243,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             "controller": args.controller,
             "scenario": args.scenario,
             "robot": args.robot,
+            **({"robot_options": _robot_options(args)} if _robot_options(args) else {}),
             **_effects_doc(sc),
             "indices": indices,
         }
@@ -285,6 +301,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     failure = _try_write(lambda: plot_comparison(results, plot, title))
     if args.json:
         doc = {"scenario": args.scenario, "robot": args.robot, **_effects_doc(sc)}
+        if _robot_options(args):
+            doc["robot_options"] = _robot_options(args)
         print(dumps({**doc, "indices": indices, "plot": None if failure else str(plot)}))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s")
@@ -308,10 +326,12 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
     executor = make_executor(args.workers, args.scheduler, timeout=_timeout(args))
     robot = _robot(args)
+    scenario = _with_payload(args, args.scenario, robot)
+    _warn_infeasible(_as_scenario(scenario, robot), robot)
     try:
         result = tune(
             args.controller,
-            _with_payload(args, args.scenario, robot),
+            scenario,
             robot,
             n_particles=args.particles,
             iters=args.iters,
@@ -591,7 +611,9 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     from .studies.experiment import compare
 
     robot = _robot(args)
-    runs = compare(_with_payload(args, args.scenario, robot), names, robot, gains=gains)
+    scenario = _with_payload(args, args.scenario, robot)
+    _warn_infeasible(_as_scenario(scenario, robot), robot)
+    runs = compare(scenario, names, robot, gains=gains)
     path = export_html(runs, out, robot, fps=args.fps)
     print(
         f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, {', '.join(runs)} on {args.scenario})"
@@ -750,6 +772,12 @@ def build_parser() -> argparse.ArgumentParser:
             action="store_true",
             help="refuse what otherwise loads with a warning (a massless link with inertia, a "
             "small triangle-inequality violation, a missing mesh)",
+        )
+        p.add_argument(
+            "--continuous",
+            choices=("refuse", "revolute"),
+            help="URDF continuous joints: refused (default) or built as revolute joints with "
+            "no position limit",
         )
         p.add_argument(
             "--joint-friction",

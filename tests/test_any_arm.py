@@ -63,14 +63,17 @@ def test_robot_defaults_are_sized_from_the_robot(arms):
         k = np.asarray(smc["k"])
         # Within each joint's own effort limit: the 5750 N m thesis value is gone.
         assert np.all(k <= arm.effort_limit + 1e-12) and np.all(k > 0)
-        # The rated payload's model error raises it (Panda: its 3 kg datasheet rating).
+        # The rated payload's model error raises FSMC's K_f (Panda: its 3 kg datasheet rating);
+        # sign-based SMC's K keeps the bare arm's chattering budget.
         unrated = arm.copy()
         unrated.payload_rating = 0.0
-        bare = af.default_gains("smc", unrated, sc.reference)
-        assert np.all(k >= np.asarray(bare["k"]) - 1e-12) and np.any(k > bare["k"])
+        kf = np.asarray(af.default_gains("fsmc", arm, sc.reference)["kf"])
+        bare = np.asarray(af.default_gains("fsmc", unrated, sc.reference)["kf"])
+        assert np.all(kf >= bare - 1e-12) and np.any(kf > bare)
+        np.testing.assert_array_equal(k, af.default_gains("smc", unrated, sc.reference)["k"])
         afsmc = af.default_gains("afsmc", arm, sc.reference)
-        np.testing.assert_allclose(afsmc["kf_min"], 0.7 * k)
-        np.testing.assert_allclose(afsmc["kf_max"], 1.3 * k)
+        np.testing.assert_allclose(afsmc["kf_min"], 0.7 * kf)
+        np.testing.assert_allclose(afsmc["kf_max"], 1.3 * kf)
     # The wrist gets a smaller gain than the shoulder on both arms.
     k5 = np.asarray(af.default_gains("smc", ur5)["k"])
     assert k5[5] < k5[0]

@@ -464,6 +464,10 @@ def test_rated_payload_is_declared_by_presets_and_derived_elsewhere(tmp_path):
     from armfuzzy.robot.envelope import PAYLOAD_EFFORT_FRACTION, rated_payload
 
     assert rated_payload(robots.load("panda")) == 3.0  # Franka's datasheet
+    # The derived ratings the docstring quotes.
+    for name, kg in (("panda", 2.1), ("ur5", 4.7), ("ur10", 6.7), ("xarm7", 1.8)):
+        derived = rated_payload(robots.load(name, payload_rating=None))
+        assert round(derived, 1) == kg, (name, derived)
     arm = RobotModel(_arm(tmp_path))
     kg = rated_payload(arm)
     # Derived: at that mass the tool's gravity torque alone takes 25 % of the tighter joint's
@@ -581,7 +585,8 @@ def _binary_stl(path: Path) -> None:
 
 
 def test_mjcf_meshes_reach_the_visual_model_and_the_page(tmp_path):
-    mujoco = pytest.importorskip("mujoco")
+    import mujoco
+
     (tmp_path / "meshes").mkdir()
     _binary_stl(tmp_path / "meshes" / "tet.stl")
     text = (
@@ -619,3 +624,160 @@ def test_campaign_summary_on_a_mixed_arm_says_what_its_totals_cover(tmp_path):
     text = campaign.summary_markdown()
     assert "revolute joints (1, 2, 3) only: its prismatic joints (4, in m and N)" in text
     assert np.isfinite(campaign.table["itae"]).all()
+
+
+# ------------------------------------------------------------------ review findings
+def test_a_tool_fixed_to_the_base_rates_no_payload_and_the_defaults_still_build():
+    from armfuzzy import default_gains
+    from armfuzzy.robot.envelope import rated_payload
+    from armfuzzy.studies.scenarios import get_scenario
+
+    arm = RobotModel(MJCF, tool_frame="base")
+    assert rated_payload(arm) == 0.0
+    gains = default_gains("fsmc", arm, get_scenario("high-speed", arm).reference)
+    assert np.all(np.asarray(gains["kf"]) > 0)
+
+
+def _mjcf_variant(tmp_path: Path, old: str, new: str, name: str = "v.xml") -> Path:
+    text = MJCF.read_text()
+    assert old in text
+    path = tmp_path / name
+    path.write_text(text.replace(old, new))
+    return path
+
+
+@pytest.mark.parametrize(
+    "old, new, match",
+    [
+        (
+            '<inertial pos="0.2 0 0" mass="2.0"',
+            '<inertial pos="0.2 0 0" mass="-2.0"',
+            r"body 'link2' <inertial> has negative mass -2 kg",
+        ),
+        (
+            'diaginertia="0.002 0.012 0.012"',
+            'diaginertia="0.002 0.002 0.012"',
+            r"body 'link3' <inertial> inertia violates the triangle inequality by 66\.7%",
+        ),
+        ('damping="0.5"', 'damping="nan"', r"joint 'j1' damping needs 1 finite numbers"),
+        ('damping="0.5"', 'damping="-0.5"', r"joint 'j1' has damping -0.5"),
+        ('gear="100"', 'gear="lots"', r"actuator 'm2' gear is not numbers: 'lots'"),
+        ('joint="j3" gear="50"', 'joint="nope" gear="50"', r"actuator drives joint 'nope'"),
+        ('joint="j3" gear="50"', 'joint="j3" class="ghost" gear="50"', r"class 'ghost'"),
+    ],
+    ids=["negative-mass", "triangle", "nan-damping", "negative-damping", "bad-gear",
+         "unknown-joint", "unknown-class"],
+)  # fmt: skip
+def test_mjcf_impossible_physics_and_bad_actuators_are_named(tmp_path, old, new, match):
+    path = _mjcf_variant(tmp_path, old, new)
+    with pytest.raises(URDFError, match=match) as info:
+        RobotModel(path)
+    assert str(path) in str(info.value)
+
+
+def test_mjcf_actuators_add_share_defaults_and_come_from_includes(tmp_path):
+    two = _mjcf_variant(
+        tmp_path,
+        '<motor name="m4" joint="j4" gear="1" ctrlrange="-40 40"/>',
+        '<motor name="m4" joint="j4" gear="1" ctrlrange="-40 40"/>'
+        '<motor name="m4b" joint="j4" gear="10" ctrlrange="-1 1"/>',
+        "two.xml",
+    )
+    assert RobotModel(two).effort_limit[3] == 50.0  # two motors on one joint add: 40 + 10
+    shared = _mjcf_variant(
+        tmp_path,
+        "<worldbody>",
+        '<default><general ctrlrange="-3 3"/></default><worldbody>',
+        "shared.xml",
+    )
+    text = shared.read_text().replace(
+        '<motor name="m3" joint="j3" gear="50" ctrlrange="-1 1"/>',
+        '<motor name="m3" joint="j3" gear="50"/>',
+    )
+    shared.write_text(text)
+    assert RobotModel(shared).effort_limit[2] == 150.0  # a <general> default sets a <motor>
+    (tmp_path / "actuators.xml").write_text(
+        '<mujoco><actuator><motor name="m2" joint="j2" gear="100" ctrlrange="-0.6 0.6"/>'
+        '<motor name="m3" joint="j3" gear="50" ctrlrange="-1 1"/>'
+        '<motor name="m4" joint="j4" gear="1" ctrlrange="-40 40"/></actuator></mujoco>'
+    )
+    main_text = MJCF.read_text()
+    start, stop = main_text.index("<actuator>"), main_text.index("</actuator>") + 11
+    included = tmp_path / "included.xml"
+    included.write_text(main_text[:start] + '<include file="actuators.xml"/>' + main_text[stop:])
+    np.testing.assert_allclose(RobotModel(included).effort_limit, [80.0, 60.0, 50.0, 40.0])
+
+
+def test_mjcf_missing_mesh_warns_and_strict_refuses(tmp_path):
+    path = _mjcf_variant(
+        tmp_path,
+        '<compiler angle="radian" autolimits="true"/>',
+        '<compiler angle="radian" autolimits="true" meshdir="meshes"/>'
+        '<asset><mesh name="gone" file="gone.stl"/></asset>',
+    )
+    arm, messages = _load_warning(path)
+    assert len(messages) == 1 and "mesh 'gone'" in messages[0] and "stick figure" in messages[0]
+    assert arm.visual_model is None
+    with pytest.raises(URDFError, match="mesh 'gone'.*strict=True"):
+        RobotModel(path, strict=True)
+
+
+def test_mjcf_two_hinges_in_one_body_are_named_as_such(tmp_path):
+    path = _mjcf_variant(
+        tmp_path,
+        '<joint name="j2" type="hinge" axis="0 1 0" range="-2.0 2.0"/>',
+        '<joint name="j2" type="hinge" axis="0 1 0" range="-2.0 2.0"/>'
+        '<joint name="j2b" type="hinge" axis="1 0 0" range="-2.0 2.0"/>',
+    )
+    with pytest.raises(URDFError, match=r"JointModelComposite"):
+        RobotModel(path)
+
+
+def test_feasibility_takes_batched_time_functions_and_names_bad_ones(tmp_path):
+    from armfuzzy.sim.feasibility import check_feasibility
+    from armfuzzy.studies.scenarios import get_scenario
+
+    arm = RobotModel(_arm(tmp_path))
+    ref = get_scenario("high-speed", arm).reference
+    one = check_feasibility(arm, ref, 1.0, disturbance=lambda t: np.array([0.0, 5.0]))
+    # A batch: the worst member counts (member 1 pushes joint 2 by 5 N m, member 0 not at all).
+    both = check_feasibility(
+        arm, ref, 1.0, disturbance=lambda t: np.array([[0.0, 0.0], [0.0, 5.0]])
+    )
+    np.testing.assert_allclose(both.peak_effort, one.peak_effort)
+    with pytest.raises(InputError, match=r"disturbance at t = 0 s has shape \(3,\)"):
+        check_feasibility(arm, ref, 1.0, disturbance=lambda t: np.zeros(3))
+    with pytest.raises(InputError, match="sample_rate"):
+        check_feasibility(arm, ref, 1.0, sample_rate=float("nan"))
+    undefined = check_feasibility(arm, ref, 1.0, disturbance=lambda t: np.full(2, np.nan))
+    assert not undefined.feasible and "undefined effort" in str(undefined)
+
+
+def test_damping_beyond_the_substep_cap_is_refused_naming_the_remedy(tmp_path):
+    path = _arm(tmp_path, dynamics1="")
+    text = path.read_text().replace(
+        '<limit lower="-2" upper="2" effort="7" velocity="3"/>',
+        '<limit lower="-2" upper="2" effort="7" velocity="3"/><dynamics damping="1e6"/>',
+    )
+    path.write_text(text)
+    arm = RobotModel(path)
+    with pytest.raises(InputError, match=r"would need \d+ RK4 substeps.*joint_friction='ignore'"):
+        simulate(arm, OpenLoop(lambda t, q, v: np.zeros(2)), 0.01, np.zeros(2))
+
+
+def test_sweeps_take_the_prismatic_totals_of_a_mixed_arm(tmp_path):
+    import pandas as pd
+
+    from armfuzzy.studies.sweep import Study, run_study
+
+    study = Study(
+        controllers=("pid",),
+        robot=str(MJCF),
+        scenario="high-speed",
+        duration=0.2,
+        indices=("itae", "itae_m"),
+    )
+    run_study(study, tmp_path / "s.parquet")
+    table = pd.read_parquet(tmp_path / "s.parquet")
+    assert (table["status"] == "ok").all(), table["error"].tolist()
+    assert np.isfinite(table["itae_m"]).all() and (table["itae_m"] > 0).all()

@@ -595,7 +595,9 @@ def test_console_script_error_has_no_traceback(gains, tmp_path):
 def test_a_warning_is_one_line_naming_armfuzzy(capsys):
     """Warnings printed as Python's 'file:line: ArmfuzzyWarning:' and the source line before."""
     code, out, err = run_cli(
-        ["simulate", "--controller", "pid", "--scenario", "payload", "--robot", "so100"], capsys
+        # CTC's reaching step in pick-and-place leaves the UR5's velocity limits.
+        ["simulate", "--controller", "ctc", "--scenario", "pick-and-place", "--robot", "ur5"],
+        capsys,
     )
     assert code == 0 and "itae" in out
     lines = err.splitlines()

@@ -27,7 +27,9 @@ switching gain K_i  50 % of τ_i: five times the design disturbance, with room f
                     and viscous at the reference's peak speed), which opposes the motion: the
                     net accelerating torque keeps that bound (xarm7, z1); plus P_i, as far as
                     the loaded inertia's chattering budget 0.5 a_i m_i,loaded and the effort
-                    limit allow
+                    limit allow (FSMC's K_f, AFSMC's range, ASMC's K_max; not sign-based SMC's
+                    K, whose chattering on the bare arm would exceed its budget: its
+                    discontinuous term holds the rated payload without it)
 boundary layer φ_i  K⁰_i dt / (0.25 m_i), K⁰_i = K_i − F_i: the width over which a smooth
                     switching term of slope K⁰_i/φ_i stays a stable discrete loop at this dt
                     (thesis arm: 0.18 vs its 0.2)
@@ -188,7 +190,9 @@ def robot_defaults(
     surface = {"kp": 2.0 * SURFACE_POLE, "ki": SURFACE_POLE**2, "kd": 1.0}
     fuzzy = {"scale_s": 1.0 / phi, "scale_sdot": SDOT_FACTOR * m / k}
     out: dict[str, dict[str, Any]] = {
-        "smc": {**surface, "k": k, "boundary_layer": 0.0},
+        # Sign-based SMC's K is its chattering: kept inside the bare arm's budget (its
+        # discontinuous term rejects the payload's error without the payload's share).
+        "smc": {**surface, "k": np.minimum(k0 + friction, k), "boundary_layer": 0.0},
         "fsmc": {**surface, "kf": k, **fuzzy},
         "afsmc": {**surface, **fuzzy, "kf_min": 0.7 * k, "kf_max": 1.3 * k},
         "asmc": {

@@ -113,14 +113,13 @@ PAYLOAD_EFFORT_FRACTION = 0.25
 def rated_payload(robot, configurations=None) -> float:
     """The tool payload [kg] the arm is rated for: the robot's declared ``payload_rating``, else
     the largest point mass at the tool frame whose gravity torque alone is at most
-    :data:`PAYLOAD_EFFORT_FRACTION` of every joint's usable torque at ``configurations``
+    :data:`PAYLOAD_EFFORT_FRACTION` of every joint's effort limit at ``configurations``
     (default: the home configuration and home ± the scenarios' swing room), leaving the rest for
     the arm's own weight and its motion, and at most half the arm's moving mass (a placeholder
-    effort limit, as finger_edu's 1000 N m, would otherwise rate a 0.5 kg finger for 168 kg).
-    The usable torque is the effort limit, at most :func:`usable_acceleration` times the joint's
-    effective inertia. Derived: Panda 2.1 kg (its datasheet: 3), UR5 4.7 (5), UR10 6.7 (10),
-    xarm7 1.8 (3.5) — the presets declare their datasheet values. 0 where no joint declares an
-    effort limit.
+    effort limit, as finger_edu's 1000 N m, would otherwise rate a finger for 168 kg). Derived
+    (``tests/test_arms.py``): Panda 2.1 kg (its datasheet: 3), UR5 4.7 (5), UR10 6.7 (10),
+    xArm7 1.8 (3.5) — the presets declare their datasheet values. 0 where no joint declares an
+    effort limit, or the tool is fixed to the base.
 
     Parameters
     ----------
@@ -131,14 +130,16 @@ def rated_payload(robot, configurations=None) -> float:
     if declared is not None:
         return float(declared)
     effort = np.asarray(robot.effort_limit, dtype=float)
-    if not np.isfinite(effort).any():
+    model = robot.model
+    if not np.isfinite(effort).any() or not model.existFrame(robot.tool_frame):
         return 0.0
+    if model.frames[robot.tool_frame_id].parentJoint == 0:
+        return 0.0  # a tool fixed to the base: nothing it carries loads a joint
     if configurations is None:
         home = home_configuration(robot)
         room = swing_room(robot)
         configurations = [home, home + room, home - room]
-    inertia = effective_inertia([robot.mass(q) for q in configurations])
-    usable = np.minimum(effort, usable_acceleration(robot.velocity_limit) * inertia)
+    usable = effort
     carrying = robot.with_point_mass(robot.tool_frame, 1.0)  # per kg: gravity is linear in it
     per_kg = np.max(
         [np.abs(carrying.gravity(q) - robot.gravity(q)) for q in configurations], axis=0

@@ -28,8 +28,8 @@ import pinocchio as pin
 from pinocchio.robot_wrapper import RobotWrapper
 
 from ..core.errors import ArmfuzzyWarning, InputError, UnreachableError, URDFError
-from ..core.validation import as_vector_batch, choice, positive_int
-from .mjcf import actuator_effort_limits, is_mjcf, parse_mjcf
+from ..core.validation import as_vector_batch, choice, nonnegative_float, positive_int
+from .mjcf import actuator_effort_limits, check_mjcf_bodies, is_mjcf, mjcf_meshes, parse_mjcf
 from .urdf import (
     check_meshes,
     check_urdf,
@@ -375,12 +375,7 @@ class RobotModel:
         if not isinstance(strict, bool):
             raise InputError(f"strict must be True or False, got {strict!r}")
         if payload_rating is not None:
-            rating = float(payload_rating)
-            if not (math.isfinite(rating) and rating >= 0):
-                raise InputError(
-                    f"payload_rating must be finite and >= 0 kg, got {payload_rating!r}"
-                )
-            payload_rating = rating
+            payload_rating = nonnegative_float(payload_rating, "payload_rating", "kg")
         self.payload_rating: float | None = payload_rating
         self.urdf_path: Path | None = None
         self.source_path: Path | None = None
@@ -411,7 +406,7 @@ class RobotModel:
             path = Path(source) if source is not None else default_urdf_path()
             where = str(path)
             if is_mjcf(path):
-                full = self._build_from_mjcf(path)
+                full = self._build_from_mjcf(path, check_visual_meshes, strict)
             else:
                 full = self._build_from_urdf(
                     path, continuous, package_dirs, check_visual_meshes, strict
@@ -453,12 +448,28 @@ class RobotModel:
         self.joint_damping = damping
         self.joint_friction = friction
 
-    def _build_from_mjcf(self, path: Path) -> pin.Model:
+    def _build_from_mjcf(self, path: Path, check_visual_meshes: bool, strict: bool) -> pin.Model:
         root = parse_mjcf(path)
+        with np.errstate(all="ignore"):
+            check_mjcf_bodies(root, path, strict=strict)
+        if check_visual_meshes:
+            for name, mesh in mjcf_meshes(root, path):
+                if mesh.is_file():
+                    continue
+                message = f"{path}: mesh {name!r} file {str(mesh)!r} not found"
+                if strict:
+                    raise URDFError(message + " (refused: strict=True)")
+                self._missing_meshes.append(str(mesh))
+                warnings.warn(
+                    message + ": animations draw the arm as a stick figure",
+                    ArmfuzzyWarning,
+                    stacklevel=4,
+                )
         try:
             model = pin.buildModelFromMJCF(str(path))
         except (ValueError, RuntimeError) as exc:
             raise URDFError(f"{path}: Pinocchio could not build a model: {exc}") from None
+        _check_joint_types(model, str(path))  # before the actuators: a merged joint named
         effort = np.array(model.effortLimit, dtype=float)
         for joint, limit in actuator_effort_limits(root, path).items():
             if not model.existJointName(joint):
@@ -616,6 +627,12 @@ class RobotModel:
         self._plane_rot_t = np.ascontiguousarray(self._plane.rotation.T)
 
     @property
+    def tool_frame_id(self) -> int:
+        """Index of :attr:`tool_frame` in ``model.frames`` (its body frame where a joint and a
+        link share the name)."""
+        return self._tool_id
+
+    @property
     def threads(self) -> int:
         """OpenMP threads of Pinocchio's batch algorithms (see the class docstring)."""
         return self._threads
@@ -646,6 +663,8 @@ class RobotModel:
         Built from the URDF on first use (meshes resolved through :attr:`package_dirs`); for a
         ``pinocchio.Model`` source, the geometry given to the constructor.
         """
+        if self._mjcf and self._missing_meshes:
+            return None  # Pinocchio cannot build it without them: the stick figure instead
         if self._visual_cache is None and self._mjcf and self.source_path is not None:
             try:
                 geom = pin.buildGeomFromMJCF(
@@ -865,6 +884,8 @@ class RobotModel:
         other.model = pin.Model(self.model)
         other.data = other.model.createData()
         other._mass_scale = self._mass_scale.copy()
+        other.joint_damping = self.joint_damping.copy()
+        other.joint_friction = self.joint_friction.copy()
         other._payloads = list(self._payloads)
         other._pool_cache = None
         return other

@@ -16,11 +16,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import InputError
+from ..core.validation import positive_float
 from ..robot.model import RobotModel
 from ..robot.payload import Payload
 
-#: Samples of the reference per second (at most; every control period for short runs).
+#: Samples of the reference per second.
 SAMPLE_RATE = 200.0
+
+
+def _rows(value, n: int, name: str, t: float) -> np.ndarray:
+    """``value`` (scalar, (n,) or (B, n)) as (B, n) rows; an InputError naming it otherwise."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0 or arr.shape == (n,):
+        return np.broadcast_to(arr, (1, n))
+    if arr.ndim == 2 and arr.shape[1] == n:
+        return arr
+    raise InputError(
+        f"{name} at t = {t:g} s has shape {arr.shape}: give a scalar, ({n},) or (B, {n})"
+    )
 
 
 @dataclass(frozen=True)
@@ -53,7 +66,8 @@ class Feasibility:
 
     @property
     def feasible(self) -> bool:
-        """True when every joint's needs are within its effort and velocity limits."""
+        """True when every joint's needs are within its effort and velocity limits (False
+        where a need is undefined: a non-finite disturbance or mass schedule)."""
         return bool(np.all(self.effort_ratio <= 1.0) and np.all(self.velocity_ratio <= 1.0))
 
     def problems(self) -> list[str]:
@@ -64,6 +78,14 @@ class Feasibility:
             ("effort", self.effort_ratio, self.effort_time),
             ("velocity", self.velocity_ratio, self.velocity_time),
         ):
+            for j in np.flatnonzero(np.isnan(ratio)):
+                found.append(
+                    (
+                        math.inf,
+                        f"joint {j + 1} ({self.joint_names[j]}) needs an undefined {what} (a "
+                        "non-finite disturbance or mass schedule)",
+                    )
+                )
             for j in np.flatnonzero(ratio > 1.0):
                 found.append(
                     (
@@ -108,8 +130,8 @@ def check_feasibility(
     sample_rate : float 1/s
         Reference samples per second (default :data:`SAMPLE_RATE`).
     """
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise InputError(f"duration must be a finite number > 0 s, got {duration!r}")
+    duration = positive_float(duration, "duration", "s")
+    sample_rate = positive_float(sample_rate, "sample_rate", "1/s")
     n = plant.n
     times = np.linspace(0.0, float(duration), max(2, int(math.ceil(duration * sample_rate)) + 1))
     carrying = payload.attach(plant) if payload is not None else None
@@ -121,20 +143,36 @@ def check_feasibility(
     need = np.empty((times.size, n))
     speed = np.empty((times.size, n))
     for i, t in enumerate(times):
-        qd, vd, ad = (np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in reference(t))
+        qd, vd, ad = (_rows(x, n, "reference(t)", t)[0] for x in reference(float(t)))
         carried = carrying is not None and payload is not None and payload.active(float(t))
         arm = carrying if carried and carrying is not None else bare
-        if mass_scale is not None:
-            arm.set_mass_scale(np.broadcast_to(np.asarray(mass_scale(float(t)), float), (n,)))
-        tau = arm.inverse_dynamics(qd, vd, ad) + damping * vd + coulomb * np.sign(vd)
-        if disturbance is not None:
-            tau = tau - np.broadcast_to(np.asarray(disturbance(float(t)), dtype=float), (n,))
-        need[i], speed[i] = np.abs(tau), np.abs(vd)
+        scales = _rows(1.0 if mass_scale is None else mass_scale(float(t)), n, "mass_scale", t)
+        forces = _rows(0.0 if disturbance is None else disturbance(float(t)), n, "disturbance", t)
+        if len(scales) != len(forces) and 1 not in (len(scales), len(forces)):
+            raise InputError(
+                f"mass_scale gives {len(scales)} members and disturbance {len(forces)} at "
+                f"t = {t:g} s: a batch has one member count"
+            )
+        taus = []
+        for scale in scales:  # (B, n): each member's masses
+            if mass_scale is not None:
+                arm.set_mass_scale(scale)
+            taus.append(arm.inverse_dynamics(qd, vd, ad) + damping * vd + coulomb * np.sign(vd))
+        members = np.abs(np.array(taus) - forces)
+        # The worst member counts; an undefined need (NaN) is never "within limits".
+        worst = members.max(axis=0) if np.isfinite(members).all() else np.full(n, np.nan)
+        need[i], speed[i] = worst, np.abs(vd)
     effort, velocity = plant.effort_limit, plant.velocity_limit
     with np.errstate(divide="ignore", invalid="ignore"):
         e_ratio = np.where(np.isfinite(effort), need / effort, 0.0)
         v_ratio = np.where(np.isfinite(velocity), speed / velocity, 0.0)
-    ie, iv = e_ratio.argmax(axis=0), v_ratio.argmax(axis=0)
+    # The first NaN (an undefined need) is the one reported; else the largest ratio.
+    ie = np.where(
+        np.isnan(e_ratio).any(axis=0),
+        np.isnan(e_ratio).argmax(axis=0),
+        np.nanargmax(np.where(np.isnan(e_ratio), -np.inf, e_ratio), axis=0),
+    )
+    iv = v_ratio.argmax(axis=0)
     cols = np.arange(n)
     return Feasibility(
         joint_names=list(plant.joint_names),

@@ -252,15 +252,14 @@ def limit_report(result: SimulationResult) -> dict[str, np.ndarray]:
 
 def limit_verdict(result: SimulationResult) -> str | list[str]:
     """The run against the plant's limits in words: ``"within limits"``, ``"saturated 3.2 % of
-    the time (joint 2 elbow)"`` (the plant clipped the command; positions and velocities
-    stayed inside) or ``"violated: ..."`` naming each joint and limit left (a list for a
-    batch)."""
+    the time (joint 2)"`` (the plant clipped the command; positions and velocities stayed
+    inside) or ``"violated: ..."`` naming each joint (numbered from 1) and limit left, and the
+    saturation if any (a list for a batch)."""
     report = limit_report(result)
     lim = result.limits
     assert lim is not None  # limit_report refuses a result without limits
-    names = result.meta.get("joint_names") if isinstance(result.meta, dict) else None
     n = result.q.shape[-1]
-    names = list(names) if names is not None and len(names) == n else [f"{j + 1}" for j in range(n)]
+    names = [f"{j + 1}" for j in range(n)]
 
     def one(sat, pos, vel) -> str:
         problems = []
@@ -272,6 +271,8 @@ def limit_verdict(result: SimulationResult) -> str | list[str]:
             if sat[j] > 0 and not lim.saturating:
                 problems.append(f"joint {names[j]} effort {100 * sat[j]:.3g} % of the time")
         if problems:
+            if lim.saturating and np.any(sat > 0):
+                problems.append(f"saturated {100 * float(sat.max()):.3g} % of the time")
             return "violated: " + "; ".join(problems)
         if lim.saturating and np.any(sat > 0):
             worst = int(np.argmax(sat))

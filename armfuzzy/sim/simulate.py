@@ -69,6 +69,8 @@ if TYPE_CHECKING:  # pragma: no cover
 #: Largest |h λ| of the viscous friction's decay rate λ = b (M⁻¹)_jj per RK4 step (RK4 is
 #: stable to 2.785 on the negative real axis; the margin covers M(q) varying along the run).
 STABLE_DAMPING_STEP = 2.0
+#: Most RK4 substeps per tick that stiff declared damping may ask for (beyond: an InputError).
+MAX_FRICTION_SUBSTEPS = 100
 
 
 def plant_friction(plant: RobotModel, realism: Realism | None, h: float) -> Realism | None:
@@ -260,11 +262,19 @@ def simulate(
     friction = getattr(realism, "friction", None)
     if friction is not None and getattr(friction, "viscous", None) is not None:
         stable = stable_substeps(plant, run.q0, run.dt, run.substeps, friction.viscous)
+        if stable > MAX_FRICTION_SUBSTEPS:
+            raise InputError(
+                f"the plant's viscous friction (max {float(np.max(friction.viscous)):g} N m s/rad "
+                f"or N s/m) would need {stable} RK4 substeps per {run.dt:g} s tick to integrate "
+                f"stably (more than {MAX_FRICTION_SUBSTEPS}): check the file's joint damping, "
+                "load the arm with joint_friction='ignore', or give a smaller dt"
+            )
         if stable > run.substeps:
             warnings.warn(
                 f"substeps raised from {run.substeps} to {stable}: the plant's viscous friction "
-                f"(max {float(np.max(friction.viscous)):g} N m s/rad) decays the fastest joint's "
-                f"velocity too fast for RK4 steps of {run.dt / run.substeps:g} s",
+                f"(max {float(np.max(friction.viscous)):g} N m s/rad, or N s/m) decays the "
+                f"fastest joint's velocity too fast for RK4 steps of "
+                f"{run.dt / run.substeps:g} s",
                 ArmfuzzyWarning,
                 stacklevel=2,
             )

@@ -379,7 +379,9 @@ class Study:
         indices = self.indices
         if isinstance(indices, str) or not isinstance(indices, Sequence) or not indices:
             raise _fail("indices", f"must be a non-empty list of names, got {indices!r}")
-        valid = (*INDICES, *LIMIT_INDICES)
+        # NAME_m: the prismatic joints' total on an arm that has both kinds (metrics.index).
+        prismatic = tuple(f"{name}_m" for name in INDICES if name != "energy")
+        valid = (*INDICES, *prismatic, *LIMIT_INDICES)
         for name in indices:
             if name not in valid:
                 raise _fail("indices", f"unknown index {name!r}; valid: {', '.join(valid)}")

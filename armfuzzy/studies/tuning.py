@@ -42,9 +42,13 @@ from ..core.files import check_output_file
 from ..core.locks import lock_beside, output_lock
 from ..core.validation import choice, positive_int
 from ..robot.model import RobotModel
-from ..sim.metrics import index
+from ..sim.metrics import index, joint_units
 from ..sim.simulate import simulate
 from .scenarios import Scenario, get_scenario
+
+#: rad per m in the tuning cost of an arm with prismatic joints too: 1 mm of a slide's error
+#: costs what 1 mrad of a revolute joint's does.
+PRISMATIC_WEIGHT = 1.0
 
 THESIS_LOWER = (0.0, 0.01, 0.0, 0.0, 0.1, 0.0, 0.0, 0.01, 0.0)
 THESIS_UPPER = (2.0, 1.0, 3.0, 2.0, 1.0, 3.0, 2.0, 1.0, 3.0)
@@ -229,7 +233,11 @@ def evaluate_swarm(
     dt: float = 1e-3,
     penalty: float = 1e6,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """ITAE of every particle, from one batched simulation: ``(costs (P,), diverged (P,) bool)``."""
+    """ITAE of every particle, from one batched simulation: ``(costs (P,), diverged (P,) bool)``.
+
+    On an arm with revolute and prismatic joints the cost is the revolute joints' ITAE [rad s²]
+    plus :data:`PRISMATIC_WEIGHT` times the prismatic ones' [m s²]: a stated exchange rate, not
+    a sum of metres and radians."""
     positions = np.atleast_2d(np.asarray(positions, dtype=float))
     n_particles = positions.shape[0]
     gains = dict(base_gains or {})
@@ -250,7 +258,9 @@ def evaluate_swarm(
         record=("e",),
         on_diverge="freeze",
     )
-    cost = index(res, "itae")  # an arm with prismatic joints too: its revolute ones
+    cost = index(res, "itae")
+    if "m" in joint_units(res) and "rad" in joint_units(res):
+        cost = cost + PRISMATIC_WEIGHT * index(res, "itae_m")
     diverged = np.asarray(res.diverged, dtype=bool)
     return np.where(diverged | ~np.isfinite(cost), penalty, cost), diverged
 
