@@ -298,7 +298,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     results = compare(sc, CONTROLLERS, robot, gains=gains, dt=args.dt, substeps=args.substeps)
     indices = {name: compute_indices(res) for name, res in results.items()}
     title = f"all controllers, {args.scenario}"
-    failure = _try_write(lambda: plot_comparison(results, plot, title))
+    from .report.reproduce import scenario_windows
+
+    windows = scenario_windows(sc)
+    failure = _try_write(lambda: plot_comparison(results, plot, title, windows))
     if args.json:
         doc = {"scenario": args.scenario, "robot": args.robot, **_effects_doc(sc)}
         if _robot_options(args):

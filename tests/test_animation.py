@@ -148,10 +148,13 @@ def test_matches_meshcats_own_server_page(runs):
     objects = [c.lower() for c in replay if c.lower()["type"] == "set_object"]
     assert any(o["object"]["geometries"] == [] for o in objects)
     assert " ".join(ours.get_scene().split()) == " ".join(served.split())
+    ours.title = built["title"]  # what export_html sets: the scenario and the runs
     exported = page_html(ours, built)
+    assert f"<title>{built['title']}</title>" in exported and "(smc, afsmc)" in built["title"]
     blocks = re.findall(r"<!-- armfuzzy: [^>]*-->.*?</script>", exported, flags=re.S)
     assert len(blocks) == 2
     stripped = re.sub(r"<!-- armfuzzy: [^>]*-->.*?</script>", "", exported, flags=re.S)
+    stripped = stripped.replace(f"<title>{built['title']}</title>", "<title>MeshCat</title>")
     assert " ".join(stripped.split()) == " ".join(served.split())
 
 

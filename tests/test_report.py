@@ -9,6 +9,7 @@ import re
 import numpy as np
 import pytest
 
+import armfuzzy as af
 from armfuzzy.control.controllers import CONTROLLERS, default_gains
 from armfuzzy.core.errors import InputError
 from armfuzzy.report import figures as report
@@ -165,3 +166,38 @@ def test_every_thesis_figure_number_is_listed():
     assert len(set(report.THESIS_FIGURE_NUMBERS)) == len(report.THESIS_FIGURE_NUMBERS) == 30
     assert all(re.fullmatch(r"\d\.\d{1,2}", n) for n in report.THESIS_FIGURE_NUMBERS)
     assert set(CONTROLLERS) >= set(report.SLIDING)
+
+
+def test_comparison_error_axes_keep_alike_controllers_readable_and_name_the_others():
+    from armfuzzy.report.plotting import OFF_SCALE_FACTOR, _error_limit
+
+    # Four controllers within 2x of each other and one 30x larger: the axis fits the four.
+    peaks = {"fsmc": 1e-4, "afsmc": 1.2e-4, "asmc": 2e-4, "ctc": 1.5e-4, "pid": 3e-3}
+    limit, off = _error_limit(peaks)
+    assert off == ["pid"] and limit == pytest.approx(1.3 * 2e-4)
+    assert 3e-3 > OFF_SCALE_FACTOR * np.median(list(peaks.values()))
+    # All alike (or too few to judge): matplotlib's own limits.
+    assert _error_limit({"a": 1.0, "b": 2.0, "c": 3.0}) == (None, [])
+    assert _error_limit({"a": 1.0, "b": 50.0}) == (None, [])
+
+
+def test_comparison_shades_the_scenario_windows_and_draws_the_disturbance(tmp_path):
+    import matplotlib
+
+    from armfuzzy.report.plotting import JOINT_COLOURS, controller_colour, plot_comparison
+    from armfuzzy.report.reproduce import scenario_windows
+
+    windows = scenario_windows(af.scenarios.get_scenario("disturbance-2", 3))
+    assert windows == [(2.0, 4.0, "disturbance step")]
+    assert scenario_windows(af.scenarios.get_scenario("payload", 3))[0][:2] == (2.0, 4.0)
+    runs = af.compare(
+        af.scenarios.get_scenario("disturbance-1", 3).with_(duration=0.3),
+        ("smc", "fsmc"),
+        af.RobotModel(),
+    )
+    with matplotlib.rc_context({"svg.fonttype": "none"}):
+        text = plot_comparison(runs, tmp_path / "c.svg", "t", [(0.1, 0.2, "a window")]).read_text()
+    assert "τ_d [N·m]" in text and "a window" in text
+    # No joint colour is a controller's.
+    colours = {controller_colour(c).lower() for c in af.CONTROLLERS}
+    assert not colours & {c.lower() for c in JOINT_COLOURS}

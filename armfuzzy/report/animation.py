@@ -80,8 +80,9 @@ class StaticSceneWindow:
     and ``delete``.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, title: str = "MeshCat") -> None:
         self.tree = SceneTree()
+        self.title = title  # the page's <title> (meshcat's own by default)
 
     def send(self, command) -> None:
         """Apply one meshcat command (``meshcat.commands.*``) to the scene tree."""
@@ -129,6 +130,7 @@ class StaticSceneWindow:
                 commands.append(create_command(node.animation))
         main_js = Path(VIEWER_ROOT, "main.min.js").read_text()
         return _PAGE.format(
+            title=html.escape(self.title),
             mainminjs=main_js,
             commands="".join(commands),
             before_commands=before_commands,
@@ -141,7 +143,7 @@ class StaticSceneWindow:
 _PAGE = """
                 <!DOCTYPE html>
                 <html>
-                    <head> <meta charset=utf-8> <title>MeshCat</title> </head>
+                    <head> <meta charset=utf-8> <title>{title}</title> </head>
                     <body>
                         <div id="meshcat-pane">
                         </div>
@@ -210,9 +212,13 @@ _SHARE_JS = """<!-- armfuzzy: shared geometries -->
 # Labels above each copy, kept on their arm as the camera moves, and the animation clock. The
 # animator's ``time`` is what its own time scrubber shows: the latest action time while playing,
 # the clip's end once it has finished.
-_OVERLAY = """<!-- armfuzzy: labels and clock -->
+_OVERLAY = """<!-- armfuzzy: labels, clock and the traces' legend -->
 <div id="armfuzzy-overlay">
 <div id="armfuzzy-time">t = {t0:.2f} s</div>
+<div id="armfuzzy-legend">{heading}<br>
+<span class="armfuzzy-swatch" style="background: #000"></span> reference tool path<br>
+<span class="armfuzzy-swatch" style="background: #888"></span> actual tool path (in each run's
+colour)</div>
 {labels}
 </div>
 <style>
@@ -220,6 +226,9 @@ _OVERLAY = """<!-- armfuzzy: labels and clock -->
         pointer-events: none; font: bold 16px/1.25 sans-serif;}}
     #armfuzzy-time {{position: absolute; left: 10px; top: 8px; padding: 2px 8px; color: #000;
         background: rgba(255, 255, 255, 0.85); font-variant-numeric: tabular-nums;}}
+    #armfuzzy-legend {{position: absolute; left: 10px; bottom: 10px; padding: 4px 8px;
+        color: #000; background: rgba(255, 255, 255, 0.85); font-weight: normal;}}
+    .armfuzzy-swatch {{display: inline-block; width: 22px; height: 3px; vertical-align: middle;}}
     .armfuzzy-label {{position: absolute; transform: translate(-50%, -100%); padding: 1px 6px;
         background: rgba(255, 255, 255, 0.8); white-space: nowrap;}}
 </style>
@@ -275,7 +284,8 @@ def page_html(window: StaticSceneWindow, built: dict) -> str:
     }
     # "</" would end the script element early; JSON allows "<\/" for it.
     config_js = json.dumps(config).replace("</", "<\\/")
-    overlay = _OVERLAY.format(t0=built["t0"], labels=labels, config=config_js)
+    heading = html.escape(built.get("title", "armfuzzy"))
+    overlay = _OVERLAY.format(t0=built["t0"], labels=labels, config=config_js, heading=heading)
     return window.get_scene(before_commands=_SHARE_JS, after_commands=overlay)
 
 
@@ -551,12 +561,20 @@ def build_scene(
     vis["/Grid"].set_transform(_translation([0.0, 0.0, min(lowest, -reach) - 0.05]))
     vis["/Axes"].set_property("visible", False)
     width = spacing * (n_runs - 1) + 2 * reach
-    # meshcat's camera has a 75 deg vertical field of view: fit the arms' height and the row.
-    distance = max(1.7 * reach, 0.5 * width)
+    # meshcat's camera has a 75 deg vertical field of view (1.53 x the distance at the arms):
+    # 1.3 reach frames an arm's reach above and below its base with a margin; 0.42 x the row
+    # fits the row in a 16:9 or wider window (its horizontal field is 1.53 x the aspect).
+    distance = max(1.3 * reach, 0.42 * width)
     vis["/Cameras/default"].set_transform(_translation([0.0, 0.0, 0.0]))
     # The camera lives in meshcat's y-up "rotated" frame: (x, y, z) there is world (x, -z, y).
     vis["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 0.15 * reach, distance])
     vis.set_animation(animation, play=True, repetitions=1)
+    scenarios = sorted(
+        {str(r.meta.get("scenario")) for r in runs.values() if r.meta.get("scenario")}
+    )
+    what = ", ".join(scenarios) if scenarios else "simulation"
+    built["title"] = f"armfuzzy: {what} ({', '.join(runs)})"
+    window.title = built["title"]
     return window, built
 
 

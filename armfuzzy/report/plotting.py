@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -22,7 +22,11 @@ if TYPE_CHECKING:
     from ..studies.realism_comparison import RealismComparison
     from ..studies.tuning import TuningResult
 
-JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+#: Joint colours: none of them a controller's (REGISTRY colours are tab:red, blue, green, orange,
+#: purple, grey), so a torque panel's joints never read as controllers.
+JOINT_COLOURS = ("#000000", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#393b79")
+#: A controller whose error peaks above this many times the median peak is drawn off scale.
+OFF_SCALE_FACTOR = 4.0
 
 
 def _save(fig, path: str | Path) -> Path:
@@ -77,25 +81,43 @@ def plot_joint_series(
 
 
 def plot_open_loop(runs: Mapping[str, SimulationResult], path: str | Path) -> Path:
-    """Thesis Fig. 3.3-3.5: joint angles of the open-loop runs, one column per torque case."""
-    fig, axes = plt.subplots(1, len(runs), figsize=(5 * len(runs), 3.6), squeeze=False, sharey=True)
-    for ax, (name, res) in zip(axes[0], runs.items()):
+    """Thesis Fig. 3.3-3.5: joint angles of the open-loop runs, one column per torque case, in
+    the thesis's order (τ = 0, τ1 = +20, τ1 = −20 N·m), each titled with its thesis figure and
+    the measured θ1 at the end."""
+    fig, axes = plt.subplots(1, len(runs), figsize=(5 * len(runs), 3.9), squeeze=False, sharey=True)
+    for k, (ax, (name, res)) in enumerate(zip(axes[0], runs.items())):
         for j in range(res.n_joints):
             ax.plot(res.t, np.rad2deg(res.q[:, j]), color=JOINT_COLOURS[j % 6], label=f"θ{j + 1}")
-        ax.set_title(f"open loop, {name} N·m")
+        start, end = np.rad2deg(res.q[0, 0]), np.rad2deg(res.q[-1, 0])
+        ax.set_title(
+            f"thesis Fig. 3.{3 + k}: {name} N·m\nθ1 {start:.0f}° → {end:.0f}° at {res.t[-1]:g} s",
+            fontsize=10,
+        )
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("joint angle [deg]")
     axes[0, 0].legend()
+    fig.suptitle(
+        "open loop from the thesis's θ(0), θ̇(0) = 0 (§3.4): gravity, not the 20 N·m, sets θ1",
+        y=1.03,
+    )
     return _save(fig, path)
 
 
-def plot_membership_functions(system, path: str | Path, title: str | None = None) -> Path:
+def _axis_name(var, unit: str | None) -> str:
+    return f"{var.name} [{unit}]" if unit else var.name
+
+
+def plot_membership_functions(
+    system, path: str | Path, title: str | None = None, units: Sequence[str] | None = None
+) -> Path:
     """Membership functions of both inputs and the output of a :class:`MamdaniSystem`
-    (thesis Fig. 4.7 for the FSMC, Fig. 4.8 for the AFSMC supervisor)."""
+    (thesis Fig. 4.7 for the FSMC, Fig. 4.8 for the AFSMC supervisor); ``units`` label the
+    inputs' and the output's axes."""
     variables = (*system.inputs, system.output)
+    labels: tuple[str | None, ...] = tuple(units) if units is not None else (None,) * 3
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.2))
-    for ax, var in zip(axes, variables):
+    for i, (ax, var) in enumerate(zip(axes, variables)):
         lo, hi = var.universe
         x = np.linspace(lo, hi, 601)
         mu = var.membership(x)
@@ -104,15 +126,28 @@ def plot_membership_functions(system, path: str | Path, title: str | None = None
             ax.text(var.centres[k], 1.04, label, ha="center", fontsize=8)
         ax.set_ylim(0, 1.15)
         ax.set_xlim(lo, hi)
-        ax.set_xlabel(var.name)
+        ax.set_xlabel(_axis_name(var, labels[i]))
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("membership μ")
     fig.suptitle(title or f"{system.name}: membership functions", y=1.03)
     return _save(fig, path)
 
 
-def plot_control_surface(system, path: str | Path, title: str | None = None, n: int = 81) -> Path:
-    """The defuzzified output over both inputs' universes (thesis Fig. 4.5, 4.8)."""
+def plot_control_surface(
+    system,
+    path: str | Path,
+    title: str | None = None,
+    n: int = 81,
+    units: Sequence[str] | None = None,
+) -> Path:
+    """The defuzzified output over both inputs' universes (thesis Fig. 4.5, 4.8); ``units``
+    label the inputs' and the output's axes."""
+    names = [
+        _axis_name(var, unit)
+        for var, unit in zip(
+            (*system.inputs, system.output), tuple(units) if units is not None else (None,) * 3
+        )
+    ]
     (lo1, hi1), (lo2, hi2) = (v.universe for v in system.inputs)
     s1, s2 = system.input_scales
     x = np.linspace(lo1, hi1, n) / s1
@@ -122,9 +157,9 @@ def plot_control_surface(system, path: str | Path, title: str | None = None, n: 
     fig = plt.figure(figsize=(7, 5.2))
     ax = fig.add_subplot(projection="3d")
     ax.plot_surface(X, Y, Z, cmap="viridis", linewidth=0, antialiased=True)
-    ax.set_xlabel(system.inputs[0].name)
-    ax.set_ylabel(system.inputs[1].name)
-    ax.set_zlabel(system.output.name)
+    ax.set_xlabel(names[0])
+    ax.set_ylabel(names[1])
+    ax.set_zlabel(names[2])
     ax.view_init(elev=28, azim=-130)
     ax.set_title(title or f"{system.name}: control surface")
     return _save(fig, path)
@@ -145,9 +180,11 @@ def plot_tool_path(result: SimulationResult, robot, path: str | Path, title: str
     actual = robot.fk(result.q)
     ref = robot.fk(result.signal("q_d"))
     fig, ax = plt.subplots(figsize=(5.5, 5))
-    ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.2, label="reference")
-    ax.plot(actual[:, 0], actual[:, 1], color="tab:red", lw=1.2, label="actual")
-    ax.plot(actual[0, 0], actual[0, 1], "o", color="tab:red", ms=5)
+    # The reference on top, thin and dashed over the wider actual path, so that where the two
+    # coincide both stay visible.
+    ax.plot(actual[:, 0], actual[:, 1], color="tab:red", lw=3.0, alpha=0.45, label="actual")
+    ax.plot(ref[:, 0], ref[:, 1], "k--", lw=1.0, label="reference", zorder=3)
+    ax.plot(actual[0, 0], actual[0, 1], "o", color="tab:red", ms=6, label="start (actual)")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
@@ -162,13 +199,36 @@ def plot_tool_path(result: SimulationResult, robot, path: str | Path, title: str
 LINE_STYLES = ("-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)))
 
 
-def plot_comparison(results: Mapping[str, SimulationResult], path: str | Path, title: str) -> Path:
+def _error_limit(peaks: Mapping[str, float]) -> tuple[float | None, list[str]]:
+    """A symmetric error axis limit that shows the controllers alike, and those left off it:
+    any whose peak is above :data:`OFF_SCALE_FACTOR` times the median peak."""
+    values = np.array(list(peaks.values()), dtype=float)
+    if values.size < 3 or not np.all(np.isfinite(values)):
+        return None, []
+    median = float(np.median(values))
+    off = [name for name, peak in peaks.items() if peak > OFF_SCALE_FACTOR * median > 0]
+    if not off:
+        return None, []
+    kept = max(peak for name, peak in peaks.items() if name not in off)
+    return 1.3 * kept, off
+
+
+def plot_comparison(
+    results: Mapping[str, SimulationResult],
+    path: str | Path,
+    title: str,
+    windows: Sequence[tuple[float, float, str]] = (),
+) -> Path:
     """Several controllers on one scenario (thesis Fig. 5.20-5.22).
 
     Top: one row per joint, tracking q against q_d (left) and the error e (right), every
-    controller in its registry colour and its own line style. Below: one torque panel per
-    controller (all joints, each panel on its own scale), so that a chattering controller's band
-    does not hide the others. The legend sits above the panels, never over the data.
+    controller in its registry colour and its own line style. An error panel is scaled to the
+    controllers that err alike: one whose peak is more than :data:`OFF_SCALE_FACTOR` times the
+    median (PID under Disturbance I) runs off it, named with its peak in the panel. Then the
+    disturbance τ_d, when the run has one. Below: one torque panel per controller (all joints,
+    in :data:`JOINT_COLOURS`, none a controller's; each panel on its own scale), so that a
+    chattering controller's band does not hide the others. ``windows`` are shaded in every
+    panel (a payload carried, a step applied). The legend sits above the panels.
 
     Parameters
     ----------
@@ -178,6 +238,8 @@ def plot_comparison(results: Mapping[str, SimulationResult], path: str | Path, t
         The image file to write.
     title : str
         Figure title.
+    windows : sequence of (start s, stop s, label)
+        Time windows to shade.
 
     Returns
     -------
@@ -192,11 +254,16 @@ def plot_comparison(results: Mapping[str, SimulationResult], path: str | Path, t
     first = next(iter(results.values()))
     n = first.n_joints
     k = len(results)
-    fig = plt.figure(figsize=(12, 2.0 * n + 1.5 * k + 1.2))
-    grid = fig.add_gridspec(n + k, 2, height_ratios=[1.35] * n + [1.0] * k, hspace=0.45)
+    disturbed = [r for r in results.values() if np.any(r.tau_d)]
+    d_rows = 1 if disturbed else 0
+    fig = plt.figure(figsize=(12, 2.0 * n + 1.5 * (k + d_rows) + 1.2))
+    grid = fig.add_gridspec(
+        n + d_rows + k, 2, height_ratios=[1.35] * n + [1.0] * (d_rows + k), hspace=0.45
+    )
     track = [fig.add_subplot(grid[j, 0]) for j in range(n)]
     error = [fig.add_subplot(grid[j, 1], sharex=track[0]) for j in range(n)]
-    torque = [fig.add_subplot(grid[n + i, :], sharex=track[0]) for i in range(k)]
+    dist_ax = fig.add_subplot(grid[n, :], sharex=track[0]) if disturbed else None
+    torque = [fig.add_subplot(grid[n + d_rows + i, :], sharex=track[0]) for i in range(k)]
     ref = first.signal("q_d")
     units = joint_units(first)
     for j in range(n):
@@ -223,19 +290,52 @@ def plot_comparison(results: Mapping[str, SimulationResult], path: str | Path, t
     for j in range(n):
         track[j].set_ylabel(f"q{j + 1} [{units[j]}]")
         error[j].set_ylabel(f"e{j + 1} [{units[j]}]")
-    for ax in (*track, *error, *torque):
+        peaks = {name: float(np.abs(r.e[:, j]).max()) for name, r in results.items()}
+        limit, off = _error_limit(peaks)
+        if limit is not None:
+            error[j].set_ylim(-limit, limit)
+            error[j].text(
+                0.99,
+                0.95,
+                "off scale: " + ", ".join(f"{c.upper()} (peak {peaks[c]:.3g})" for c in off),
+                transform=error[j].transAxes,
+                ha="right",
+                va="top",
+                fontsize=7,
+                bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"},
+            )
+    if dist_ax is not None:
+        tau_d = disturbed[0].tau_d
+        for j in range(n):
+            dist_ax.plot(disturbed[0].t, tau_d[:, j], lw=1.0, color=JOINT_COLOURS[j % 6])
+        dist_ax.set_ylabel("τ_d [N·m]")
+        dist_ax.text(
+            1.005, 0.5, "disturbance", transform=dist_ax.transAxes, va="center", fontsize=8
+        )
+    panels = [*track, *error, *torque, *([dist_ax] if dist_ax is not None else [])]
+    for ax in panels:
         ax.grid(alpha=0.3)
+        for start, stop, _ in windows:
+            ax.axvspan(start, stop, color="#f2c14e", alpha=0.18, lw=0)
     torque[-1].set_xlabel("time [s]")
     handles, labels = track[0].get_legend_handles_labels()
     joint_handles, joint_labels = torque[0].get_legend_handles_labels()
+    extra_handles: list = []
+    extra_labels: list[str] = []
+    if windows:
+        from matplotlib.patches import Patch
+
+        for label in dict.fromkeys(w[2] for w in windows):
+            extra_handles.append(Patch(color="#f2c14e", alpha=0.35))
+            extra_labels.append(label)
     top = 1.0 - 1.1 / fig.get_figheight()
     fig.subplots_adjust(top=top)
     fig.legend(
-        handles + joint_handles,
-        labels + [f"{lab} (torque panels)" for lab in joint_labels],
+        list(handles) + list(joint_handles) + extra_handles,
+        labels + [f"{lab} (torque, disturbance panels)" for lab in joint_labels] + extra_labels,
         loc="lower center",
         bbox_to_anchor=(0.5, top + 0.2 / fig.get_figheight()),
-        ncol=min(len(labels) + n, 6),
+        ncol=min(len(labels) + n + len(extra_labels), 6),
         fontsize=8,
         frameon=False,
     )
@@ -349,14 +449,21 @@ def plot_kf(
 def plot_itae_table(
     itae: Mapping[str, float], thesis: Mapping[str, float], path: str | Path, title: str
 ) -> Path:
-    """Bar chart of ITAE per controller beside the thesis's values (Table 5.2)."""
+    """Bar chart of ITAE per controller beside the thesis's values (Table 5.2). The measured
+    values span decades (PID ~100x FSMC): a log axis, each bar labelled with its value."""
     names = list(itae)
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    axes[0].bar(
+    values = [itae[k] for k in names]
+    bars = axes[0].bar(
         [k.upper() for k in names],
-        [itae[k] for k in names],
+        values,
         color=[controller_colour(k, "tab:gray") for k in names],
     )
+    positive = [v for v in values if v > 0 and math.isfinite(v)]
+    if positive and max(positive) > 10 * min(positive):
+        axes[0].set_yscale("log")
+        axes[0].set_ylim(min(positive) / 3, max(positive) * 3)
+    axes[0].bar_label(bars, labels=[f"{v:.3g}" for v in values], fontsize=8, padding=2)
     axes[0].set_title("armfuzzy (measured)")
     axes[0].set_ylabel("ITAE [rad·s²]")
     keys = [k for k in names if k in thesis]

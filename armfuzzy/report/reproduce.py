@@ -107,19 +107,33 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) 
         "[2/5] fuzzy systems: membership functions and surfaces (thesis Fig. 4.5, 4.7, 4.8)", quiet
     )
     fsmc, supervisor = fsmc_system(), afsmc_supervisor()
-    plot_control_surface(fsmc, out / "fig4_5_fsmc_surface.png", "FSMC u_f(s, ṡ) (thesis Fig. 4.5)")
+    # The FSMC works on scaled inputs (S = scale_s s, Sdot = scale_sdot ṡ) and a normalised
+    # output (times K_f [N m]); the supervisor on e [rad], ė [rad/s] and gives K_f [N m].
+    fsmc_units = ("- (scale_s · s)", "- (scale_sdot · ṡ)", "- (× K_f N·m)")
+    supervisor_units = ("rad", "rad/s", "N·m")
+    plot_control_surface(
+        fsmc,
+        out / "fig4_5_fsmc_surface.png",
+        "FSMC u_f(s, ṡ) (thesis Fig. 4.5)",
+        units=fsmc_units,
+    )
     plot_membership_functions(
-        fsmc, out / "fig4_7_fsmc_membership.png", "FSMC membership functions (thesis Fig. 4.7)"
+        fsmc,
+        out / "fig4_7_fsmc_membership.png",
+        "FSMC membership functions (thesis Fig. 4.7)",
+        units=fsmc_units,
     )
     plot_membership_functions(
         supervisor,
         out / "fig4_8_afsmc_membership.png",
         "AFSMC supervisor membership functions (thesis Fig. 4.8)",
+        units=supervisor_units,
     )
     plot_control_surface(
         supervisor,
         out / "fig4_8_afsmc_gain_surface.png",
         "AFSMC supervisor K_f(e, ė) (thesis Fig. 4.8)",
+        units=supervisor_units,
     )
     (out / "fuzzy_rule_tables.md").write_text(print_tables() + "\n")
     summary["fuzzy"] = {
@@ -135,7 +149,7 @@ def reproduce(out_dir: str | Path, *, quick: bool = False, quiet: bool = False) 
     )
     summary["closed_loop"] = _closed_loop(robot, out, quick, quiet)
 
-    _log("[4/5] the comparison under realism: realistic scenario vs ideal plant (issue 10)", quiet)
+    _log("[4/5] the comparison under realism: realistic scenario vs ideal plant", quiet)
     summary["realism"] = _realism(robot, out, quick)
 
     _log("[5/5] PSO tuning, thesis preset (Appendix A): AFSMC, FSMC, SMC on disturbance-1", quiet)
@@ -167,6 +181,24 @@ _FIGURES = {
 _COMPARISON_FIGURES = {f.scenario: f.tag for f in COMPARISON_FIGURES}
 
 
+def scenario_windows(sc) -> list[tuple[float, float, str]]:
+    """The time windows a scenario switches something in, to shade: its payload (carried or
+    a mass schedule's window) and a disturbance that is one window (a step)."""
+    from ..sim.waveforms import Waveform
+
+    out = []
+    if sc.payload is not None:
+        out.append((sc.payload.start, min(sc.payload.stop, sc.duration), "payload carried"))
+    for fn, label in (
+        (sc.mass_scale, "payload window (plant masses changed)"),
+        (sc.disturbance, "disturbance step"),
+    ):
+        bounds = fn.window_bounds() if isinstance(fn, Waveform) else None
+        if bounds is not None:
+            out.append((bounds[0], bounds[1], label))
+    return out
+
+
 def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict:
     results: dict = {}
     summary: dict = {"gains": {c: default_gains(c) for c in CONTROLLERS}, "indices": {}}
@@ -188,7 +220,8 @@ def _closed_loop(robot: RobotModel, out: Path, quick: bool, quiet: bool) -> dict
     for fig in PER_CONTROLLER_FIGURES:
         draw_figure(fig, results[fig.scenario][fig.controller], robot, out)
     for fig in COMPARISON_FIGURES:
-        plot_comparison(results[fig.scenario], out / fig.filename(), fig.title())
+        windows = scenario_windows(get_scenario(fig.scenario, robot.n))
+        plot_comparison(results[fig.scenario], out / fig.filename(), fig.title(), windows)
     summary["kf"] = {name: draw_kf(results[name]["afsmc"], name, out) for name in SCENARIOS}
     summary["thesis_conditions"] = _thesis_conditions(robot, out, quick)
 

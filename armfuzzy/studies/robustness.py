@@ -1,5 +1,5 @@
 """The robustness campaign: every controller over families of references, disturbances,
-payloads, model errors and initial offsets, as one tidy table (issue 11).
+payloads, model errors and initial offsets, as one tidy table.
 
 :func:`run_campaign` runs each family as one :class:`~armfuzzy.studies.sweep.Study` of the sweep
 engine
