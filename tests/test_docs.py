@@ -97,3 +97,12 @@ def test_readme_python_example_runs():
     report = namespace["report"]
     assert report["peak_tau"].shape == (6,)
     assert (report["velocity_violation"] == 0).all()
+
+
+def test_the_readme_is_a_front_door_of_at_most_10_kb():
+    """The README stays short: what armfuzzy is, the two commands, one example, links; the
+    measured numbers live on the docs pages that own them."""
+    from pathlib import Path
+
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    assert readme.stat().st_size <= 10 * 1024, readme.stat().st_size
