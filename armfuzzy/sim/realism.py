@@ -12,28 +12,28 @@ Signal path of one control tick ``t_k = k dt`` (true state ``q, v``)::
     u --[Actuator.time_constant: first-order lag]--> tau_a(t) --> plant (+ JointFriction,
                                                                + Actuator armature)
 
-=====================  ==================================================================
-:class:`JointFriction` plant only: ``tau_f(v) = b v + (F_c + (F_s - F_c) exp(-(v/v_st)^2))
-                       tanh(v / v_s)`` opposes the motion at every RK4 stage (the
-                       controller's nominal model does not know it)
-:class:`Actuator`      armature ``J_r N^2`` added to the plant's mass matrix (Pinocchio
-                       ``model.armature``; the controller's model does not know it); the
-                       torque quantised to ``torque_step``; the current loop as a first-order
-                       lag ``T dtau_a/dt = u - tau_a``, integrated exactly: within a tick
-                       ``tau_a(t_k + s) = u + (tau_a(t_k) - u) exp(-s / T)``, evaluated at the
-                       RK4 stage times
-:class:`Encoder`       ``q_m = r round(q / r)``, ``r = 2 pi / counts_per_rev``: error at most
-                       half a count
-:class:`SensorNoise`   Gaussian noise of standard deviation ``q_std`` [rad] / ``v_std``
-                       [rad/s] added to the measured position / velocity
-:class:`VelocityEstimator`  the velocity from the measured positions, as drives do: backward
-                       difference ``(q_m,k - q_m,k-1) / dt``, then (``cutoff_hz``) a
-                       first-order low-pass ``y_k = y_k-1 + beta (x_k - y_k-1)``,
-                       ``beta = 1 - exp(-2 pi f_c dt)``; without it the velocity is measured
-                       (true ``v`` plus noise)
-:class:`Delay`         measurement-to-torque delay of whole control ticks: the setpoint at
-                       tick k is the command computed at tick k - d
-=====================  ==================================================================
+===========================  ==================================================================
+:class:`JointFriction`       plant only: ``tau_f(v) = b v + (F_c + (F_s - F_c) exp(-(v/v_st)^2))
+                             tanh(v / v_s)`` opposes the motion at every RK4 stage (the
+                             controller's nominal model does not know it)
+:class:`Actuator`            armature ``J_r N^2`` added to the plant's mass matrix (Pinocchio
+                             ``model.armature``; the controller's model does not know it); the
+                             torque quantised to ``torque_step``; the current loop as a first-order
+                             lag ``T dtau_a/dt = u - tau_a``, integrated exactly: within a tick
+                             ``tau_a(t_k + s) = u + (tau_a(t_k) - u) exp(-s / T)``, evaluated at the
+                             RK4 stage times
+:class:`Encoder`             ``q_m = r round(q / r)``, ``r = 2 pi / counts_per_rev``: error at most
+                             half a count
+:class:`SensorNoise`         Gaussian noise of standard deviation ``q_std`` [rad] / ``v_std``
+                             [rad/s] added to the measured position / velocity
+:class:`VelocityEstimator`   the velocity from the measured positions, as drives do: backward
+                             difference ``(q_m,k - q_m,k-1) / dt``, then (``cutoff_hz``) a
+                             first-order low-pass ``y_k = y_k-1 + beta (x_k - y_k-1)``,
+                             ``beta = 1 - exp(-2 pi f_c dt)``; without it the velocity is measured
+                             (true ``v`` plus noise)
+:class:`Delay`               measurement-to-torque delay of whole control ticks: the setpoint at
+                             tick k is the command computed at tick k - d
+===========================  ==================================================================
 
 Initial conditions: the run starts as if the loop had been running on its first command: the
 delay line is filled with it and the lag starts settled on the first setpoint; the velocity
