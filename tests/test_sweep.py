@@ -983,3 +983,15 @@ def test_the_cli_says_when_runs_failed(tmp_path, monkeypatch, capsys, failing):
     else:
         assert code == 0 and err.startswith("armfuzzy: warning: 1 run of the study failed")
         assert "boom in chunk 1" in err
+
+
+def test_a_scenario_value_is_never_read_back_as_the_registered_scenario_of_its_name():
+    import armfuzzy as af
+
+    value = af.scenarios.get_scenario("high-speed", 3).with_(duration=0.5, name="disturbance-1")
+    doc = Study(controllers=("pid",), scenario=value).to_dict()
+    assert doc["scenario"] == "disturbance-1" and doc["scenario_value"] is True
+    with pytest.raises(InputError, match=r"Scenario value named 'disturbance-1'.*register"):
+        Study.from_dict(doc)
+    plain = Study(controllers=("pid",)).to_dict()
+    assert "scenario_value" not in plain and Study.from_dict(plain).scenario == "disturbance-1"

@@ -466,6 +466,13 @@ class Study:
         Study
         """
         doc = dict(_as_mapping(doc, source))
+        if doc.pop("scenario_value", False):
+            raise InputError(
+                f"{source}: the study ran a Scenario value named {doc.get('scenario')!r}, which "
+                "plain data cannot hold (its reference, disturbance or payload would be lost): "
+                "build the Study with that Scenario, or register it (register_scenario) and name "
+                "it"
+            )
         unknown = sorted(set(doc) - set(_TOP_KEYS))
         if unknown:
             raise InputError(
@@ -485,7 +492,9 @@ class Study:
             raise InputError(f"{source}: {exc}") from None
 
     def to_dict(self) -> dict[str, Any]:
-        """The spec as plain data (what :meth:`from_dict` reads; JSON- and TOML-able)."""
+        """The spec as plain data (what :meth:`from_dict` reads; JSON- and TOML-able). A
+        :class:`Scenario` value is written as its name with ``scenario_value = true``, which
+        :meth:`from_dict` refuses rather than read as the registered scenario of that name."""
         doc: dict[str, Any] = {
             "robot": self.robot,
             "controllers": list(self.controllers),
@@ -502,6 +511,8 @@ class Study:
         }
         if self.duration is not None:
             doc["duration"] = self.duration
+        if isinstance(self.scenario, Scenario):
+            doc["scenario_value"] = True
         return doc
 
     @property
@@ -1148,6 +1159,7 @@ def load_series(out: str | os.PathLike, run_id: int) -> dict[str, np.ndarray]:
     # The chunk layout does not depend on the scenario, which a study may have carried as a
     # value (recorded by its name only): a built-in stands in for it here.
     layout = {**stamp["study"], "scenario": "high-speed"}
+    layout.pop("scenario_value", None)
     study = Study.from_dict(layout, source=str(series / "study.json"))
     if isinstance(run_id, bool) or not isinstance(run_id, int | np.integer):
         raise InputError(f"run_id must be an integer, got {run_id!r}")
