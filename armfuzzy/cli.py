@@ -325,17 +325,25 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         raise InputError(f"--out and --plot are the same file: {out}")
 
     from .studies.executors import make_executor
-    from .studies.tuning import TuningInterrupted, tune
+    from .studies.tuning import TuningInterrupted, check_objective, condition_set, tune
 
+    objective = check_objective(args.objective)
     executor = make_executor(args.workers, args.scheduler, timeout=_timeout(args))
     robot = _robot(args)
-    scenario = _with_payload(args, args.scenario, robot)
-    _warn_infeasible(_as_scenario(scenario, robot), robot)
+    held_out = None
+    if args.conditions is not None:
+        names, held_out = condition_set(args.conditions, robot)
+        scenario = [_with_payload(args, name, robot) if args.payload else name for name in names]
+    else:
+        scenario = _with_payload(args, args.scenario, robot)
+        _warn_infeasible(_as_scenario(scenario, robot), robot)
     try:
         result = tune(
             args.controller,
             scenario,
             robot,
+            objective=objective,
+            held_out=held_out or None,
             n_particles=args.particles,
             iters=args.iters,
             seed=args.seed,
@@ -384,10 +392,18 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    what = "ITAE" if len(result.conditions) <= 1 else f"{result.objective} ITAE"
     print(
-        f"best ITAE {result.best_cost:.6g} after {len(result.cost_history)} iterations "
+        f"best {what} {result.best_cost:.6g} after {len(result.cost_history)} iterations "
         f"({n_div} diverged particle evaluations); gains written to {out}"
     )
+    for key, label in (("tuning", "tuning conditions"), ("held_out", "held-out conditions")):
+        part = result.evaluation.get(key)
+        if part:
+            print(
+                f"  {label} ({', '.join(part['conditions'])}): {result.objective} ITAE tuned "
+                f"{part['tuned']:.6g}, defaults {part['defaults']:.6g}"
+            )
     from .studies.tuning import tuned_variables
 
     for key in tuned_variables(args.controller):
@@ -879,6 +895,20 @@ def build_parser() -> argparse.ArgumentParser:
         choices=SCENARIOS,
         metavar="NAME",
         help=f"objective scenario (default %(default)s), one of: {', '.join(SCENARIOS)}",
+    )
+    p.add_argument(
+        "--conditions",
+        metavar="FAMILY|FILE",
+        help="tune over a set of conditions instead of one scenario: a family (disturbances, "
+        'payloads, noise, mixed) or a JSON file {"conditions": [...], "held_out": [...]}; the '
+        "result is checked on the held-out ones too",
+    )
+    p.add_argument(
+        "--objective",
+        default="mean",
+        metavar="mean|worst|qNN",
+        help="a particle's cost over the conditions: the mean ITAE (default), the worst, or a "
+        "percentile (q90)",
     )
     p.add_argument("--particles", type=_swarm_size, default=10, help="swarm size (default 10)")
     p.add_argument("--iters", type=_positive_int, default=10, help="iterations (default 10)")

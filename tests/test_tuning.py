@@ -442,3 +442,105 @@ def test_bad_pso_options_and_bounds_are_named_before_any_run(kwargs, fragment, m
     with pytest.raises(InputError) as info:
         tune("smc", SHORT, n_particles=2, iters=2, **kwargs)
     assert fragment in str(info.value), str(info.value)
+
+
+# ------------------------------------------------------------------ tuning over conditions
+CONDITIONS = ("disturbance-1", "disturbance-2", "campaign/impulse")
+
+
+def _short(names, robot, duration=1.0):
+    from armfuzzy.studies.tuning import _conditions
+
+    return [sc.with_(duration=duration) for sc in _conditions(list(names), robot, "test")]
+
+
+@pytest.mark.parametrize("objective", ["mean", "worst", "q50", "q90"])
+def test_multi_condition_objective_is_the_statistic_of_the_separate_runs(robot, objective):
+    conditions = _short(CONDITIONS, robot)
+    result = tune("fsmc", conditions, robot, n_particles=4, iters=1, objective=objective, seed=3)
+    tuned = result.evaluation["tuning"]
+    # Each condition's ITAE of the tuned gains, run alone (not as a batch member), in the test.
+    alone = np.array(
+        [float(mx.itae(run_scenario("fsmc", sc, robot, result.best_gains))) for sc in conditions]
+    )
+    np.testing.assert_allclose(tuned["tuned_per_condition"], alone, rtol=1e-12)
+    statistic = {
+        "mean": alone.mean(),
+        "worst": alone.max(),
+        "q50": float(np.median(alone)),
+        "q90": float(np.quantile(alone, 0.9)),
+    }[objective]
+    assert tuned["tuned"] == pytest.approx(statistic, rel=1e-12)
+    assert result.best_cost == pytest.approx(statistic, rel=1e-12)
+
+
+def test_condition_tuning_is_seeded_and_its_gains_file_names_the_conditions(robot, tmp_path):
+    conditions = _short(CONDITIONS[:2], robot)
+    held = _short(("campaign/sine-disturbance",), robot)
+    runs = [
+        tune("fsmc", conditions, robot, n_particles=4, iters=2, objective="worst", held_out=held)
+        for _ in range(2)
+    ]
+    assert runs[0].best_position == runs[1].best_position
+    assert runs[0].evaluation == runs[1].evaluation
+    path = runs[0].save(tmp_path / "g.json")
+    doc = json.loads(path.read_text())
+    assert doc["conditions"] == ["disturbance-1", "disturbance-2"] and doc["objective"] == "worst"
+    assert doc["evaluation"]["held_out"]["conditions"] == ["campaign/sine-disturbance"]
+    assert load_gains(path, "fsmc")["kp"] == runs[0].best_gains["kp"]
+    # The defaults' objective is reported beside the tuned one, on both sets.
+    for part in ("tuning", "held_out"):
+        assert np.isfinite(doc["evaluation"][part]["defaults"])
+
+
+def test_worst_case_tuning_beats_the_worst_case_of_each_single_condition_tuning(robot):
+    """Over the same evaluated swarm (one seeded iteration: the same positions), the robust
+    tuning's worst case is no worse than that of the gains tuned on any one condition."""
+    conditions = _short(CONDITIONS, robot)
+    robust = tune("fsmc", conditions, robot, n_particles=6, iters=1, objective="worst", seed=5)
+    for sc in conditions:
+        single = tune("fsmc", sc, robot, n_particles=6, iters=1, seed=5)
+        worst = max(
+            float(mx.itae(run_scenario("fsmc", other, robot, single.best_gains)))
+            for other in conditions
+        )
+        assert robust.best_cost <= worst * (1 + 1e-12), (sc.name, robust.best_cost, worst)
+
+
+def test_objective_and_conditions_are_checked(robot, tmp_path):
+    from armfuzzy.studies.tuning import condition_set
+
+    for bad in ("median", "q0", "q101", "p90", 3):
+        with pytest.raises(InputError, match="objective must be"):
+            tune("fsmc", "disturbance-1", robot, n_particles=2, iters=1, objective=bad)
+    with pytest.raises(InputError, match="non-empty list"):
+        tune("fsmc", [], robot)
+    with pytest.raises(InputError, match="neither a family"):
+        condition_set("nowhere.json", robot)
+    spec = tmp_path / "c.json"
+    spec.write_text('{"conditions": ["disturbance-1"], "extra": 1}')
+    with pytest.raises(InputError, match="unknown key 'extra'"):
+        condition_set(str(spec), robot)
+    spec.write_text('{"conditions": ["disturbance-1", "campaign/tool-mass/1"], "held_out": []}')
+    assert condition_set(str(spec), robot) == (["disturbance-1", "campaign/tool-mass/1"], [])
+    tuning_set, held = condition_set("payloads", robot)
+    assert len(tuning_set) == 2 and len(held) == 1 and held[0] not in tuning_set
+
+
+def test_cli_tunes_over_a_condition_file_and_reports_the_held_out_check(tmp_path, capsys):
+    from armfuzzy.cli import main
+
+    spec = tmp_path / "c.json"
+    spec.write_text(
+        '{"conditions": ["disturbance-1", "campaign/impulse"], '
+        '"held_out": ["campaign/sine-disturbance"]}'
+    )
+    out = tmp_path / "g.json"
+    argv = ["tune", "--controller", "fsmc", "--conditions", str(spec), "--objective", "q90",
+            "--particles", "2", "--iters", "1", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "best q90 ITAE" in text and "held-out conditions (campaign/sine-disturbance)" in text
+    assert json.loads(out.read_text())["objective"] == "q90"
+    assert main([*argv[:-3], "--objective", "median", "--out", str(out)]) == 2
+    assert "objective must be" in capsys.readouterr().err

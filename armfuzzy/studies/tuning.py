@@ -23,13 +23,21 @@ PATH after every iteration, and Ctrl-C (:class:`KeyboardInterrupt`) during the s
 :class:`TuningResult` (``interrupted=True``) and has saved it to PATH first. A best-so-far that
 is a penalty (:attr:`TuningResult.failed`: every particle diverged) is never written, so an
 existing gains file at PATH is not replaced by gains that do not work.
+
+Tuning over conditions: give ``scenario`` as a sequence of scenarios (names or values). Every
+iteration simulates the swarm once per condition (each particle a batch member) and a particle's
+cost is the ``objective`` of its ITAEs over them: their ``"mean"``, the ``"worst"``, or a
+quantile ``"qNN"`` (``"q90"``: the 90th percentile, numpy's linear interpolation). The defaults
+and the search box are sized on the first condition's reference. After the search the tuned
+gains and the controller's defaults are evaluated on the tuning conditions and on ``held_out``
+ones (:attr:`TuningResult.evaluation`), so that over-fitting and the gain over the defaults show.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import ExitStack, contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -148,6 +156,13 @@ class TuningResult:
         of the ``iterations_completed`` iterations evaluated.
     iterations_completed : int
         Swarm evaluations done (``settings["iters"]`` for a complete run).
+    conditions : list of str
+        The tuning conditions' names (one: the scenario).
+    objective : str
+        How a particle's ITAEs over the conditions became its cost.
+    evaluation : dict
+        The objective of the tuned gains and of the defaults on the tuning conditions and the
+        held-out ones, with each condition's ITAE (empty for a single-scenario run).
     """
 
     controller: str
@@ -162,6 +177,9 @@ class TuningResult:
     settings: dict[str, Any] = field(default_factory=dict)
     interrupted: bool = False
     iterations_completed: int = 0
+    conditions: list[str] = field(default_factory=list)
+    objective: str = "mean"
+    evaluation: dict[str, Any] = field(default_factory=dict)
 
     @property
     def failed(self) -> bool:
@@ -198,6 +216,9 @@ class TuningResult:
             interrupted=self.interrupted,
             iterations_completed=self.iterations_completed,
             failed=self.failed,
+            conditions=list(self.conditions or [self.scenario]),
+            objective=self.objective,
+            evaluation=self.evaluation,
         )
 
 
@@ -393,6 +414,120 @@ def _is_real(x: object) -> bool:
     return isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool)
 
 
+def check_objective(objective: object) -> str:
+    """``"mean"``, ``"worst"`` or ``"qNN"`` (a percentile 1..100), else an InputError."""
+    if objective in ("mean", "worst"):
+        return str(objective)
+    if isinstance(objective, str) and objective.startswith("q") and objective[1:].isdigit():
+        if 1 <= int(objective[1:]) <= 100:
+            return objective
+    raise InputError(
+        f"objective must be 'mean', 'worst' or 'qNN' (a percentile 1..100, e.g. 'q90'), "
+        f"got {objective!r}"
+    )
+
+
+def aggregate(costs: np.ndarray, objective: str) -> np.ndarray:
+    """A particle's cost from its costs over the conditions: ``costs`` (C, P) -> (P,)."""
+    costs = np.asarray(costs, dtype=float)
+    objective = check_objective(objective)
+    if objective == "mean":
+        return costs.mean(axis=0)
+    if objective == "worst":
+        return costs.max(axis=0)
+    return np.quantile(costs, int(objective[1:]) / 100.0, axis=0)
+
+
+def _conditions(scenario, robot: RobotModel, what: str) -> list[Scenario]:
+    """One scenario, or a non-empty sequence of them (names or values), as Scenarios."""
+    if isinstance(scenario, str | Scenario):
+        items = [scenario]
+    elif isinstance(scenario, Sequence) and len(scenario) > 0:
+        items = list(scenario)
+    else:
+        raise InputError(
+            f"{what} must be a scenario (a name or a Scenario) or a non-empty list of them, "
+            f"got {scenario!r}"
+        )
+    out = []
+    for item in items:
+        if isinstance(item, str):
+            if item.startswith("campaign/"):
+                from .variants import variant_scenario
+
+                out.append(variant_scenario(item, robot))
+            else:
+                out.append(get_scenario(item, robot))
+        elif isinstance(item, Scenario):
+            out.append(item)
+        else:
+            raise InputError(f"{what}: {item!r} is not a scenario name or a Scenario")
+    return out
+
+
+def _tool_masses(robot: RobotModel, fractions: Sequence[float]) -> list[str]:
+    from ..robot.envelope import rated_payload
+
+    rating = rated_payload(robot)
+    return [f"campaign/tool-mass/{round(f * rating, 2):g}" for f in fractions]
+
+
+def _noisy(seeds: Sequence[int]) -> list[str]:
+    from .variants import noisy_name
+
+    return [noisy_name(1.0, seed, "disturbance-1") for seed in seeds]
+
+
+#: Condition families for ``tune --conditions FAMILY``: ``family(robot) -> (tuning, held_out)``,
+#: the held-out conditions drawn from the same family with other levels or seeds.
+CONDITION_FAMILIES: dict[str, Callable[[RobotModel], tuple[list[str], list[str]]]] = {
+    "disturbances": lambda robot: (
+        ["disturbance-1", "disturbance-2", "campaign/impulse"],
+        ["campaign/sine-disturbance"],
+    ),
+    "payloads": lambda robot: (_tool_masses(robot, (0.5, 1.0)), _tool_masses(robot, (0.75,))),
+    "noise": lambda robot: (_noisy((0, 1)), _noisy((2, 3))),
+    "mixed": lambda robot: (
+        ["disturbance-1", "payload", *_tool_masses(robot, (1.0,)), *_noisy((0,))],
+        ["disturbance-2", *_tool_masses(robot, (0.75,)), *_noisy((1,))],
+    ),
+}
+
+
+def condition_set(spec: str, robot: RobotModel) -> tuple[list[str], list[str]]:
+    """The tuning and held-out condition names of ``spec``: a family of
+    :data:`CONDITION_FAMILIES`, or a JSON file ``{"conditions": [...], "held_out": [...]}``
+    (``held_out`` optional; scenario names or ``campaign/...`` variant names)."""
+    if spec in CONDITION_FAMILIES:
+        return CONDITION_FAMILIES[spec](robot)
+    path = Path(spec)
+    if not path.is_file():
+        raise InputError(
+            f"--conditions {spec!r} is neither a family ({', '.join(CONDITION_FAMILIES)}) nor "
+            "a file"
+        )
+    import json
+
+    try:
+        doc = json.loads(path.read_text())
+    except ValueError as exc:
+        raise InputError(f"{path}: not valid JSON: {exc}") from None
+    if not isinstance(doc, Mapping):
+        raise InputError(f'{path}: expected an object {{"conditions": [...]}}')
+    unknown = sorted(set(doc) - {"conditions", "held_out"})
+    if unknown:
+        raise InputError(f"{path}: unknown key {unknown[0]!r}; keys: conditions, held_out")
+    lists = []
+    for key in ("conditions", "held_out"):
+        value = doc.get(key, [] if key == "held_out" else None)
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise InputError(f"{path}: {key} must be a list of scenario names, got {value!r}")
+        lists.append(list(value))
+    if not lists[0]:
+        raise InputError(f"{path}: conditions is empty")
+    return lists[0], lists[1]
+
+
 def _check_seed(seed: object) -> int:
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < 2**32:
         raise InputError(f"seed must be an integer in [0, 2**32), got {seed!r}")
@@ -401,7 +536,7 @@ def _check_seed(seed: object) -> int:
 
 def tune(
     controller: str = "afsmc",
-    scenario: str | Scenario = "disturbance-1",
+    scenario: str | Scenario | Sequence[str | Scenario] = "disturbance-1",
     robot: RobotModel | None = None,
     *,
     n_particles: int = 10,
@@ -417,6 +552,8 @@ def tune(
     progress: bool | Callable[[int, float, int], None] | None = False,
     checkpoint: str | Path | None = None,
     executor=None,
+    objective: str = "mean",
+    held_out: Sequence[str | Scenario] | None = None,
 ) -> TuningResult:
     """Tune ``kp, ki, kd`` of ``controller`` on ``scenario`` by global-best PSO (pyswarms).
 
@@ -427,8 +564,9 @@ def tune(
     ----------
     controller : str
         One of :data:`~armfuzzy.control.controllers.CONTROLLERS`.
-    scenario : str or Scenario
-        The objective scenario.
+    scenario : str, Scenario or a sequence of them
+        The objective scenario, or the tuning conditions (names, ``campaign/...`` variant
+        names, or values).
     robot : RobotModel, optional
         Default: the thesis arm. Another arm needs explicit ``lower`` and ``upper``.
     n_particles, iters : int
@@ -461,6 +599,10 @@ def tune(
         Evaluate each swarm split into one chunk per worker on this executor of
         :mod:`armfuzzy.studies.executors` (``make_executor(workers=N)`` or ``scheduler=ADDRESS``);
         the costs, hence the result for a seed, are the same as in-process.
+    objective : {"mean", "worst", "qNN"}
+        A particle's cost over the conditions (see the module docstring).
+    held_out : sequence of str or Scenario, optional
+        Conditions not tuned on, on which the result is evaluated too.
 
     Returns
     -------
@@ -484,7 +626,10 @@ def tune(
         )
     ckpt = None if checkpoint is None else check_output_file(checkpoint, "checkpoint file")
     robot = robot if robot is not None else RobotModel()
-    sc = get_scenario(scenario, robot) if isinstance(scenario, str) else scenario
+    objective = check_objective(objective)
+    conditions = _conditions(scenario, robot, "scenario")
+    held = [] if held_out is None else _conditions(held_out, robot, "held_out")
+    sc = conditions[0]
     n_particles = positive_int(n_particles, "n_particles")
     iters = positive_int(iters, "iters")
     if n_particles > MAX_PARTICLES:
@@ -523,6 +668,7 @@ def tune(
         "penalty": penalty,
         "dt": dt,
     }
+    names = [c.name for c in conditions]
 
     positions_seen: list[np.ndarray] = []
     iteration_costs: list[list[float]] = []
@@ -543,6 +689,8 @@ def tune(
             settings=settings,
             interrupted=interrupted,
             iterations_completed=done,
+            conditions=names,
+            objective=objective,
         )
 
     def best_so_far(*, interrupted: bool) -> TuningResult:
@@ -559,25 +707,42 @@ def tune(
     if progress is True:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=iters, desc=f"PSO {controller} on {sc.name}", unit="iter")
+        what = sc.name if len(conditions) == 1 else f"{len(conditions)} conditions ({objective})"
+        bar = tqdm(total=iters, desc=f"PSO {controller} on {what}", unit="iter")
 
-    def objective(positions: np.ndarray) -> np.ndarray:
+    def on_conditions(positions: np.ndarray, scenarios: list[Scenario]):
+        """Each condition's costs (C, P) and whether each particle diverged on any (P,)."""
+        costs, diverged = [], np.zeros(len(positions), dtype=bool)
+        for condition in scenarios:
+            if executor is None:
+                cost, div = evaluate_swarm(
+                    controller,
+                    condition,
+                    robot,
+                    positions,
+                    base_gains=base,
+                    dt=dt,
+                    penalty=penalty,
+                )
+            else:
+                cost, div = _evaluate_on(
+                    executor,
+                    positions,
+                    controller=controller,
+                    scenario=condition,
+                    robot=robot,
+                    base_gains=base,
+                    dt=dt,
+                    penalty=penalty,
+                )
+            costs.append(cost)
+            diverged |= div
+        return np.array(costs), diverged
+
+    def cost_of(positions: np.ndarray) -> np.ndarray:
         positions_seen.append(np.array(positions, dtype=float))
-        if executor is None:
-            cost, diverged = evaluate_swarm(
-                controller, sc, robot, positions, base_gains=base, dt=dt, penalty=penalty
-            )
-        else:
-            cost, diverged = _evaluate_on(
-                executor,
-                positions,
-                controller=controller,
-                scenario=sc,
-                robot=robot,
-                base_gains=base,
-                dt=dt,
-                penalty=penalty,
-            )
+        per_condition, diverged = on_conditions(positions, conditions)
+        cost = aggregate(per_condition, objective)
         iteration_costs.append(cost.tolist())
         diverged_counts.append(int(diverged.sum()))
         _keep(best_so_far(interrupted=False), ckpt)
@@ -593,14 +758,7 @@ def tune(
     if warm_start:
         rng = np.random.default_rng(seed)
         init_pos = rng.uniform(lo, hi, (int(n_particles), dims))
-        start = (
-            np.concatenate(
-                [np.broadcast_to(np.asarray(base[g], dtype=float), (robot.n,)) for g in variables]
-            )
-            .reshape(len(variables), robot.n)
-            .T.ravel()
-        )
-        init_pos[0] = np.clip(start, lo, hi)
+        init_pos[0] = np.clip(_encode(base, variables, robot.n), lo, hi)
 
     # One writer per gains file: a second tune (or a sweep) to the same file is refused.
     with ExitStack() as lock:
@@ -617,7 +775,7 @@ def tune(
                     bounds=(lo, hi),
                     init_pos=init_pos,
                 )
-            best_cost, best_pos = optimizer.optimize(objective, iters=int(iters), verbose=False)
+            best_cost, best_pos = optimizer.optimize(cost_of, iters=int(iters), verbose=False)
         except KeyboardInterrupt:
             if not iteration_costs:
                 raise
@@ -635,8 +793,40 @@ def tune(
             interrupted=False,
             done=len(iteration_costs),
         )
+        if len(conditions) > 1 or held:
+            tuned_pos = np.asarray(best_pos, dtype=float)
+            default_pos = _encode(base, variables, robot.n)
+            evaluation = _evaluation(
+                on_conditions, tuned_pos, default_pos, conditions, held, objective
+            )
+            final = replace(final, evaluation=evaluation)
         _keep(final, ckpt)
     return final
+
+
+def _encode(gains: Mapping[str, object], variables: Sequence[str], n: int) -> np.ndarray:
+    """The PSO position of ``gains`` (x = [v1 of joint 1, v2 of joint 1, ..., v1 of joint 2,
+    ...]), as :func:`decode` reads it."""
+    rows = [np.broadcast_to(np.asarray(gains[g], dtype=float), (n,)) for g in variables]
+    return np.array(rows).T.ravel()
+
+
+def _evaluation(on_conditions, tuned, defaults, conditions, held, objective) -> dict[str, Any]:
+    """The objective of the tuned gains and of the defaults, on the tuning conditions and the
+    held-out ones, with every condition's ITAE (one batch of the two per condition)."""
+    out: dict[str, Any] = {"objective": objective}
+    for key, scenarios in (("tuning", conditions), ("held_out", held)):
+        if not scenarios:
+            continue
+        costs, _ = on_conditions(np.stack([tuned, defaults]), scenarios)
+        out[key] = {
+            "conditions": [c.name for c in scenarios],
+            "tuned": float(aggregate(costs[:, :1], objective)[0]),
+            "defaults": float(aggregate(costs[:, 1:], objective)[0]),
+            "tuned_per_condition": costs[:, 0].tolist(),
+            "defaults_per_condition": costs[:, 1].tolist(),
+        }
+    return out
 
 
 def _keep(result: TuningResult, checkpoint: Path | None) -> Path | None:
