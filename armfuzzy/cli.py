@@ -142,11 +142,8 @@ def _with_payload(args: argparse.Namespace, sc, robot):
     if isinstance(sc, str):
         sc = get_scenario(sc, robot)
     kg, frame = args.payload
-    frame = robot.tool_frame if frame is None else frame
-    if not robot.model.existFrame(frame):
-        frames = [str(f.name) for f in robot.model.frames]
-        raise InputError(f"--payload frame {frame!r} is not a frame of the robot; frames: {frames}")
-    return sc.with_(payload=Payload(frame, kg))
+    # An unknown frame is named, with the robot's frames, when the payload is attached.
+    return sc.with_(payload=Payload(robot.tool_frame if frame is None else frame, kg))
 
 
 def _scenario_with_effects(args: argparse.Namespace, robot):
@@ -243,7 +240,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             "controller": args.controller,
             "scenario": args.scenario,
             "robot": args.robot,
-            **({"robot_options": _robot_options(args)} if _robot_options(args) else {}),
+            **({"robot_options": options} if (options := _robot_options(args)) else {}),
             **_effects_doc(sc),
             "indices": indices,
         }
@@ -304,8 +301,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     failure = _try_write(lambda: plot_comparison(results, plot, title, windows))
     if args.json:
         doc = {"scenario": args.scenario, "robot": args.robot, **_effects_doc(sc)}
-        if _robot_options(args):
-            doc["robot_options"] = _robot_options(args)
+        if options := _robot_options(args):
+            doc["robot_options"] = options
         print(dumps({**doc, "indices": indices, "plot": None if failure else str(plot)}))
     else:
         print(f"scenario {args.scenario}, dt = {args.dt} s")

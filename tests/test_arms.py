@@ -44,7 +44,7 @@ _ARM = """<?xml version="1.0"?>
   <joint name="j2" type="revolute">
     <parent link="l1"/><child link="l2"/>
     <origin xyz="0.4 0 0" rpy="1.5707963267948966 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-2" upper="2" effort="7" velocity="3"/>
+    <limit lower="-2" upper="2" effort="7" velocity="3"/>{dynamics2}
   </joint>
   <link name="l2">
     <inertial><origin xyz="0.15 0.02 0"/><mass value="1"/>
@@ -68,6 +68,7 @@ def _arm(tmp_path: Path, **changes) -> Path:
         "base_inertial": "",
         "effort1": "11",
         "dynamics1": "",
+        "dynamics2": "",
         "ixx": "0.01",
         "visual2": "",
         "tip": "tool",
@@ -98,7 +99,7 @@ def _load_warning(path, **kwargs) -> tuple[RobotModel, list[str]]:
             {"tip_inertial": _MASSLESS_WITH_INERTIA},
             ["link 'tool'", "mass 0 kg", "fixed to link 'l2'", "merged"],
         ),
-        # Principal moments 0.0135, 0.03, 0.03 -> ixx 0.05: 0.03 + 0.03 < 0.05 by 16.7 %.
+        # Principal moments 0.03, 0.03, 0.07: 0.03 + 0.03 falls short of 0.07 by 14.3 % of it.
         ({"ixx": "0.07"}, ["link 'l1'", "triangle inequality", "14.3%", "loaded as given"]),
         (
             {
@@ -241,13 +242,7 @@ def test_declared_damping_and_friction_are_the_plants_friction(tmp_path):
 def test_stiff_declared_damping_raises_the_substeps_instead_of_diverging(tmp_path):
     # 200 N m s/rad on joint 2's ~0.03 kg m^2: a decay rate of ~7000 1/s, beyond what RK4
     # steps of 1 ms integrate stably.
-    path = _arm(tmp_path, dynamics1="")
-    text = path.read_text().replace(
-        '<limit lower="-2" upper="2" effort="7" velocity="3"/>',
-        '<limit lower="-2" upper="2" effort="7" velocity="3"/><dynamics damping="200"/>',
-    )
-    path.write_text(text)
-    arm = RobotModel(path)
+    arm = RobotModel(_arm(tmp_path, dynamics2='<dynamics damping="200"/>'))
     zero = OpenLoop(lambda t, q, v: np.zeros(2))
     with pytest.warns(ArmfuzzyWarning, match=r"substeps raised from 1 to \d+"):
         res = simulate(arm, zero, 0.2, np.array([0.0, 0.3]), v0=np.array([0.0, 1.0]))
@@ -754,13 +749,7 @@ def test_feasibility_takes_batched_time_functions_and_names_bad_ones(tmp_path):
 
 
 def test_damping_beyond_the_substep_cap_is_refused_naming_the_remedy(tmp_path):
-    path = _arm(tmp_path, dynamics1="")
-    text = path.read_text().replace(
-        '<limit lower="-2" upper="2" effort="7" velocity="3"/>',
-        '<limit lower="-2" upper="2" effort="7" velocity="3"/><dynamics damping="1e6"/>',
-    )
-    path.write_text(text)
-    arm = RobotModel(path)
+    arm = RobotModel(_arm(tmp_path, dynamics2='<dynamics damping="1e6"/>'))
     with pytest.raises(InputError, match=r"would need \d+ RK4 substeps.*joint_friction='ignore'"):
         simulate(arm, OpenLoop(lambda t, q, v: np.zeros(2)), 0.01, np.zeros(2))
 

@@ -90,28 +90,26 @@ SURFACE_POLE = 10.0  # 1/s: the sliding surface's double pole
 SAMPLE_TIMES = np.linspace(0.0, 12.0, 49)
 
 
-def _samples(robot: RobotModel, reference: Callable | None, velocities: bool = False):
+def _samples(robot: RobotModel, reference: Callable | None):
+    """``(q, v, a)``, each ``(S, n)``: the reference at :data:`SAMPLE_TIMES`, or the home
+    configuration at rest where there is none."""
     if reference is None:
         q = home_configuration(robot)[None]
-        return (q, np.zeros_like(q), np.zeros_like(q)) if velocities else (q, np.zeros_like(q))
-    qs, vs, accs = [], [], []
-    for t in SAMPLE_TIMES:
-        qd, vd, ad = reference(float(t))
-        qs.append(np.broadcast_to(np.asarray(qd, dtype=float), (robot.n,)))
-        vs.append(np.broadcast_to(np.asarray(vd, dtype=float), (robot.n,)))
-        accs.append(np.broadcast_to(np.asarray(ad, dtype=float), (robot.n,)))
-    if velocities:
-        return np.array(qs), np.array(vs), np.array(accs)
-    return np.array(qs), np.array(accs)
+        return q, np.zeros_like(q), np.zeros_like(q)
+    rows = [
+        [np.broadcast_to(np.asarray(x, dtype=float), (robot.n,)) for x in reference(float(t))]
+        for t in SAMPLE_TIMES
+    ]
+    q, v, a = (np.array(part) for part in zip(*rows))
+    return q, v, a
 
 
-def _payload_bound(robot: RobotModel, reference: Callable | None) -> tuple[np.ndarray, list]:
-    """The rated tool payload's model error along the reference: max_t |tau_i| [N m] of its
-    inverse dynamics (gravity and inertia), and the mass matrices with it attached."""
+def _payload_bound(robot: RobotModel, q, v, a) -> tuple[np.ndarray, list]:
+    """The rated tool payload's model error along the samples ``q, v, a`` (S, n): max_t |tau_i|
+    [N m] of its inverse dynamics (gravity and inertia), and the mass matrices with it on."""
     kg = rated_payload(robot)
     if not kg > 0 or not hasattr(robot, "with_point_mass"):
         return np.zeros(robot.n), []
-    q, v, a = _samples(robot, reference, velocities=True)
     carrying = robot.with_point_mass(robot.tool_frame, kg)
     extra = np.abs(carrying.inverse_dynamics(q, v, a) - robot.inverse_dynamics(q, v, a))
     return extra.max(axis=0), [carrying.mass(qk) for qk in q]
@@ -122,7 +120,7 @@ def joint_scales(
 ) -> dict[str, np.ndarray]:
     """Per-joint effective inertia ``m`` and largest diagonal inertia ``m_max`` [kg m²], and the
     usable effort scale ``tau`` [N m], along the reference, for control period ``dt`` [s]."""
-    q, acc = _samples(robot, reference)
+    q, _, acc = _samples(robot, reference)
     masses = [robot.mass(qk) for qk in q]
     m = effective_inertia(masses)
     m_max = np.array([np.diag(mk) for mk in masses]).max(axis=0)
@@ -138,20 +136,13 @@ def joint_scales(
     return {"m": m, "m_max": m_max, "tau": usable, "rating": tau}
 
 
-def _friction_bound(robot: RobotModel, reference: Callable | None) -> np.ndarray:
-    """Largest friction torque [N m] the plant's declared joint friction puts on the reference:
-    Coulomb plus viscous at the reference's peak speed (0 for an arm that declares none)."""
+def _friction_bound(robot: RobotModel, v: np.ndarray) -> np.ndarray:
+    """Largest friction torque [N m] the plant's declared joint friction puts on the sampled
+    reference velocities ``v`` (S, n): Coulomb plus viscous at the peak speed (0 for an arm
+    that declares none)."""
     damping = np.asarray(getattr(robot, "joint_damping", np.zeros(robot.n)), dtype=float)
     coulomb = np.asarray(getattr(robot, "joint_friction", np.zeros(robot.n)), dtype=float)
-    if not (damping.any() or coulomb.any()):
-        return np.zeros(robot.n)
-    speed = np.zeros(robot.n)
-    if reference is not None:
-        speed = np.max(
-            [np.abs(np.broadcast_to(reference(float(t))[1], (robot.n,))) for t in SAMPLE_TIMES],
-            axis=0,
-        )
-    return coulomb + damping * speed
+    return coulomb + damping * np.abs(v).max(axis=0)
 
 
 def robot_defaults(
@@ -162,8 +153,9 @@ def robot_defaults(
     m, m_max, tau, rating = sc["m"], sc["m_max"], sc["tau"], sc["rating"]
     # The plant's declared friction opposes the motion: the switching gain carries it on top of
     # the usable torque (so the net accelerating torque per tick is what that bound allows).
-    friction = _friction_bound(robot, reference)
-    payload, loaded = _payload_bound(robot, reference)
+    q, v, a = _samples(robot, reference)
+    friction = _friction_bound(robot, v)
+    payload, loaded = _payload_bound(robot, q, v, a)
     k0 = SWITCHING_FRACTION * tau  # <= the per-tick speed step of usable_acceleration
     # The rated payload's torque is model error the switching term must cover; it opposes
     # the motion no more than friction does, so it adds on top, up to the effort limit.

@@ -130,24 +130,22 @@ def rated_payload(robot, configurations=None) -> float:
     if declared is not None:
         return float(declared)
     effort = np.asarray(robot.effort_limit, dtype=float)
-    model = robot.model
-    if not np.isfinite(effort).any() or not model.existFrame(robot.tool_frame):
+    if not np.isfinite(effort).any():
         return 0.0
-    if model.frames[robot.tool_frame_id].parentJoint == 0:
+    if robot.model.frames[robot.tool_frame_id].parentJoint == 0:
         return 0.0  # a tool fixed to the base: nothing it carries loads a joint
     if configurations is None:
         home = home_configuration(robot)
         room = swing_room(robot)
         configurations = [home, home + room, home - room]
-    usable = effort
     carrying = robot.with_point_mass(robot.tool_frame, 1.0)  # per kg: gravity is linear in it
     per_kg = np.max(
         [np.abs(carrying.gravity(q) - robot.gravity(q)) for q in configurations], axis=0
     )
-    bounded = np.isfinite(usable) & (per_kg > 1e-12)
+    bounded = np.isfinite(effort) & (per_kg > 1e-12)
     if not bounded.any():
         return 0.0
-    rating = float(np.min(PAYLOAD_EFFORT_FRACTION * usable[bounded] / per_kg[bounded]))
+    rating = float(np.min(PAYLOAD_EFFORT_FRACTION * effort[bounded] / per_kg[bounded]))
     return min(rating, 0.5 * float(np.sum(robot.link_masses)))
 
 

@@ -18,15 +18,14 @@ Pinocchio clamps a negative body mass to 0 and reads what it cannot parse as 0;
 from __future__ import annotations
 
 import math
-import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 
-from ..core.errors import ArmfuzzyWarning, URDFError
+from ..core.errors import URDFError
 from ..core.files import check_input_file
-from .urdf import TRIANGLE_TOLERANCE
+from .urdf import check_inertia
 
 #: Actuator elements whose force is ``gain × ctrl`` with unit gain unless ``gainprm`` says other.
 _CTRL_IS_FORCE = {"motor", "general"}
@@ -210,23 +209,7 @@ def check_mjcf_bodies(root: ET.Element, path: str | Path, strict: bool = False) 
                 raise URDFError(f"{path}: {where} has negative mass {mass[0]:g} kg")
             inertia = _inertia_matrix(dict(inertial.attrib), where, path)
             if inertia is not None:
-                eig = np.linalg.eigvalsh(inertia)
-                tol = 1e-12 * max(1.0, float(np.abs(eig).max()))
-                if eig.min() < -tol:
-                    raise URDFError(
-                        f"{path}: {where} inertia is not positive semi-definite (principal "
-                        f"moments {[float(f'{x:.6g}') for x in eig]} kg m^2)"
-                    )
-                a, b, c = eig
-                if c > 0 and a + b < c - tol:
-                    violation = (c - a - b) / c
-                    message = (
-                        f"{path}: {where} inertia violates the triangle inequality by "
-                        f"{violation:.1%} of its largest moment: no rigid body has it"
-                    )
-                    if violation > TRIANGLE_TOLERANCE or strict:
-                        raise URDFError(message + (" (refused: strict=True)" if strict else ""))
-                    warnings.warn(message + "; loaded as given", ArmfuzzyWarning, stacklevel=4)
+                check_inertia(inertia, f"{path}: {where}", strict)
         for joint in body.findall("joint"):
             for key in ("damping", "frictionloss", "armature"):
                 value = _numbers(joint.get(key), 1, f"joint {joint.get('name', '?')!r} {key}", path)

@@ -31,6 +31,7 @@ from ..core.errors import ArmfuzzyWarning, InputError, UnreachableError, URDFErr
 from ..core.validation import as_vector_batch, choice, nonnegative_float, positive_int
 from .mjcf import actuator_effort_limits, check_mjcf_bodies, is_mjcf, mjcf_meshes, parse_mjcf
 from .urdf import (
+    check_inertia,
     check_meshes,
     check_urdf,
     continuous_joints,
@@ -38,6 +39,7 @@ from .urdf import (
     default_package_dirs,
     default_urdf_path,
     has_mimic,
+    quirk,
     urdf_xml_for_pinocchio,
 )
 
@@ -236,12 +238,10 @@ def _check_limits_and_masses(model: pin.Model, where: str) -> None:
                 f"{where}: link {_body_name(model, j)!r} (joint {name!r}) has negative mass "
                 f"{inertia.mass:g} kg"
             )
-        eig = np.linalg.eigvalsh(np.asarray(inertia.inertia))
-        if eig.min() < -1e-12 * max(1.0, float(np.abs(eig).max())):
-            raise URDFError(
-                f"{where}: link {_body_name(model, j)!r} (joint {name!r}) inertia is not positive "
-                f"semi-definite (principal moments {[float(f'{x:.6g}') for x in eig]} kg m^2)"
-            )
+        # Positive semi-definite only: a body merged from fixed links may carry a triangle
+        # violation its URDF link was already warned about.
+        body = f"{where}: link {_body_name(model, j)!r} (joint {name!r})"
+        check_inertia(np.asarray(inertia.inertia), body, triangle=False)
         joint = model.joints[j]
         if joint.nq != 1:
             continue
@@ -457,14 +457,8 @@ class RobotModel:
                 if mesh.is_file():
                     continue
                 message = f"{path}: mesh {name!r} file {str(mesh)!r} not found"
-                if strict:
-                    raise URDFError(message + " (refused: strict=True)")
+                quirk(strict, message, ": animations draw the arm as a stick figure")
                 self._missing_meshes.append(str(mesh))
-                warnings.warn(
-                    message + ": animations draw the arm as a stick figure",
-                    ArmfuzzyWarning,
-                    stacklevel=4,
-                )
         try:
             model = pin.buildModelFromMJCF(str(path))
         except (ValueError, RuntimeError) as exc:

@@ -47,11 +47,48 @@ _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 TRIANGLE_TOLERANCE = 0.25
 
 
-def _quirk(strict: bool, message: str) -> None:
-    """A defect the dynamics can live with: a warning, or with ``strict`` the refusal."""
+def quirk(strict: bool, message: str, consequence: str = "", stacklevel: int = 4) -> None:
+    """A defect of a robot file the dynamics can live with: an
+    :class:`~armfuzzy.core.errors.ArmfuzzyWarning` of ``message`` and what loading it anyway
+    means (``consequence``), or with ``strict`` a :class:`URDFError` refusing it."""
     if strict:
         raise URDFError(message + " (refused: strict=True)")
-    warnings.warn(message, ArmfuzzyWarning, stacklevel=4)
+    warnings.warn(message + consequence, ArmfuzzyWarning, stacklevel=stacklevel)
+
+
+def check_inertia(
+    inertia: np.ndarray, where: str, strict: bool = False, triangle: bool = True
+) -> None:
+    """Refuse a rotational inertia (3, 3) kg m² that no rigid body has: not positive
+    semi-definite, or (``triangle``) principal moments A <= B <= C with A + B < C by more than
+    :data:`TRIANGLE_TOLERANCE` of C; a smaller violation loads with a warning (refused with
+    ``strict``). ``where`` names the file and the link or body in the messages."""
+    eig = np.linalg.eigvalsh(np.asarray(inertia, dtype=float))
+    moments = [float(f"{x:.6g}") for x in eig]
+    tol = 1e-12 * max(1.0, float(np.abs(eig).max()))
+    if eig.min() < -tol:
+        raise URDFError(
+            f"{where} inertia is not positive semi-definite (principal moments {moments} kg m^2)"
+        )
+    a, b, c = eig  # ascending: only a + b >= c can fail
+    if not triangle or a + b >= c - tol:
+        return
+    violation = (c - a - b) / c
+    message = (
+        f"{where} inertia violates the triangle inequality by {violation:.1%} of its largest "
+        f"moment (principal moments {moments} kg m^2): no rigid body has it"
+    )
+    if violation > TRIANGLE_TOLERANCE:
+        raise URDFError(
+            message + f"; beyond the {TRIANGLE_TOLERANCE:.0%} tolerance "
+            "(armfuzzy.robot.urdf.TRIANGLE_TOLERANCE) that loads with a warning"
+        )
+    quirk(
+        strict,
+        message + "; loaded as given (M(q) stays positive definite; the link's rotational "
+        "inertia is off by about that fraction)",
+        stacklevel=5,
+    )
 
 
 def default_urdf_path() -> Path:
@@ -160,40 +197,16 @@ def check_urdf(path: str | Path, continuous: str = "refuse", strict: bool = Fals
                 f"(max {float(np.abs(inertia).max()):.3g} kg m^2)"
             )
             if name not in attached:
-                _quirk(strict, message + ": it is the fixed base, which never moves: no effect")
+                quirk(strict, message + ": it is the fixed base, which never moves: no effect")
             elif kind == "fixed":
-                _quirk(
+                quirk(
                     strict,
                     message + f": it is fixed to link {parent_link!r}, whose body it is merged "
                     "into with that inertia and no mass",
                 )
             else:
                 raise URDFError(message + ": a moving link with no mass is not a rigid body")
-        eig = np.linalg.eigvalsh(inertia)
-        tol = 1e-12 * max(1.0, float(np.abs(eig).max()))
-        if eig.min() < -tol:
-            raise URDFError(
-                f"{path}: link {name!r} inertia is not positive semi-definite "
-                f"(eigenvalues {eig.round(6).tolist()} kg m^2)"
-            )
-        a, b, c = eig  # ascending: only a + b >= c can fail
-        if a + b < c - tol:
-            violation = (c - a - b) / c
-            message = (
-                f"{path}: link {name!r} inertia violates the triangle inequality by "
-                f"{violation:.1%} of its largest moment (principal moments "
-                f"{[float(f'{x:.6g}') for x in eig]} kg m^2): no rigid body has it"
-            )
-            if violation > TRIANGLE_TOLERANCE:
-                raise URDFError(
-                    message + f"; beyond the {TRIANGLE_TOLERANCE:.0%} tolerance "
-                    "(armfuzzy.robot.urdf.TRIANGLE_TOLERANCE) that loads with a warning"
-                )
-            _quirk(
-                strict,
-                message + "; loaded as given (M(q) stays positive definite; the link's "
-                "rotational inertia is off by about that fraction)",
-            )
+        check_inertia(inertia, f"{path}: link {name!r}", strict)
 
     for link in root.findall("link"):
         _check_numbers(link, f"link {link.get('name', '?')!r}", path)
@@ -396,13 +409,7 @@ def check_meshes(
                     f"searched {[str(d) for d in dirs]} (pass package_dirs= or set "
                     "ROS_PACKAGE_PATH)"
                 )
-                if strict:
-                    raise URDFError(message)
-                warnings.warn(
-                    message + ": animations draw the link without it",
-                    ArmfuzzyWarning,
-                    stacklevel=3,
-                )
+                quirk(strict, message, ": animations draw the link without it", stacklevel=3)
                 continue
             found.append(resolved)
     return found

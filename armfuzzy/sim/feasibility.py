@@ -134,18 +134,16 @@ def check_feasibility(
     sample_rate = positive_float(sample_rate, "sample_rate", "1/s")
     n = plant.n
     times = np.linspace(0.0, float(duration), max(2, int(math.ceil(duration * sample_rate)) + 1))
-    carrying = payload.attach(plant) if payload is not None else None
-    if carrying is not None:
-        carrying.set_payload_active(True)  # attached inactive: simulate switches it per tick
     bare = plant.copy()
+    carrying = payload.attach(plant) if payload is not None else bare
+    carrying.set_payload_active(True)  # attached inactive: simulate switches it per tick
     damping = np.asarray(getattr(plant, "joint_damping", np.zeros(n)), dtype=float)
     coulomb = np.asarray(getattr(plant, "joint_friction", np.zeros(n)), dtype=float)
     need = np.empty((times.size, n))
     speed = np.empty((times.size, n))
     for i, t in enumerate(times):
         qd, vd, ad = (_rows(x, n, "reference(t)", t)[0] for x in reference(float(t)))
-        carried = carrying is not None and payload is not None and payload.active(float(t))
-        arm = carrying if carried and carrying is not None else bare
+        arm = carrying if payload is not None and payload.active(float(t)) else bare
         scales = _rows(1.0 if mass_scale is None else mass_scale(float(t)), n, "mass_scale", t)
         forces = _rows(0.0 if disturbance is None else disturbance(float(t)), n, "disturbance", t)
         if len(scales) != len(forces) and 1 not in (len(scales), len(forces)):
@@ -167,10 +165,11 @@ def check_feasibility(
         e_ratio = np.where(np.isfinite(effort), need / effort, 0.0)
         v_ratio = np.where(np.isfinite(velocity), speed / velocity, 0.0)
     # The first NaN (an undefined need) is the one reported; else the largest ratio.
+    undefined = np.isnan(e_ratio)
     ie = np.where(
-        np.isnan(e_ratio).any(axis=0),
-        np.isnan(e_ratio).argmax(axis=0),
-        np.nanargmax(np.where(np.isnan(e_ratio), -np.inf, e_ratio), axis=0),
+        undefined.any(axis=0),
+        undefined.argmax(axis=0),
+        np.where(undefined, -np.inf, e_ratio).argmax(axis=0),
     )
     iv = v_ratio.argmax(axis=0)
     cols = np.arange(n)

@@ -250,33 +250,35 @@ def limit_report(result: SimulationResult) -> dict[str, np.ndarray]:
     }
 
 
-def limit_verdict(result: SimulationResult) -> str | list[str]:
+def limit_verdict(
+    result: SimulationResult, report: dict[str, np.ndarray] | None = None
+) -> str | list[str]:
     """The run against the plant's limits in words: ``"within limits"``, ``"saturated 3.2 % of
     the time (joint 2)"`` (the plant clipped the command; positions and velocities stayed
     inside) or ``"violated: ..."`` naming each joint (numbered from 1) and limit left, and the
-    saturation if any (a list for a batch)."""
-    report = limit_report(result)
+    saturation if any (a list for a batch). ``report``: the run's :func:`limit_report`, where
+    already computed."""
+    report = limit_report(result) if report is None else report
     lim = result.limits
     assert lim is not None  # limit_report refuses a result without limits
     n = result.q.shape[-1]
-    names = [f"{j + 1}" for j in range(n)]
 
     def one(sat, pos, vel) -> str:
         problems = []
         for j in range(n):
             if pos[j] > 0:
-                problems.append(f"joint {names[j]} position {100 * pos[j]:.3g} % of the time")
+                problems.append(f"joint {j + 1} position {100 * pos[j]:.3g} % of the time")
             if vel[j] > 0:
-                problems.append(f"joint {names[j]} velocity {100 * vel[j]:.3g} % of the time")
+                problems.append(f"joint {j + 1} velocity {100 * vel[j]:.3g} % of the time")
             if sat[j] > 0 and not lim.saturating:
-                problems.append(f"joint {names[j]} effort {100 * sat[j]:.3g} % of the time")
+                problems.append(f"joint {j + 1} effort {100 * sat[j]:.3g} % of the time")
         if problems:
             if lim.saturating and np.any(sat > 0):
                 problems.append(f"saturated {100 * float(sat.max()):.3g} % of the time")
             return "violated: " + "; ".join(problems)
         if lim.saturating and np.any(sat > 0):
-            worst = int(np.argmax(sat))
-            return f"saturated {100 * float(sat.max()):.3g} % of the time (joint {names[worst]})"
+            worst = int(np.argmax(sat)) + 1
+            return f"saturated {100 * float(sat.max()):.3g} % of the time (joint {worst})"
         return "within limits"
 
     sat, pos, vel = (
@@ -346,7 +348,8 @@ def compute_indices(result: SimulationResult) -> dict[str, object]:
             out[f"{name}_m"] = masked(index(result, f"{name}_m"))
     out["itae_per_joint"] = masked(itae(result, per_joint=True))
     if result.limits is not None:
-        for key, value in limit_report(result).items():
+        report = limit_report(result)
+        for key, value in report.items():
             out[key] = masked(value)
-        out["limit_verdict"] = limit_verdict(result)
+        out["limit_verdict"] = limit_verdict(result, report)
     return out

@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -260,7 +261,7 @@ def simulate(
     keep = None if record is None else {str(name) for name in record}
     given, realism = realism, plant_friction(plant, realism, run.dt / run.substeps)
     friction = getattr(realism, "friction", None)
-    if friction is not None and getattr(friction, "viscous", None) is not None:
+    if friction is not None:
         stable = stable_substeps(plant, run.q0, run.dt, run.substeps, friction.viscous)
         if stable > MAX_FRICTION_SUBSTEPS:
             raise InputError(
@@ -278,20 +279,7 @@ def simulate(
                 ArmfuzzyWarning,
                 stacklevel=2,
             )
-            run = validate(
-                plant,
-                controller,
-                duration,
-                q0,
-                v0,
-                dt,
-                stable,
-                record_every,
-                position_bound,
-                velocity_bound,
-                on_diverge,
-                memory_budget,
-            )
+            run = replace(run, substeps=stable)  # a positive int: nothing else to check
             realism = plant_friction(plant, given, run.dt / run.substeps)
     # ---- realism: its own loop (armfuzzy/realism.py); the ideal loop below is untouched.
     if realism is not None:

@@ -95,6 +95,7 @@ from ..sim import waveforms as wf
 from ..sim.engine import MAX_TICKS, MEMORY_BUDGET
 from .executors import DASK_HINT, Executor, make_executor
 from .scenarios import Scenario
+from .variants import PREFIX
 
 #: Parameters a study can vary (besides gains), in the order of the run table.
 PARAMETERS = (
@@ -108,7 +109,7 @@ PARAMETERS = (
 REFERENCE_PARAMETERS = ("reference_amplitude", "reference_speed")
 #: Scenario names beginning with this are the robustness campaign's variants (an impulse, a
 #: sinusoidal disturbance, a tool mass, an initial offset): see robustness.parse_variant.
-VARIANT_PREFIX = "campaign/"
+VARIANT_PREFIX = PREFIX
 #: Indices of :data:`armfuzzy.sim.metrics.INDICES`, plus the worst joint's limit fractions.
 LIMIT_INDICES = ("saturation_fraction", "position_violation", "velocity_violation")
 DEFAULT_INDICES = ("itae", "iae", "rmse", "peak_error", "settling_time", "chattering")
@@ -839,15 +840,10 @@ def cached_scenario(robot: str, scenario: str | Scenario, duration: float | None
 
 @functools.lru_cache(maxsize=16)
 def _named_scenario(robot: str, name: str, duration: float | None, spec: object) -> Scenario:
-    from .scenarios import get_scenario
+    # Built from the name alone, so a Dask worker rebuilds the same scenario.
+    from .variants import named_scenario
 
-    if name.startswith(VARIANT_PREFIX):
-        # Built from the name alone, so a Dask worker rebuilds the same scenario.
-        from .variants import variant_scenario
-
-        return variant_scenario(name, cached_robot(robot), duration)
-    sc = get_scenario(name, cached_robot(robot))
-    return sc if duration is None else sc.with_(duration=duration)
+    return named_scenario(name, cached_robot(robot), duration)
 
 
 def _payload_window(sc) -> tuple[float, float]:

@@ -52,7 +52,7 @@ from ..core.validation import choice, positive_int
 from ..robot.model import RobotModel
 from ..sim.metrics import index, joint_units
 from ..sim.simulate import simulate
-from .scenarios import Scenario, get_scenario
+from .scenarios import Scenario
 
 #: rad per m in the tuning cost of an arm with prismatic joints too: 1 mm of a slide's error
 #: costs what 1 mrad of a revolute joint's does.
@@ -449,15 +449,12 @@ def _conditions(scenario, robot: RobotModel, what: str) -> list[Scenario]:
             f"{what} must be a scenario (a name or a Scenario) or a non-empty list of them, "
             f"got {scenario!r}"
         )
+    from .variants import named_scenario
+
     out = []
     for item in items:
         if isinstance(item, str):
-            if item.startswith("campaign/"):
-                from .variants import variant_scenario
-
-                out.append(variant_scenario(item, robot))
-            else:
-                out.append(get_scenario(item, robot))
+            out.append(named_scenario(item, robot))
         elif isinstance(item, Scenario):
             out.append(item)
         else:

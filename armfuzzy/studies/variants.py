@@ -222,6 +222,18 @@ def disturbance_peak(robot) -> np.ndarray:
     return np.abs(values).max(axis=0)
 
 
+def named_scenario(name: str, robot, duration: float | None = None):
+    """The scenario a name stands for on ``robot``: a campaign variant (``campaign/...``,
+    :func:`variant_scenario`) or a registered scenario (``get_scenario``), of ``duration`` [s]
+    where given."""
+    if name.startswith(PREFIX):
+        return variant_scenario(name, robot, duration)
+    from .scenarios import get_scenario
+
+    sc = get_scenario(name, robot)
+    return sc if duration is None else sc.with_(duration=duration)
+
+
 def variant_scenario(name: str, robot, duration: float | None = None):
     """The scenario a campaign variant name stands for, on ``robot``'s high-speed reference.
 
